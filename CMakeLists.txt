@@ -1,0 +1,38 @@
+# granudrum: DEM simulator of wet granulation in rotating drums.
+cmake_minimum_required(VERSION 3.25)
+project(granudrum VERSION 0.1.0 LANGUAGES CXX)
+
+option(GRANUDRUM_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(GRANUDRUM_BUILD_BENCH "Build the Google Benchmark targets" ON)
+option(GRANUDRUM_OPENMP "Use OpenMP threads" ON)
+option(GRANUDRUM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(GranudrumWarnings)
+
+find_package(fmt REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+find_package(CLI11 REQUIRED)
+if(GRANUDRUM_OPENMP)
+  find_package(OpenMP REQUIRED)
+endif()
+
+add_subdirectory(src)
+add_subdirectory(apps)
+if(GRANUDRUM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(GRANUDRUM_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

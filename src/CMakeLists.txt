@@ -1,0 +1,10 @@
+# The granudrum library: every source under src/granudrum.
+file(GLOB_RECURSE GRANUDRUM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/granudrum/*.cpp)
+add_library(granudrum_lib STATIC ${GRANUDRUM_SOURCES})
+target_include_directories(granudrum_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(granudrum_lib PUBLIC GRANUDRUM_VERSION="${PROJECT_VERSION}")
+target_link_libraries(granudrum_lib PUBLIC fmt::fmt nlohmann_json::nlohmann_json PkgConfig::TOMLPP)
+if(GRANUDRUM_OPENMP)
+  target_link_libraries(granudrum_lib PUBLIC OpenMP::OpenMP_CXX)
+endif()
+granudrum_set_warnings(granudrum_lib)

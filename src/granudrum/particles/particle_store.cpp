@@ -1,0 +1,97 @@
+// ParticleStore implementation: adding particles, reordering, id bookkeeping.
+#include "granudrum/particles/particle_store.hpp"
+
+#include "granudrum/core/constants.hpp"
+#include "granudrum/core/error.hpp"
+
+#include <algorithm>
+#include <fmt/format.h>
+
+namespace granudrum {
+
+ParticleId ParticleStore::add(const Vec3& position, double radius, double density) {
+  if (!(radius > 0.0) || !(density > 0.0)) {
+    throw Error(fmt::format("particle radius ({} m) and density ({} kg/m^3) must be positive", radius,
+                            density));
+  }
+  const double mass = density * 4.0 / 3.0 * pi * radius * radius * radius; // m = rho 4/3 pi R^3
+  const ParticleId id = next_id_;
+  add_with_id(id, position, radius, mass);
+  return id;
+}
+
+void ParticleStore::add_with_id(ParticleId id, const Vec3& position, double radius, double mass) {
+  if (id == invalid_particle_id) throw Error("particle id 0xffffffff is reserved");
+  if (id < index_of_id_.size() && index_of_id_[id] < size()) {
+    throw Error(fmt::format("duplicate particle id {}", id));
+  }
+  if (!(radius > 0.0) || !(mass > 0.0)) {
+    throw Error(fmt::format("particle {}: radius ({} m) and mass ({} kg) must be positive", id, radius,
+                            mass));
+  }
+  position_.push_back(position);
+  velocity_.push_back({});
+  angular_velocity_.push_back({});
+  force_.push_back({});
+  torque_.push_back({});
+  radius_.push_back(radius);
+  mass_.push_back(mass);
+  inv_mass_.push_back(1.0 / mass);
+  inv_inertia_.push_back(1.0 / (0.4 * mass * radius * radius)); // I = 2/5 m R^2
+  liquid_volume_.push_back(0.0);
+  wet_.push_back(0);
+  id_.push_back(id);
+  if (id >= index_of_id_.size()) index_of_id_.resize(id + 1, static_cast<std::size_t>(-1));
+  index_of_id_[id] = size() - 1;
+  next_id_ = std::max(next_id_, id + 1);
+}
+
+void ParticleStore::reserve(std::size_t n) {
+  for (auto* v : {&position_, &velocity_, &angular_velocity_, &force_, &torque_}) v->reserve(n);
+  for (auto* v : {&radius_, &mass_, &inv_mass_, &inv_inertia_, &liquid_volume_}) v->reserve(n);
+  wet_.reserve(n);
+  id_.reserve(n);
+}
+
+void ParticleStore::clear() { *this = ParticleStore{}; }
+
+namespace {
+template <class T>
+void apply_order(std::vector<T>& field, std::span<const std::size_t> order, std::vector<T>& scratch) {
+  scratch.resize(field.size());
+  for (std::size_t k = 0; k < order.size(); ++k) scratch[k] = field[order[k]];
+  field.swap(scratch);
+}
+} // namespace
+
+void ParticleStore::permute(std::span<const std::size_t> order) {
+  if (order.size() != size()) throw Error("ParticleStore::permute: order has the wrong length");
+  std::vector<Vec3> sv;
+  for (auto* v : {&position_, &velocity_, &angular_velocity_, &force_, &torque_}) apply_order(*v, order, sv);
+  std::vector<double> sd;
+  for (auto* v : {&radius_, &mass_, &inv_mass_, &inv_inertia_, &liquid_volume_}) apply_order(*v, order, sd);
+  std::vector<std::uint8_t> su;
+  apply_order(wet_, order, su);
+  std::vector<ParticleId> si;
+  apply_order(id_, order, si);
+  rebuild_index_of_id();
+}
+
+void ParticleStore::rebuild_index_of_id() {
+  std::fill(index_of_id_.begin(), index_of_id_.end(), static_cast<std::size_t>(-1));
+  for (std::size_t k = 0; k < id_.size(); ++k) index_of_id_[id_[k]] = k;
+}
+
+double ParticleStore::min_radius() const {
+  return radius_.empty() ? 0.0 : *std::min_element(radius_.begin(), radius_.end());
+}
+double ParticleStore::max_radius() const {
+  return radius_.empty() ? 0.0 : *std::max_element(radius_.begin(), radius_.end());
+}
+double ParticleStore::total_mass() const {
+  double m = 0;
+  for (double v : mass_) m += v;
+  return m;
+}
+
+} // namespace granudrum
