@@ -8,6 +8,7 @@ foreach(tier unit regression validation)
     get_filename_component(name ${src} NAME_WE)
     add_executable(${tier}_${name} ${src})
     target_link_libraries(${tier}_${name} PRIVATE granudrum_lib GTest::gtest GTest::gtest_main)
+    target_include_directories(${tier}_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
     target_compile_definitions(${tier}_${name} PRIVATE GRANUDRUM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                                       GRANUDRUM_BINARY_DIR="${PROJECT_BINARY_DIR}")
     granudrum_set_warnings(${tier}_${name})

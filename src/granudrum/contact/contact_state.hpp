@@ -1,0 +1,31 @@
+// ContactState: the history of one pair (particle-particle or particle-facet), stored in a
+// table aligned with the neighbour list slots and remapped by particle ids at each rebuild.
+#pragma once
+
+#include "granudrum/core/vec3.hpp"
+
+#include <cstdint>
+
+namespace granudrum {
+
+struct ContactState {
+  /// Tangential spring displacement delta_t (m), as seen from the owner i: the force on i is
+  /// -k_t delta_t. Kept in the current tangent plane (SPEC 2). Orientation is fixed because
+  /// the owner of a pair never changes (VerletList::owns); a facet contact is always owned by
+  /// the particle.
+  Vec3 tangential_spring{};
+  /// Liquid bridge volume V_b (m^3) while a bridge exists (SPEC 3); symmetric in i and j.
+  double bridge_volume = 0.0;
+  /// Simulated time (s) since the bridge formed.
+  double bridge_age = 0.0;
+  std::uint8_t flags = 0;
+
+  static constexpr std::uint8_t in_contact = 1;
+  static constexpr std::uint8_t has_bridge = 2;
+
+  bool touching() const { return (flags & in_contact) != 0; }
+  bool bridged() const { return (flags & has_bridge) != 0; }
+  bool active() const { return flags != 0; }
+};
+
+} // namespace granudrum

@@ -1,0 +1,15 @@
+// Linear normal spring of SPEC 2: f_n^e = k_n * overlap (N), k_n in N/m. The normal dashpot
+// gamma_n (N s/m) is integrated by the stable dissipative step (integrate/dissipative_step).
+// Reference: Cundall & Strack, Geotechnique 29 (1979) 47.
+#pragma once
+
+namespace granudrum {
+
+struct LinearNormal {
+  double k_n = 100.0; ///< N/m
+
+  double force(double overlap) const { return k_n * overlap; } // f_n^e = k_n overlap
+  double stiffness() const { return k_n; }
+};
+
+} // namespace granudrum

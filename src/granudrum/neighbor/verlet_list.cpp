@@ -1,0 +1,121 @@
+// VerletList build: counting-sort particles into a uniform grid sized by the smallest
+// particles, then let each owner scan the cells within its own reach.
+#include "granudrum/neighbor/verlet_list.hpp"
+
+#include "granudrum/core/error.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace granudrum {
+
+namespace {
+double pair_cutoff(double ri, double rj, bool wet_pair, const NeighborRange& range) {
+  return ri + rj + range.skin + (wet_pair ? range.wet_range : 0.0);
+}
+} // namespace
+
+void VerletList::build(const ParticleStore& particles, const NeighborRange& range) {
+  const std::size_t n = particles.size();
+  if (n >= std::numeric_limits<std::uint32_t>::max()) throw Error("too many particles for one list");
+  range_ = range;
+  ++builds_;
+  const auto pos = particles.position();
+  const auto rad = particles.radius();
+  const auto wet = particles.wet();
+  const auto ids = particles.id();
+  positions_at_build_.assign(pos.begin(), pos.end());
+  ids_at_build_.assign(ids.begin(), ids.end());
+  offsets_.assign(n + 1, 0);
+  neighbors_.clear();
+  if (n == 0) return;
+
+  Vec3 lo = pos[0], hi = pos[0];
+  for (const Vec3& p : pos) {
+    if (!is_finite(p)) throw SimulationError("non-finite particle position in neighbour build");
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  }
+  // Cells sized for the smallest pair: a small particle then scans only its 27 neighbours.
+  double cell = 2.0 * particles.min_radius() + range.skin;
+  const auto cells_along = [&](double extent, double h) {
+    return static_cast<std::size_t>(std::floor(extent / h)) + 1;
+  };
+  // Never more than a few cells per particle (a stray particle must not blow up the grid).
+  const double max_cells = 8.0 * static_cast<double>(n) + 1000.0;
+  while (static_cast<double>(cells_along(hi.x - lo.x, cell)) *
+             static_cast<double>(cells_along(hi.y - lo.y, cell)) *
+             static_cast<double>(cells_along(hi.z - lo.z, cell)) >
+         max_cells) {
+    cell *= 1.5;
+  }
+  const std::size_t nx = cells_along(hi.x - lo.x, cell);
+  const std::size_t ny = cells_along(hi.y - lo.y, cell);
+  const std::size_t nz = cells_along(hi.z - lo.z, cell);
+  const std::size_t ncells = nx * ny * nz;
+  const double inv_cell = 1.0 / cell;
+  const auto coord = [&](double v, double origin, std::size_t count) {
+    const auto c = static_cast<std::ptrdiff_t>((v - origin) * inv_cell);
+    return static_cast<std::size_t>(std::clamp<std::ptrdiff_t>(c, 0, static_cast<std::ptrdiff_t>(count) - 1));
+  };
+
+  cell_of_.resize(n);
+  cell_start_.assign(ncells + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t c = (coord(pos[i].z, lo.z, nz) * ny + coord(pos[i].y, lo.y, ny)) * nx +
+                          coord(pos[i].x, lo.x, nx);
+    cell_of_[i] = static_cast<std::uint32_t>(c);
+    ++cell_start_[c + 1];
+  }
+  for (std::size_t c = 0; c < ncells; ++c) cell_start_[c + 1] += cell_start_[c];
+  cell_particles_.resize(n);
+  {
+    std::vector<std::uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
+    for (std::size_t i = 0; i < n; ++i) cell_particles_[fill[cell_of_[i]]++] = static_cast<std::uint32_t>(i);
+  }
+
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool wet_i = wet[i] != 0;
+    const double reach = 2.0 * rad[i] + range.skin + (wet_i ? range.wet_range : 0.0);
+    const auto span = static_cast<std::ptrdiff_t>(std::ceil(reach * inv_cell));
+    const auto cx = static_cast<std::ptrdiff_t>(coord(pos[i].x, lo.x, nx));
+    const auto cy = static_cast<std::ptrdiff_t>(coord(pos[i].y, lo.y, ny));
+    const auto cz = static_cast<std::ptrdiff_t>(coord(pos[i].z, lo.z, nz));
+    const auto clampi = [](std::ptrdiff_t v, std::size_t count) {
+      return std::clamp<std::ptrdiff_t>(v, 0, static_cast<std::ptrdiff_t>(count) - 1);
+    };
+    const std::size_t row_begin = neighbors_.size();
+    for (std::ptrdiff_t z = clampi(cz - span, nz); z <= clampi(cz + span, nz); ++z) {
+      for (std::ptrdiff_t y = clampi(cy - span, ny); y <= clampi(cy + span, ny); ++y) {
+        const std::size_t base = (static_cast<std::size_t>(z) * ny + static_cast<std::size_t>(y)) * nx;
+        const std::size_t c0 = base + static_cast<std::size_t>(clampi(cx - span, nx));
+        const std::size_t c1 = base + static_cast<std::size_t>(clampi(cx + span, nx));
+        // Cells c0..c1 along x are contiguous, and so are their particles.
+        for (std::uint32_t k = cell_start_[c0]; k < cell_start_[c1 + 1]; ++k) {
+          const std::uint32_t j = cell_particles_[k];
+          if (!owns(rad[i], ids[i], rad[j], ids[j])) continue;
+          const double cut = pair_cutoff(rad[i], rad[j], wet_i && wet[j] != 0, range);
+          if (norm2(pos[i] - pos[j]) <= cut * cut) neighbors_.push_back(j);
+        }
+      }
+    }
+    // Sorted rows: deterministic order and streaming access to the neighbours' data.
+    std::sort(neighbors_.begin() + static_cast<std::ptrdiff_t>(row_begin), neighbors_.end());
+    offsets_[i + 1] = static_cast<std::uint32_t>(neighbors_.size());
+  }
+}
+
+double VerletList::max_displacement(std::span<const Vec3> positions) const {
+  if (positions.size() != positions_at_build_.size()) return std::numeric_limits<double>::infinity();
+  double d2 = 0.0;
+  for (std::size_t i = 0; i < positions.size(); ++i) d2 = std::max(d2, norm2(positions[i] - positions_at_build_[i]));
+  return std::sqrt(d2);
+}
+
+bool VerletList::needs_rebuild(std::span<const Vec3> positions, double extra_displacement) const {
+  if (builds_ == 0) return true;
+  return max_displacement(positions) + extra_displacement > 0.5 * range_.skin;
+}
+
+} // namespace granudrum

@@ -1,0 +1,385 @@
+// The step loop: half kick, drift, wall motion, neighbour rebuild when needed, conservative
+// forces, half kick, then the dissipative sweep (SPEC 1 and 4; docs/models.md).
+#include "granudrum/sim/simulation.hpp"
+
+#include "granudrum/core/error.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fmt/format.h>
+
+namespace granudrum {
+
+Simulation::Simulation(ParticleStore particles, SimulationParameters params)
+    : particles_(std::move(particles)), params_(params) {
+  if (!(params_.dt > 0.0)) throw Error(fmt::format("time step dt = {} s must be positive", params_.dt));
+  if (!(params_.skin > 0.0)) throw Error(fmt::format("neighbour skin = {} m must be positive", params_.skin));
+  if (!particles_.empty()) stability().require_stable();
+}
+
+std::size_t Simulation::add_wall(Wall wall) {
+  if (wall.mesh.size() == 0) throw Error(fmt::format("wall '{}' has no facets", wall.name));
+  walls_.push_back(std::move(wall));
+  lists_valid_ = false;
+  return walls_.size() - 1;
+}
+
+void Simulation::set_dt(double dt) {
+  if (!(dt > 0.0)) throw Error(fmt::format("time step dt = {} s must be positive", dt));
+  params_.dt = dt;
+  stability().require_stable();
+}
+
+StabilityInputs Simulation::stability_inputs() const {
+  StabilityInputs in;
+  in.dt = params_.dt;
+  in.min_mass = particles_.empty() ? 1.0 : *std::min_element(particles_.mass().begin(), particles_.mass().end());
+  in.min_radius = particles_.min_radius();
+  const auto copy = [](const ContactLaw& law) {
+    return SpringDashpot{law.normal.k_n, law.tangential.k_t, law.gamma_n, law.gamma_t};
+  };
+  in.particle = copy(params_.particle);
+  in.wall = copy(params_.wall);
+  in.has_walls = !walls_.empty();
+  return in;
+}
+
+double Simulation::wall_displacement_since_build() const {
+  double d = 0.0;
+  for (const Wall& w : walls_) d = std::max(d, std::abs(w.motion.omega()) * (time_ - wall_build_time_) * w.reach_from_axis);
+  return d;
+}
+
+void Simulation::prepare() {
+  if (particles_.empty()) throw Error("the simulation has no particles");
+  rebuild_lists();
+  compute_forces(0.0); // springs are not advanced by a force evaluation that is not a step
+  prepared_ = true;
+}
+
+void Simulation::run(std::uint64_t steps) {
+  for (std::uint64_t s = 0; s < steps; ++s) step();
+}
+
+void Simulation::kick(double half_dt) {
+  auto v = particles_.velocity();
+  auto w = particles_.angular_velocity();
+  const auto f = particles_.force();
+  const auto t = particles_.torque();
+  const auto im = particles_.inv_mass();
+  const auto ii = particles_.inv_inertia();
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    v[i] += f[i] * (half_dt * im[i]);
+    w[i] += t[i] * (half_dt * ii[i]);
+  }
+}
+
+void Simulation::step() {
+  if (!prepared_ || !lists_valid_) prepare();
+  const double dt = params_.dt;
+  {
+    auto scope = timers_.scope(Phase::Integrate);
+    kick(0.5 * dt);
+    auto x = particles_.position();
+    const auto v = particles_.velocity();
+    for (std::size_t i = 0; i < particles_.size(); ++i) x[i] += v[i] * dt;
+    for (Wall& w : walls_) w.motion.advance(dt);
+    time_ += dt;
+    ++step_;
+  }
+  {
+    auto scope = timers_.scope(Phase::Neighbor);
+    if (!lists_valid_ || list_.needs_rebuild(particles_.position(), wall_displacement_since_build())) rebuild_lists();
+  }
+  compute_forces(dt);
+  {
+    auto scope = timers_.scope(Phase::Integrate);
+    kick(0.5 * dt);
+  }
+  if (params_.scheme == DissipationScheme::Exact) {
+    auto scope = timers_.scope(Phase::Dissipative);
+    const DissipativeState state{particles_.velocity(), particles_.angular_velocity(), particles_.force(),
+                                 particles_.torque(), particles_.inv_mass(), particles_.inv_inertia()};
+    apply_dissipation(dissipative_, state, dt);
+  }
+}
+
+void Simulation::rebuild_lists() {
+  // Keep the old list and its history so that the history can follow the pairs by id.
+  old_offsets_.assign(list_.offsets().begin(), list_.offsets().end());
+  old_neighbors_.assign(list_.neighbors().begin(), list_.neighbors().end());
+  old_ids_.assign(list_.ids_at_build().begin(), list_.ids_at_build().end());
+  old_pair_history_.swap(pair_history_);
+
+  NeighborRange range;
+  range.skin = params_.skin;
+  list_.build(particles_, range);
+  pair_history_.assign(list_.size(), ContactState{});
+
+  // Remap: the owner of a pair never changes, so each active old slot is looked up in the new
+  // row of the same owner. Rows are short (about ten), so a scan beats any hash.
+  const auto new_offsets = list_.offsets();
+  const auto new_neighbors = list_.neighbors();
+  const auto ids = particles_.id();
+  for (std::size_t o = 0; o + 1 < old_offsets_.size(); ++o) {
+    for (std::uint32_t s = old_offsets_[o]; s < old_offsets_[o + 1]; ++s) {
+      const ContactState& h = old_pair_history_[s];
+      if (!h.active()) continue;
+      const std::size_t owner = particles_.index_of(old_ids_[o]);
+      const ParticleId other_id = old_ids_[old_neighbors_[s]];
+      if (owner >= particles_.size()) continue; // the owner left the simulation
+      for (std::uint32_t k = new_offsets[owner]; k < new_offsets[owner + 1]; ++k) {
+        if (ids[new_neighbors[k]] == other_id) {
+          pair_history_[k] = h;
+          break;
+        }
+      }
+    }
+  }
+  rebuild_wall_list();
+  lists_valid_ = true;
+}
+
+void Simulation::rebuild_wall_list() {
+  const std::size_t n = particles_.size();
+  std::vector<std::uint32_t> old_offsets = std::move(wall_offsets_);
+  std::vector<WallSlot> old_slots = std::move(wall_slots_);
+  std::vector<ContactState> old_history = std::move(wall_history_);
+  wall_offsets_.assign(n + 1, 0);
+  wall_slots_.clear();
+  const auto pos = particles_.position();
+  const auto rad = particles_.radius();
+  const double reach_max = particles_.max_radius() + params_.skin;
+  for (Wall& w : walls_) {
+    if (w.grid_margin < reach_max) {
+      // Grid cells a few particle sizes wide; the margin covers the largest search radius.
+      w.grid_margin = 2.0 * reach_max;
+      w.grid.build(w.mesh, std::max(4.0 * reach_max, 2.0 * particles_.min_radius()), w.grid_margin);
+      w.reach_from_axis = w.mesh.max_distance_from(w.motion.axis_point());
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    const double search = rad[i] + params_.skin;
+    for (std::uint32_t wi = 0; wi < walls_.size(); ++wi) {
+      const Wall& w = walls_[wi];
+      const Vec3 body = w.motion.to_body(pos[i]);
+      facet_candidates_.clear();
+      w.grid.candidates(body, search, facet_candidates_);
+      for (std::uint32_t f : facet_candidates_) {
+        if (w.mesh.closest_point(f, body).distance <= search) wall_slots_.push_back({wi, f});
+      }
+    }
+    wall_offsets_[i + 1] = static_cast<std::uint32_t>(wall_slots_.size());
+  }
+  wall_history_.assign(wall_slots_.size(), ContactState{});
+  // Remap the wall history by particle id and (wall, facet).
+  for (std::size_t o = 0; o + 1 < old_offsets.size(); ++o) {
+    const std::size_t i = o < old_ids_.size() ? particles_.index_of(old_ids_[o]) : n;
+    if (i >= n) continue;
+    for (std::uint32_t s = old_offsets[o]; s < old_offsets[o + 1]; ++s) {
+      if (!old_history[s].active()) continue;
+      for (std::uint32_t k = wall_offsets_[i]; k < wall_offsets_[i + 1]; ++k) {
+        if (wall_slots_[k].wall == old_slots[s].wall && wall_slots_[k].facet == old_slots[s].facet) {
+          wall_history_[k] = old_history[s];
+          break;
+        }
+      }
+    }
+  }
+  wall_build_time_ = time_;
+}
+
+void Simulation::compute_forces(double spring_dt) {
+  auto f = particles_.force();
+  auto t = particles_.torque();
+  const auto m = particles_.mass();
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    f[i] = params_.gravity * m[i]; // m_i g
+    t[i] = {};
+  }
+  dissipative_.clear();
+  {
+    auto scope = timers_.scope(Phase::PairForces);
+    pair_forces(spring_dt);
+  }
+  {
+    auto scope = timers_.scope(Phase::WallForces);
+    wall_forces(spring_dt);
+  }
+  if (params_.scheme == DissipationScheme::Explicit) {
+    add_explicit_damping(dissipative_, particles_.velocity(), particles_.angular_velocity(), f, t);
+  }
+}
+
+void Simulation::pair_forces(double spring_dt) {
+  const auto x = particles_.position();
+  const auto v = particles_.velocity();
+  const auto w = particles_.angular_velocity();
+  const auto r = particles_.radius();
+  auto f = particles_.force();
+  auto t = particles_.torque();
+  const auto offsets = list_.offsets();
+  const auto nbr = list_.neighbors();
+  const ContactLaw& law = params_.particle;
+  std::size_t contacts = 0;
+  for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
+    for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
+      const std::uint32_t j = nbr[s];
+      ContactState& h = pair_history_[s];
+      const Vec3 d = x[i] - x[j];
+      const double dist2 = norm2(d);
+      const double touch = r[i] + r[j];
+      if (dist2 >= touch * touch) {
+        if (h.touching()) {
+          h.tangential_spring = {};
+          h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact); // the contact ended
+        }
+        continue;
+      }
+      const double dist = std::sqrt(dist2);
+      PairGeometry g;
+      g.normal = dist > 0.0 ? d / dist : Vec3{0.0, 0.0, 1.0};
+      g.gap = dist - touch; // delta_n = |r_i - r_j| - (R_i + R_j)
+      g.radius_i = r[i];
+      g.radius_j = r[j];
+      const double overlap = -g.gap;
+      g.branch_i = r[i] - 0.5 * overlap; // contact point at the middle of the overlap
+      g.branch_j = r[j] - 0.5 * overlap;
+      const Vec3 ci = g.normal * (-g.branch_i);
+      const Vec3 cj = g.normal * g.branch_j;
+      g.contact_velocity = v[i] + cross(w[i], ci) - v[j] - cross(w[j], cj);
+      h.flags |= ContactState::in_contact;
+      const double fn = law.normal.force(overlap); // f_n^e = k_n overlap
+      const Vec3 ft = law.tangential.spring_force(g, h.tangential_spring, fn, spring_dt);
+      const Vec3 fij = g.normal * fn + ft;
+      f[i] += fij;
+      f[j] -= fij;
+      t[i] += cross(ci, ft); // c_ij x (f_t t_ij)
+      t[j] -= cross(cj, ft);
+      DissipativePair p;
+      p.i = static_cast<std::uint32_t>(i);
+      p.j = j;
+      p.normal = g.normal;
+      p.branch_i = g.branch_i;
+      p.branch_j = g.branch_j;
+      p.elastic_normal = fn;
+      p.spring_force = ft;
+      p.gamma_n = law.gamma_n;
+      p.gamma_t = law.gamma_t;
+      p.mu = law.tangential.mu;
+      dissipative_.push_back(p);
+      ++contacts;
+    }
+  }
+  pair_contacts_ = contacts;
+}
+
+void Simulation::wall_forces(double spring_dt) {
+  const auto x = particles_.position();
+  const auto v = particles_.velocity();
+  const auto w = particles_.angular_velocity();
+  const auto r = particles_.radius();
+  auto f = particles_.force();
+  auto t = particles_.torque();
+  const ContactLaw& law = params_.wall;
+  std::size_t contacts = 0;
+  for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
+    const std::uint32_t begin = wall_offsets_[i], end = wall_offsets_[i + 1];
+    if (begin == end) continue;
+    // A face contact wins over edge and vertex contacts of the same wall; an edge shared by two
+    // facets is counted once (both report the same closest point).
+    for (std::uint32_t pass = 0; pass < 2; ++pass) {
+      for (std::uint32_t s = begin; s < end; ++s) {
+        const WallSlot slot = wall_slots_[s];
+        const Wall& wall = walls_[slot.wall];
+        const Vec3 body = wall.motion.to_body(x[i]);
+        const SurfacePoint sp = wall.mesh.closest_point(slot.facet, body);
+        ContactState& h = wall_history_[s];
+        const bool face = sp.feature == FacetFeature::Face;
+        if (pass == 0 && !face) continue;
+        if (pass == 1 && face) continue;
+        bool accept = sp.distance < r[i];
+        if (accept && !face) {
+          for (std::uint32_t q = begin; q < end && accept; ++q) {
+            if (q == s || wall_slots_[q].wall != slot.wall) continue;
+            const SurfacePoint other = wall.mesh.closest_point(wall_slots_[q].facet, body);
+            if (other.distance >= r[i]) continue;
+            if (other.feature == FacetFeature::Face) accept = false;
+            else if (q < s && norm2(other.point - sp.point) <= 1e-18 * r[i] * r[i]) accept = false;
+          }
+        }
+        if (!accept) {
+          if (h.touching()) {
+            h.tangential_spring = {};
+            h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact);
+          }
+          continue;
+        }
+        PairGeometry g;
+        g.is_wall = true;
+        g.normal = wall.motion.direction_to_world(sp.normal);
+        g.gap = sp.distance - r[i];
+        g.radius_i = r[i];
+        g.branch_i = sp.distance; // the contact point lies on the wall surface
+        const Vec3 ci = g.normal * (-g.branch_i);
+        const Vec3 point = x[i] + ci;
+        const Vec3 wall_v = wall.motion.velocity_at(point);
+        g.contact_velocity = v[i] + cross(w[i], ci) - wall_v;
+        h.flags |= ContactState::in_contact;
+        const double fn = law.normal.force(-g.gap);
+        const Vec3 ft = law.tangential.spring_force(g, h.tangential_spring, fn, spring_dt);
+        f[i] += g.normal * fn + ft;
+        t[i] += cross(ci, ft);
+        DissipativePair p;
+        p.i = static_cast<std::uint32_t>(i);
+        p.normal = g.normal;
+        p.branch_i = g.branch_i;
+        p.elastic_normal = fn;
+        p.spring_force = ft;
+        p.gamma_n = law.gamma_n;
+        p.gamma_t = law.gamma_t;
+        p.mu = law.tangential.mu;
+        p.wall_velocity = wall_v;
+        p.wall_acceleration = wall.motion.acceleration_at(point);
+        dissipative_.push_back(p);
+        ++contacts;
+      }
+    }
+  }
+  wall_contacts_ = contacts;
+}
+
+Energies Simulation::energies() const {
+  Energies e;
+  const auto v = particles_.velocity();
+  const auto w = particles_.angular_velocity();
+  const auto m = particles_.mass();
+  const auto ii = particles_.inv_inertia();
+  const auto x = particles_.position();
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    e.translational += 0.5 * m[i] * norm2(v[i]);
+    if (ii[i] > 0.0) e.rotational += 0.5 * norm2(w[i]) / ii[i];
+    e.gravitational -= m[i] * dot(params_.gravity, x[i]);
+  }
+  const auto r = particles_.radius();
+  const auto offsets = list_.offsets();
+  const auto nbr = list_.neighbors();
+  for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
+    for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
+      const double overlap = r[i] + r[nbr[s]] - norm(x[i] - x[nbr[s]]);
+      if (overlap > 0.0) e.elastic += 0.5 * params_.particle.normal.k_n * overlap * overlap;
+      e.elastic += 0.5 * params_.particle.tangential.k_t * norm2(pair_history_[s].tangential_spring);
+    }
+  }
+  for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
+    for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
+      const Wall& wall = walls_[wall_slots_[s].wall];
+      const double overlap = r[i] - wall.mesh.closest_point(wall_slots_[s].facet, wall.motion.to_body(x[i])).distance;
+      if (overlap > 0.0 && wall_history_[s].touching()) e.elastic += 0.5 * params_.wall.normal.k_n * overlap * overlap;
+      e.elastic += 0.5 * params_.wall.tangential.k_t * norm2(wall_history_[s].tangential_spring);
+    }
+  }
+  return e;
+}
+
+} // namespace granudrum

@@ -1,0 +1,121 @@
+// Simulation: owns all state of a DEM run (particles, walls, neighbour lists, pair history)
+// and advances it by velocity-Verlet with the stable dissipative step (SPEC 1, 2, 4).
+#pragma once
+
+#include "granudrum/contact/contact_state.hpp"
+#include "granudrum/core/timer.hpp"
+#include "granudrum/integrate/dissipative_step.hpp"
+#include "granudrum/integrate/stability.hpp"
+#include "granudrum/models/linear_normal.hpp"
+#include "granudrum/models/linear_tangential.hpp"
+#include "granudrum/neighbor/verlet_list.hpp"
+#include "granudrum/particles/particle_store.hpp"
+#include "granudrum/walls/wall.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace granudrum {
+
+/// One contact law: linear spring-dashpot normal, tangential spring-dashpot with Coulomb cap.
+struct ContactLaw {
+  LinearNormal normal{};
+  LinearTangential tangential{};
+  double gamma_n = 5e-5; ///< N s/m, normal dashpot
+  double gamma_t = 5e-5; ///< N s/m, tangential dashpot
+};
+
+struct SimulationParameters {
+  double dt = 1e-7;                   ///< s
+  Vec3 gravity{0.0, -9.81, 0.0};      ///< m/s^2
+  ContactLaw particle{};              ///< particle-particle
+  ContactLaw wall{};                  ///< particle-wall
+  double skin = 1e-6;                 ///< m, neighbour-list skin
+  DissipationScheme scheme = DissipationScheme::Exact;
+};
+
+struct Energies {
+  double translational = 0.0; ///< J
+  double rotational = 0.0;    ///< J
+  double gravitational = 0.0; ///< J, -sum m g.x
+  double elastic = 0.0;       ///< J, springs of the active contacts
+  double total() const { return translational + rotational + gravitational + elastic; }
+};
+
+/// A particle-facet slot of the wall list.
+struct WallSlot {
+  std::uint32_t wall = 0;
+  std::uint32_t facet = 0;
+};
+
+class Simulation {
+public:
+  Simulation(ParticleStore particles, SimulationParameters params);
+
+  /// Adds a rigid wall; returns its index.
+  std::size_t add_wall(Wall wall);
+
+  void step();
+  void run(std::uint64_t steps);
+
+  ParticleStore& particles() { return particles_; }
+  const ParticleStore& particles() const { return particles_; }
+  std::vector<Wall>& walls() { return walls_; }
+  const std::vector<Wall>& walls() const { return walls_; }
+  const SimulationParameters& parameters() const { return params_; }
+  /// Changes the time step (e.g. a coarser dt after filling); checked against the Verlet limit.
+  void set_dt(double dt);
+
+  double time() const { return time_; }
+  std::uint64_t step_count() const { return step_; }
+  Energies energies() const;
+  /// Particle-particle contacts (overlapping pairs) at the last force evaluation.
+  std::size_t pair_contacts() const { return pair_contacts_; }
+  std::size_t wall_contacts() const { return wall_contacts_; }
+
+  StabilityInputs stability_inputs() const;
+  StabilityReport stability() const { return stability_report(stability_inputs()); }
+
+  const VerletList& neighbor_list() const { return list_; }
+  std::span<const ContactState> pair_history() const { return pair_history_; }
+  std::span<const WallSlot> wall_slots() const { return wall_slots_; }
+  std::span<const ContactState> wall_history() const { return wall_history_; }
+  std::span<const std::uint32_t> wall_offsets() const { return wall_offsets_; }
+  const PhaseTimers& timers() const { return timers_; }
+  /// Forces a neighbour rebuild before the next force evaluation (particles added, wetted, moved).
+  void invalidate_lists() { lists_valid_ = false; }
+  /// Computes the forces at the current positions without stepping (done before the first step).
+  void prepare();
+
+private:
+  void rebuild_lists();
+  void rebuild_wall_list();
+  void compute_forces(double spring_dt);
+  void pair_forces(double spring_dt);
+  void wall_forces(double spring_dt);
+  void kick(double half_dt);
+  double wall_displacement_since_build() const;
+
+  ParticleStore particles_;
+  SimulationParameters params_;
+  std::vector<Wall> walls_;
+  VerletList list_;
+  std::vector<ContactState> pair_history_, old_pair_history_;
+  std::vector<std::uint32_t> old_offsets_, old_neighbors_;
+  std::vector<ParticleId> old_ids_;
+  std::vector<std::uint32_t> wall_offsets_;
+  std::vector<WallSlot> wall_slots_;
+  std::vector<ContactState> wall_history_;
+  std::vector<Vec3> wall_body_positions_at_build_;
+  double wall_build_time_ = 0.0;
+  std::vector<DissipativePair> dissipative_;
+  std::vector<std::uint32_t> facet_candidates_;
+  std::size_t pair_contacts_ = 0, wall_contacts_ = 0;
+  double time_ = 0.0;
+  std::uint64_t step_ = 0;
+  bool prepared_ = false;
+  bool lists_valid_ = false;
+  PhaseTimers timers_;
+};
+
+} // namespace granudrum
