@@ -1,7 +1,157 @@
-// granudrum command-line program: parses arguments and calls the library.
-#include <cstdio>
+// granudrum command-line program: parses arguments, loads the configuration and calls the
+// library; nothing else lives here.
+#include "granudrum/core/error.hpp"
+#include "granudrum/io/bed_file.hpp"
+#include "granudrum/io/config.hpp"
+#include "granudrum/sim/drum_run.hpp"
 
-int main() {
-  std::puts("granudrum " GRANUDRUM_VERSION);
-  return 0;
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fmt/format.h>
+#include <iostream>
+#include <unistd.h>
+
+namespace {
+
+using namespace granudrum;
+
+std::string hms(double s) {
+  if (!(s >= 0.0) || s > 1e8) return "--:--:--";
+  const auto t = static_cast<long>(s);
+  return fmt::format("{:02d}:{:02d}:{:02d}", t / 3600, (t / 60) % 60, t % 60);
+}
+
+// Progress on stderr: a redrawn bar on a terminal, a plain line every 10 s otherwise.
+class ProgressPrinter {
+public:
+  explicit ProgressPrinter(bool quiet) : quiet_(quiet), tty_(isatty(STDERR_FILENO) != 0) {}
+  void operator()(const Progress& p) {
+    if (quiet_) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (p.stage == "fill") {
+      if (!tty_ && now - last_ < std::chrono::seconds(10)) return;
+      last_ = now;
+      std::fprintf(stderr, "%sfill: t = %.4g s simulated, %g particles inserted, kinetic energy %.3g J/particle%s",
+                   tty_ ? "\r\033[K" : "", p.done, p.total, p.eta_s, tty_ ? "" : "\n");
+      return;
+    }
+    const bool final = p.done >= p.total;
+    if (!tty_ && !final && now - last_ < std::chrono::seconds(10)) return;
+    last_ = now;
+    const double frac = p.total > 0 ? std::min(1.0, p.done / p.total) : 0.0;
+    if (tty_) {
+      const int width = 30, filled = static_cast<int>(frac * width);
+      std::fprintf(stderr, "\r\033[K[%s%s] %6.2f/%g rotations  %.3g rot/h  ETA %s", std::string(filled, '#').c_str(),
+                   std::string(width - filled, ' ').c_str(), p.done, p.total, p.rate_per_hour, hms(p.eta_s).c_str());
+      if (final) std::fputc('\n', stderr);
+    } else {
+      std::fprintf(stderr, "run: %.3f/%g rotations (%.1f%%), %.3g rotations/hour, ETA %s\n", p.done, p.total,
+                   100.0 * frac, p.rate_per_hour, hms(p.eta_s).c_str());
+    }
+  }
+  void end_line() {
+    if (tty_ && !quiet_) std::fputc('\n', stderr);
+  }
+
+private:
+  bool quiet_, tty_;
+  std::chrono::steady_clock::time_point last_{};
+};
+
+std::filesystem::path tools_dir(const char* argv0) {
+  if (const char* env = std::getenv("GRANUDRUM_TOOLS")) return env;
+  std::error_code ec;
+  const auto exe = std::filesystem::canonical("/proc/self/exe", ec);
+  for (const auto& candidate : {exe.parent_path() / "../share/granudrum/tools", exe.parent_path() / "../tools",
+                                exe.parent_path() / "../../tools", std::filesystem::path(GRANUDRUM_SOURCE_DIR) / "tools"}) {
+    if (std::filesystem::exists(candidate / "plot_drum.py", ec)) return candidate;
+  }
+  (void)argv0;
+  return {};
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"granudrum " GRANUDRUM_VERSION
+               " - DEM simulation of wet granulation in a rotating drum.\n\n"
+               "Typical use:\n"
+               "  granudrum fill examples/quick-drum.toml -o bed.txt        # pour and settle a bed\n"
+               "  granudrum run examples/quick-drum.toml --bed bed.txt -o out  # turn the drum\n"
+               "Every configuration key is described in docs/config.md; any key can be changed on the\n"
+               "command line with --set section.key=value (e.g. --set run.rotations=2)."};
+  app.set_version_flag("--version", "granudrum " GRANUDRUM_VERSION);
+  app.require_subcommand(1);
+  bool quiet = false;
+  app.add_flag("-q,--quiet", quiet, "print nothing but errors");
+
+  std::string config_path, bed_path, out_path;
+  std::vector<std::string> overrides;
+  bool force = false;
+
+  auto* fill = app.add_subcommand("fill", "pour the particles into the still drum and save the settled bed");
+  fill->add_option("config", config_path, "configuration file (TOML)")->required()->check(CLI::ExistingFile);
+  fill->add_option("-o,--output", bed_path, "bed file to write")->required();
+  fill->add_option("--set", overrides, "override a configuration key: section.key=value (repeatable)");
+  fill->add_flag("--force", force, "overwrite an existing bed file");
+
+  auto* run = app.add_subcommand("run", "turn the drum with a bed (filled first when --bed is not given)");
+  run->add_option("config", config_path, "configuration file (TOML)")->required()->check(CLI::ExistingFile);
+  run->add_option("--bed", bed_path, "settled bed from 'granudrum fill'")->check(CLI::ExistingFile);
+  run->add_option("-o,--output", out_path, "output folder (must not exist unless --force)")->required();
+  run->add_option("--set", overrides, "override a configuration key: section.key=value (repeatable)");
+  run->add_flag("--force", force, "replace an existing output folder");
+
+  CLI11_PARSE(app, argc, argv);
+
+  ProgressPrinter printer(quiet);
+  const auto progress = [&](const Progress& p) { printer(p); };
+  const auto log = [&](const std::string& s) {
+    if (!quiet) std::fprintf(stderr, "%s%s", s.c_str(), s.ends_with('\n') ? "" : "\n");
+  };
+  try {
+    const Config config = load_config(config_path, overrides);
+    if (fill->parsed()) {
+      if (std::filesystem::exists(bed_path) && !force) {
+        throw Error(fmt::format("bed file '{}' already exists; choose another -o or pass --force", bed_path));
+      }
+      const Bed bed = make_bed(config, progress);
+      printer.end_line();
+      write_bed(bed_path, bed);
+      log(fmt::format("bed: {} particles in a drum of d_c = {:.6g} m, L = {:.6g} m; fill level s_f = {:.4f}, "
+                      "packing fraction {:.4f}; written to {}",
+                      bed.particles.size(), bed.drum_diameter_m, bed.drum_length_m, bed.fill_level,
+                      bed.packing_fraction, bed_path));
+      return 0;
+    }
+    Bed bed;
+    if (bed_path.empty()) {
+      log("no --bed given: filling the drum first");
+      bed = make_bed(config, progress);
+      printer.end_line();
+      log(fmt::format("bed: fill level s_f = {:.4f}, packing fraction {:.4f}", bed.fill_level, bed.packing_fraction));
+    } else {
+      bed = read_bed(bed_path);
+    }
+    RunOptions options;
+    options.outdir = out_path;
+    options.force = force;
+    options.tools_dir = tools_dir(argv[0]);
+    options.progress = progress;
+    options.log = log;
+    const RunResult r = run_drum(config, bed, options);
+    log(fmt::format("done: {} steps, {:.3f} rotations in {:.1f} s ({:.1f} ns per particle-step); results in {}{}",
+                    r.steps, r.simulated_rotations, r.wall_seconds, r.ns_per_particle_step, out_path,
+                    r.picture_written ? " (picture: cross_section.png)" : ""));
+    return 0;
+  } catch (const granudrum::Error& e) {
+    printer.end_line();
+    std::fprintf(stderr, "granudrum: error: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "granudrum: internal error: %s\n", e.what());
+    return 2;
+  }
 }

@@ -3,6 +3,8 @@
 // computed here and nowhere else. docs/config.md describes every key.
 #pragma once
 
+#include "granudrum/particles/size_distribution.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <cstddef>
@@ -14,12 +16,6 @@
 #include <string_view>
 
 namespace granudrum {
-
-/// particles.distribution (SPEC 6).
-enum class SizeDistribution {
-  volume_uniform, ///< continuous number density proportional to d^-3 on [d_min, d_max]
-  three_classes,  ///< d_min, (d_min + d_max)/2, d_max holding equal total volumes
-};
 
 /// Which of particles.d_min_m / particles.mean_diameter_m the user gave.
 enum class SizeInput { d_min, mean_diameter };
@@ -50,7 +46,9 @@ struct ParticlesConfig {
   double mean_diameter_m = 0.0;
   double d_max_m = 0.0; ///< derived: alpha d_min
   double alpha = 5.0;   ///< size ratio d_max/d_min, >= 1
-  SizeDistribution distribution = SizeDistribution::volume_uniform;
+  /// particles.distribution: "volume_uniform" (number density ~ d^-3 on [d_min, d_max]) or
+  /// "three_classes" (d_min, (d_min + d_max)/2, d_max holding equal total volumes).
+  SizeDistributionKind distribution = SizeDistributionKind::VolumeUniform;
   std::uint64_t seed = 1; ///< seed of the size sampling and the insertion positions
 
   bool operator==(const ParticlesConfig&) const = default;
@@ -58,11 +56,11 @@ struct ParticlesConfig {
 
 /// One contact law's parameters (SPEC 2), for particle pairs or for particle-wall pairs.
 struct ContactLawConfig {
-  double k_n_N_m = 100.0;       ///< k_n, > 0
-  double k_t_N_m = 80.0;        ///< k_t, >= 0
-  double gamma_n_Ns_m = 5e-5;   ///< gamma_n, >= 0
-  double gamma_t_Ns_m = 5e-5;   ///< gamma_t, >= 0
-  double friction = 0.5;        ///< mu, >= 0
+  double k_n_N_m = 100.0;        ///< k_n, > 0
+  double k_t_N_m = 80.0;         ///< k_t, >= 0
+  double gamma_n_Ns_m = 5e-5;    ///< gamma_n, >= 0
+  double gamma_t_Ns_m = 5e-5;    ///< gamma_t, >= 0
+  double friction = 0.5;         ///< mu, >= 0
   double rolling_friction = 0.0; ///< rolling resistance coefficient, >= 0; 0 = off (the study)
 
   bool operator==(const ContactLawConfig&) const = default;
@@ -117,9 +115,9 @@ struct DrumConfig {
 struct FillConfig {
   /// The bed is at rest when the mean kinetic energy per particle falls below this (J).
   double ke_per_particle_J = 1e-18;
-  double max_time_s = 0.05;              ///< the fill stops here even if not settled
+  double max_time_s = 0.05;               ///< the fill stops here even if not settled
   double insertion_height_fraction = 0.5; ///< upper fraction of the drum height used for insertion
-  double packing_fraction_guess = 0.6;   ///< solid fraction of the bed, sizes the drum from s_f
+  double packing_fraction_guess = 0.6;    ///< solid fraction of the bed, sizes the drum from s_f
 
   bool operator==(const FillConfig&) const = default;
 };
@@ -137,9 +135,9 @@ struct GranulationConfig {
 
 /// [run]: the time stepping and the periodic operations.
 struct RunConfig {
-  double rotations = 50.0;             ///< length of the run in drum rotations N_r
-  std::optional<double> dt_s = 1e-7;   ///< nullopt: "auto", chosen from the stiffest spring
-  double dt_safety = 0.2;              ///< fraction of the Verlet limit used by "auto"
+  double rotations = 50.0;           ///< length of the run in drum rotations N_r
+  std::optional<double> dt_s = 1e-7; ///< nullopt: "auto", chosen from the stiffest spring
+  double dt_safety = 0.2;            ///< fraction of the Verlet limit used by "auto"
   std::size_t sample_every_steps = 500;
   double snapshot_every_rotations = 1.0;   ///< 0: no snapshots
   double checkpoint_every_rotations = 1.0; ///< 0: no checkpoints
@@ -194,14 +192,8 @@ nlohmann::json to_json(const Config& config);
 /// Every key the configuration accepts, as full dotted paths ("contact.wall.friction").
 std::span<const std::string_view> config_keys();
 
-/// The number-mean diameter over d_min, <d>/d_min, of a distribution (SPEC 6): 2 alpha/(1+alpha)
-/// for volume_uniform.
-double mean_diameter_ratio(double alpha, SizeDistribution distribution);
-
-/// The mean particle volume over d_min^3, <pi d^3/6>/d_min^3, of a distribution.
-double mean_volume_ratio(double alpha, SizeDistribution distribution);
-
-std::string_view to_string(SizeDistribution value);
+/// The configuration keyword of each choice ("volume_uniform", "global", "richefeu", ...).
+std::string_view to_string(SizeDistributionKind value);
 std::string_view to_string(LiquidDistribution value);
 std::string_view to_string(CapillaryLaw value);
 

@@ -10,12 +10,14 @@
 
 namespace granudrum {
 
-Simulation::Simulation(ParticleStore particles, SimulationParameters params)
+Simulation::Simulation(ParticleStore particles, SimulationParameters params, bool allow_empty)
     : particles_(std::move(particles)), params_(params) {
+  if (particles_.empty() && !allow_empty) throw Error("the simulation has no particles");
   if (!(params_.dt > 0.0)) throw Error(fmt::format("time step dt = {} s must be positive", params_.dt));
   if (!(params_.skin > 0.0)) throw Error(fmt::format("neighbour skin = {} m must be positive", params_.skin));
   if (!particles_.empty()) stability().require_stable();
 }
+
 
 std::size_t Simulation::add_wall(Wall wall) {
   if (wall.mesh.size() == 0) throw Error(fmt::format("wall '{}' has no facets", wall.name));
@@ -52,6 +54,7 @@ double Simulation::wall_displacement_since_build() const {
 
 void Simulation::prepare() {
   if (particles_.empty()) throw Error("the simulation has no particles");
+  stability().require_stable();
   rebuild_lists();
   compute_forces(0.0); // springs are not advanced by a force evaluation that is not a step
   prepared_ = true;

@@ -50,7 +50,8 @@ struct WallSlot {
 
 class Simulation {
 public:
-  Simulation(ParticleStore particles, SimulationParameters params);
+  /// allow_empty: particles will be added later (filling); otherwise an empty store is an error.
+  Simulation(ParticleStore particles, SimulationParameters params, bool allow_empty = false);
 
   /// Adds a rigid wall; returns its index.
   std::size_t add_wall(Wall wall);

@@ -24,8 +24,8 @@ void FacetGrid::build(const FacetMesh& mesh, double cell_size, double margin) {
     throw Error(fmt::format("FacetGrid: cell_size = {} m must be positive and finite", cell_size));
   }
   if (!(margin >= 0.0 && std::isfinite(margin))) {
-    throw Error(fmt::format("FacetGrid: margin = {} m must be zero or positive and finite",
-                            margin));
+    throw Error(
+        fmt::format("FacetGrid: margin = {} m must be zero or positive and finite", margin));
   }
   *this = FacetGrid{};
   margin_ = margin;
@@ -42,8 +42,8 @@ void FacetGrid::build(const FacetMesh& mesh, double cell_size, double margin) {
   domain_ = {bounds.lo - pad, bounds.hi + pad};
   const Vec3 extent = domain_.hi - domain_.lo;
 
-  double h = std::max(cell_size, std::cbrt(extent.x * extent.y * extent.z /
-                                           static_cast<double>(max_cells)));
+  double h = std::max(cell_size,
+                      std::cbrt(extent.x * extent.y * extent.z / static_cast<double>(max_cells)));
   const auto cells_along = [&h](double length) { return std::max(1.0, std::ceil(length / h)); };
   while (cells_along(extent.x) * cells_along(extent.y) * cells_along(extent.z) >
          static_cast<double>(max_cells)) {
@@ -112,9 +112,9 @@ void FacetGrid::candidates(const Vec3& p, double search_radius,
   // (search_radius - margin) of p in every coordinate; within the margin that is p's own cell.
   const double reach = search_radius > margin_ ? search_radius - margin_ : 0.0;
   // Written so that a NaN coordinate also finds nothing.
-  if (!(p.x + reach >= domain_.lo.x && p.x - reach <= domain_.hi.x &&
-        p.y + reach >= domain_.lo.y && p.y - reach <= domain_.hi.y &&
-        p.z + reach >= domain_.lo.z && p.z - reach <= domain_.hi.z)) {
+  if (!(p.x + reach >= domain_.lo.x && p.x - reach <= domain_.hi.x && p.y + reach >= domain_.lo.y &&
+        p.y - reach <= domain_.hi.y && p.z + reach >= domain_.lo.z &&
+        p.z - reach <= domain_.hi.z)) {
     return;
   }
   if (reach == 0.0) {

@@ -15,7 +15,9 @@ namespace granudrum {
 
 namespace {
 
-std::size_t next_index(std::size_t k, std::size_t n) { return k + 1 == n ? 0 : k + 1; }
+std::size_t next_index(std::size_t k, std::size_t n) {
+  return k + 1 == n ? 0 : k + 1;
+}
 
 /// Twice the vector area of a polygon (Newell's method), measured from vertex 0 so that the sum
 /// keeps its precision for facets far from the origin.
@@ -107,8 +109,8 @@ std::size_t FacetMesh::add_polygon(std::span<const Vec3> v) {
   }
   constexpr std::size_t max_index = std::numeric_limits<std::uint32_t>::max();
   if (vertices_.size() + v.size() > max_index || facets_.size() >= max_index) {
-    throw Error(fmt::format("facet {}: the mesh would exceed {} vertices or facets",
-                            facets_.size(), max_index));
+    throw Error(fmt::format("facet {}: the mesh would exceed {} vertices or facets", facets_.size(),
+                            max_index));
   }
   const std::size_t n = v.size();
   const Vec3 area2 = twice_vector_area(v);
@@ -203,9 +205,8 @@ SurfacePoint FacetMesh::closest_point(std::size_t facet, const Vec3& p) const {
   const double distance = std::sqrt(best_d2);
   // On the boundary itself (p - point = 0) the direction is undefined; the facet normal on p's
   // side is the continuous choice from the face region.
-  const Vec3 normal = distance > std::numeric_limits<double>::min()
-                          ? (p - best_point) / distance
-                          : side_normal;
+  const Vec3 normal =
+      distance > std::numeric_limits<double>::min() ? (p - best_point) / distance : side_normal;
   return {best_point, normal, distance, feature};
 }
 

@@ -19,9 +19,9 @@ enum class FacetFeature : std::uint8_t { Face, Edge, Vertex };
 
 /// The point of a facet closest to a query point p.
 struct SurfacePoint {
-  Vec3 point;       ///< closest point on the facet (m)
-  Vec3 normal;      ///< unit vector from `point` toward p; the oriented facet normal when p lies on it
-  double distance;  ///< |p - point| (m)
+  Vec3 point;  ///< closest point on the facet (m)
+  Vec3 normal; ///< unit vector from `point` toward p; the oriented facet normal when p lies on it
+  double distance; ///< |p - point| (m)
   FacetFeature feature;
 };
 
@@ -94,9 +94,9 @@ private:
   std::vector<Edge> edges_;
   std::vector<Facet> facets_;
   Box bounds_{{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
-                std::numeric_limits<double>::infinity()},
-               {-std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
-                -std::numeric_limits<double>::infinity()}};
+               std::numeric_limits<double>::infinity()},
+              {-std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+               -std::numeric_limits<double>::infinity()}};
 };
 
 } // namespace granudrum

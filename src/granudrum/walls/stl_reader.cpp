@@ -87,7 +87,9 @@ bool starts_with_solid(std::string_view bytes) {
 }
 
 std::uint32_t read_u32_le(const char* p) {
-  const auto b = [p](int k) { return static_cast<std::uint32_t>(static_cast<unsigned char>(p[k])); };
+  const auto b = [p](int k) {
+    return static_cast<std::uint32_t>(static_cast<unsigned char>(p[k]));
+  };
   return b(0) | (b(1) << 8) | (b(2) << 16) | (b(3) << 24);
 }
 
@@ -243,8 +245,8 @@ public:
         const double z = number(what, 2);
         const Vec3 v = Vec3{x, y, z} * scale_;
         if (!is_finite(v)) {
-          throw fail(fmt::format("facet {}: {} = ({}, {}, {}) is not finite", facet_, what, x, y,
-                                 z));
+          throw fail(
+              fmt::format("facet {}: {} = ({}, {}, {}) is not finite", facet_, what, x, y, z));
         }
         polygon.push_back(v);
       }
@@ -274,8 +276,8 @@ private:
       throw fail(fmt::format("facet {}: unexpected end of file: expected '{}'", facet_, word));
     }
     if (!iequals(token, word)) {
-      throw fail(fmt::format("facet {}: expected '{}', found '{}'", facet_, word,
-                             printable(token)));
+      throw fail(
+          fmt::format("facet {}: expected '{}', found '{}'", facet_, word, printable(token)));
     }
   }
 
@@ -310,8 +312,8 @@ FacetMesh parse_stl(std::string_view bytes, std::string_view name_for_errors, do
   }
   // The size rule decides first: a binary file's 80-byte header may well begin with "solid".
   if (bytes.size() >= binary_prefix_bytes &&
-      binary_prefix_bytes + binary_triangle_bytes * std::uint64_t{read_u32_le(
-                                                        bytes.data() + binary_count_offset)} ==
+      binary_prefix_bytes + binary_triangle_bytes *
+                                std::uint64_t{read_u32_le(bytes.data() + binary_count_offset)} ==
           bytes.size()) {
     return parse_binary(bytes, name_for_errors, scale_to_m);
   }
@@ -332,8 +334,11 @@ FacetMesh parse_stl(std::string_view bytes, std::string_view name_for_errors, do
   }
   if (bytes.size() < binary_prefix_bytes) {
     throw Error(fmt::format("{}: not an STL file: {} bytes are too few for a binary STL (at "
-                            "least {}) and it is not ASCII STL text starting with 'solid'",
-                            name_for_errors, bytes.size(), binary_prefix_bytes));
+                            "least {}) and it is not ASCII STL text ({})",
+                            name_for_errors, bytes.size(), binary_prefix_bytes,
+                            solid ? fmt::format("it holds a binary byte at offset {}",
+                                                bytes.size() - text.size() + binary_byte)
+                                  : std::string("it does not start with 'solid'")));
   }
   // Neither text nor a consistent binary file: report it as binary, the likelier intent.
   return parse_binary(bytes, name_for_errors, scale_to_m);
@@ -380,8 +385,8 @@ void write_stl_ascii(const FacetMesh& mesh, std::ostream& out, std::string_view 
     const std::span<const Vec3> v = mesh.vertices(f);
     const Vec3& n = mesh.normal(f);
     for (std::size_t k = 1; k + 1 < v.size(); ++k) {
-      fmt::format_to(std::back_inserter(buffer), "facet normal {} {} {}\n  outer loop\n", n.x,
-                     n.y, n.z);
+      fmt::format_to(std::back_inserter(buffer), "facet normal {} {} {}\n  outer loop\n", n.x, n.y,
+                     n.z);
       for (const Vec3& p : {v[0], v[k], v[k + 1]}) {
         fmt::format_to(std::back_inserter(buffer), "    vertex {} {} {}\n", p.x, p.y, p.z);
       }

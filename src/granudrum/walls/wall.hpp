@@ -11,9 +11,9 @@ namespace granudrum {
 
 struct Wall {
   std::string name;
-  FacetMesh mesh;      ///< in the body frame
+  FacetMesh mesh; ///< in the body frame
   RigidRotation motion;
-  FacetGrid grid;      ///< built by the simulation once the particle sizes are known
+  FacetGrid grid; ///< built by the simulation once the particle sizes are known
   double grid_margin = 0.0;
   /// Largest distance of the mesh from the rotation axis (m): bounds how far a wall point moves
   /// for a given rotation, which the neighbour rebuild criterion needs.

@@ -1,0 +1,59 @@
+// DrumRun: the dry drum of SPEC 5 end to end from a Config — sizing and filling the bed,
+// turning the drum for N rotations, sampling the time series, writing snapshots and summary.
+#pragma once
+
+#include "granudrum/io/bed_file.hpp"
+#include "granudrum/io/config.hpp"
+#include "granudrum/sim/drum_setup.hpp"
+
+#include <filesystem>
+#include <functional>
+#include <string>
+
+namespace granudrum {
+
+/// Engine parameters of a configuration (contact laws, dt, gravity, skin). dt = "auto" is
+/// resolved from the lightest particle of `particles`.
+SimulationParameters simulation_parameters(const Config& config, const ParticleStore& particles);
+
+/// The drum geometry of a configuration; the diameter comes from the config or, when the drum
+/// is sized from the fill level, from the particle volume.
+DrumGeometry drum_geometry(const Config& config, double solid_volume_m3);
+
+struct Progress {
+  std::string stage;       ///< "fill" or "run"
+  double done = 0.0;       ///< rotations done (run) or simulated time (fill)
+  double total = 0.0;
+  double rate_per_hour = 0.0; ///< simulated rotations per wall-clock hour (run)
+  double eta_s = 0.0;
+};
+using ProgressCallback = std::function<void(const Progress&)>;
+
+/// Samples the size distribution, sizes the drum, fills it and returns the settled bed.
+Bed make_bed(const Config& config, const ProgressCallback& progress = {});
+
+struct RunOptions {
+  std::filesystem::path outdir;
+  bool force = false;                 ///< overwrite an existing OUTDIR
+  std::filesystem::path tools_dir;    ///< where plot_drum.py lives; empty: no picture
+  ProgressCallback progress;
+  std::function<void(const std::string&)> log; ///< start-up report and notices
+};
+
+struct RunResult {
+  std::uint64_t steps = 0;
+  double simulated_rotations = 0.0;
+  double wall_seconds = 0.0;
+  double ns_per_particle_step = 0.0;
+  bool picture_written = false;
+};
+
+/// Turns the drum with the bed for config.run.rotations rotations, writing into OUTDIR:
+/// timeseries.csv, summary.json, config.toml (resolved), snapshots/ (VTK + CSV) and the picture.
+RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& options);
+
+/// Checks that every particle is inside the drum (with a tolerance of a radius); throws
+/// SimulationError naming the first particle outside, its id and position.
+void check_particles_inside(const ParticleStore& particles, const DrumGeometry& drum);
+
+} // namespace granudrum
