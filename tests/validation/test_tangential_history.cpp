@@ -80,9 +80,10 @@ struct Orbit {
   double rolling_spin() const { return omega_orbit * distance / (rb - 0.5 * overlap); }
 
   const ContactState& history() const {
+    static const ContactState none{};
     const auto slot = pair_slot(sim, a, b);
-    EXPECT_TRUE(slot.has_value());
-    return sim.pair_history()[*slot];
+    EXPECT_TRUE(slot.has_value()) << "the orbiting pair left the neighbour list";
+    return slot ? sim.pair_history()[*slot] : none;
   }
   // Overlap and unit normal (from B to A: A owns the pair, being larger) of the last force
   // evaluation, which happened at the current positions.
@@ -216,12 +217,14 @@ TEST(TangentialHistory, OffCentreCollisionErasesItsHistoryWhenItEnds) {
     }
   }
   ASSERT_TRUE(parted) << "the spheres never collided and parted";
-  EXPECT_GT(contact_steps, 50); // resolved: the contact lasts pi sqrt(m_eff / k_n) ~ 70 steps
+  EXPECT_GT(contact_steps, 50); // resolved: the contact lasts ~pi sqrt(m_eff / k_n) = 280 steps
   EXPECT_LE(max_ratio, 1.0 + 1e-12);
   EXPECT_GT(max_ratio, 0.5); // the test did load the spring
   // Still erased many steps later, while the pair lingers in the list or after it has left.
   sim.run(200);
-  if (const auto slot = pair_slot(sim, a, b)) EXPECT_FALSE(sim.pair_history()[*slot].active());
+  if (const auto slot = pair_slot(sim, a, b)) {
+    EXPECT_FALSE(sim.pair_history()[*slot].active());
+  }
 }
 
 TEST(TangentialHistory, WallContactThatEndsErasesItsHistory) {
