@@ -37,7 +37,7 @@ struct Orbit {
   static constexpr int steps_per_turn = 4000;
   static constexpr double distance = ra + rb - overlap;
   double omega_orbit = 2.0 * pi / (steps_per_turn * dt); // rad/s
-  ParticleId a = 0, b = 0;
+  ParticleId a = 0, b = 1; // ids given to add_with_id below
   Simulation sim;
 
   static Simulation make() {

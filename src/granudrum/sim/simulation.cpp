@@ -5,6 +5,7 @@
 #include "granudrum/core/error.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <fmt/format.h>
 
@@ -289,8 +290,15 @@ void Simulation::wall_forces(double spring_dt) {
   for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
     const std::uint32_t begin = wall_offsets_[i], end = wall_offsets_[i + 1];
     if (begin == end) continue;
-    // A face contact wins over edge and vertex contacts of the same wall; an edge shared by two
-    // facets is counted once (both report the same closest point).
+    // Each physical contact counts once: a face contact at the same point as one already taken
+    // (a sphere over the seam or the diagonal of coplanar facets) is dropped, and an edge or
+    // vertex contact is dropped when its point lies on a facet that already has a face contact
+    // (the edge that facet shares with its neighbour) or repeats a point already taken.
+    std::array<Vec3, 16> taken_points;
+    std::array<std::uint32_t, 16> taken_walls;
+    std::array<std::uint32_t, 16> face_slots;
+    std::size_t n_taken = 0, n_faces = 0;
+    const double tol2 = 1e-12 * r[i] * r[i];
     for (std::uint32_t pass = 0; pass < 2; ++pass) {
       for (std::uint32_t s = begin; s < end; ++s) {
         const WallSlot slot = wall_slots_[s];
@@ -299,16 +307,16 @@ void Simulation::wall_forces(double spring_dt) {
         const SurfacePoint sp = wall.mesh.closest_point(slot.facet, body);
         ContactState& h = wall_history_[s];
         const bool face = sp.feature == FacetFeature::Face;
-        if (pass == 0 && !face) continue;
-        if (pass == 1 && face) continue;
+        if ((pass == 0) != face) continue;
         bool accept = sp.distance < r[i];
+        for (std::size_t q = 0; q < n_taken && accept; ++q) {
+          if (taken_walls[q] == slot.wall && norm2(taken_points[q] - sp.point) <= tol2) accept = false;
+        }
         if (accept && !face) {
-          for (std::uint32_t q = begin; q < end && accept; ++q) {
-            if (q == s || wall_slots_[q].wall != slot.wall) continue;
-            const SurfacePoint other = wall.mesh.closest_point(wall_slots_[q].facet, body);
-            if (other.distance >= r[i]) continue;
-            if (other.feature == FacetFeature::Face) accept = false;
-            else if (q < s && norm2(other.point - sp.point) <= 1e-18 * r[i] * r[i]) accept = false;
+          for (std::size_t q = 0; q < n_faces && accept; ++q) {
+            const WallSlot other = wall_slots_[face_slots[q]];
+            if (other.wall != slot.wall) continue;
+            if (wall.mesh.closest_point(other.facet, sp.point).distance <= 1e-6 * r[i]) accept = false;
           }
         }
         if (!accept) {
@@ -318,6 +326,11 @@ void Simulation::wall_forces(double spring_dt) {
           }
           continue;
         }
+        if (n_taken < taken_points.size()) {
+          taken_walls[n_taken] = slot.wall;
+          taken_points[n_taken++] = sp.point;
+        }
+        if (face && n_faces < face_slots.size()) face_slots[n_faces++] = s;
         PairGeometry g;
         g.is_wall = true;
         g.normal = wall.motion.direction_to_world(sp.normal);
