@@ -8,6 +8,7 @@
 #include "granudrum/io/json_file.hpp"
 #include "granudrum/io/snapshot_csv.hpp"
 #include "granudrum/io/vtk_writer.hpp"
+#include "granudrum/liquid/wetting.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
 
 #include <algorithm>
@@ -43,6 +44,17 @@ SimulationParameters simulation_parameters(const Config& config, const ParticleS
   p.particle = contact_law(config.contact.particle);
   p.wall = contact_law(config.contact.wall);
   p.skin = config.run.skin_fraction * config.particles.d_min_m;
+  const LiquidConfig& lc = config.liquid;
+  p.liquid.enabled = config.granulation.enabled;
+  const double theta = lc.contact_angle_rad();
+  if (lc.capillary_law == CapillaryLaw::willett) {
+    p.liquid.capillary = WillettCapillary{lc.surface_tension_N_m, theta};
+  } else {
+    p.liquid.capillary = RichefeuCapillary{lc.surface_tension_N_m, theta};
+  }
+  p.liquid.lubrication = NormalLubrication{lc.viscosity_Pa_s, lc.asperity_m};
+  p.liquid.mode = lc.distribution == LiquidDistribution::local ? LiquidMode::Local : LiquidMode::Global;
+  p.liquid.coulomb_includes_capillary = lc.coulomb_includes_capillary;
   if (config.run.dt_s) {
     p.dt = *config.run.dt_s;
   } else {
@@ -60,6 +72,8 @@ SimulationParameters simulation_parameters(const Config& config, const ParticleS
 DrumGeometry drum_geometry(const Config& config, double solid_volume_m3) {
   DrumGeometry d;
   d.n_facets = static_cast<int>(config.drum.n_facets);
+  d.stl_file = config.drum.stl_file;
+  d.stl_scale_to_m = config.drum.stl_scale_to_m;
   if (config.drum.size_input == DrumSizeInput::diameter) {
     d.diameter_m = config.drum.diameter_m;
     d.length_m = config.drum.length_m > 0.0 ? config.drum.length_m : d.diameter_m;
@@ -167,12 +181,26 @@ RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& optio
   drum.diameter_m = bed.drum_diameter_m;
   drum.length_m = bed.drum_length_m;
   drum.n_facets = bed.drum_n_facets;
+  drum.stl_file = config.drum.stl_file;
+  drum.stl_scale_to_m = config.drum.stl_scale_to_m;
   drum.omega_rad_s = config.drum.rotation_input == RotationInput::omega
                          ? config.drum.omega_rad_s
                          : omega_from_froude(config.drum.froude, drum.diameter_m, config.drum.gravity_m_s2);
   const SimulationParameters params = simulation_parameters(config, bed.particles);
   Simulation sim(bed.particles, params);
   sim.add_wall(make_drum_wall(drum));
+  const GranulationConfig& gc = config.granulation;
+  bool wetted = false;
+  const auto wet_now = [&] {
+    const WettingResult w = wet_particles(sim.particles(), gc.n_granule, gc.n_wet, config.liquid.liquid_content,
+                                          config.run.seed);
+    sim.invalidate_lists();
+    wetted = true;
+    log(fmt::format("wetting: {} granule particles (probe radius {:.4g} m) and {} free wet particles, "
+                    "{:.4g} m^3 of liquid",
+                    w.granule.size(), w.probe_radius_m, w.free_wet.size(), w.total_liquid_m3));
+  };
+  if (gc.enabled && gc.wet_after_rotations <= 0.0) wet_now();
   const StabilityReport stability = sim.stability();
   log(stability.to_string());
   stability.require_stable();
@@ -194,7 +222,8 @@ RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& optio
                   params.dt, total_steps, config.run.rotations));
 
   CsvWriter series(options.outdir / "timeseries.csv",
-                   {"step", "t_s", "N_r", "kinetic_energy_J", "mean_speed_m_s", "beta_deg", "contacts", "wall_contacts"});
+                   {"step", "t_s", "N_r", "kinetic_energy_J", "mean_speed_m_s", "beta_deg", "contacts", "wall_contacts",
+                    "bridges", "liquid_total_m3"});
   PvdWriter particles_pvd(options.outdir / "particles.pvd");
   PvdWriter drum_pvd(options.outdir / "drum.pvd");
   int frame = 0;
@@ -210,9 +239,11 @@ RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& optio
   };
   const auto sample = [&] {
     const Sample s = measure(sim);
+    const LiquidBalance liquid = sim.liquid_balance();
     const double row[] = {static_cast<double>(sim.step_count()), sim.time(), rotations(drum.omega_rad_s, sim.time()),
                           s.kinetic, s.mean_speed, s.beta_deg, static_cast<double>(sim.pair_contacts()),
-                          static_cast<double>(sim.wall_contacts())};
+                          static_cast<double>(sim.wall_contacts()), static_cast<double>(liquid.bridges),
+                          liquid.total()};
     series.row(row);
     series.flush();
     return s;
@@ -229,6 +260,7 @@ RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& optio
   while (sim.step_count() < total_steps) {
     const std::uint64_t chunk = std::min(sample_every - sim.step_count() % sample_every, total_steps - sim.step_count());
     sim.run(chunk);
+    if (gc.enabled && !wetted && rotations(drum.omega_rad_s, sim.time()) >= gc.wet_after_rotations) wet_now();
     if (sim.step_count() % sample_every == 0 || sim.step_count() == total_steps) {
       check_particles_inside(sim.particles(), drum);
       const Sample s = sample();

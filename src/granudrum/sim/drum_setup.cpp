@@ -5,6 +5,7 @@
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/error.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
+#include "granudrum/walls/stl_reader.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -26,7 +27,8 @@ double rotations(double omega_rad_s, double time_s) { return std::abs(omega_rad_
 Wall make_drum_wall(const DrumGeometry& drum) {
   Wall w;
   w.name = "drum";
-  w.mesh = make_drum_mesh(drum.diameter_m, drum.length_m, drum.n_facets, true);
+  w.mesh = drum.stl_file.empty() ? make_drum_mesh(drum.diameter_m, drum.length_m, drum.n_facets, true)
+                                 : read_stl(drum.stl_file, drum.stl_scale_to_m);
   w.motion = RigidRotation({0.0, 0.0, 0.0}, {0.0, 0.0, 1.0}, drum.omega_rad_s);
   return w;
 }

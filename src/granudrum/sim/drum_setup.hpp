@@ -17,6 +17,10 @@ struct DrumGeometry {
   double length_m = 0.0;
   int n_facets = 96;
   double omega_rad_s = 0.0; ///< about +z (counter-clockwise seen from +z)
+  /// An STL mesh used instead of the faceted cylinder (lifters, baffles, other shapes); it turns
+  /// about the z axis like the drum. diameter_m and length_m still bound the insertion region.
+  std::string stl_file;
+  double stl_scale_to_m = 1.0;
 };
 
 /// omega = sqrt(2 g Fr / d_c), from Fr = omega^2 d_c / (2 g) (SPEC 5).
@@ -24,7 +28,8 @@ double omega_from_froude(double froude, double diameter_m, double gravity_m_s2);
 /// N_r = omega t / (2 pi).
 double rotations(double omega_rad_s, double time_s);
 
-/// The drum wall: axis along z from 0 to L through x = y = 0, end caps turning with it.
+/// The drum wall: axis along z from 0 to L through x = y = 0, end caps turning with it; or the
+/// STL mesh of drum.stl_file, turning about the same axis.
 Wall make_drum_wall(const DrumGeometry& drum);
 
 /// Diameter (m) of the drum that a bed of the given solid volume fills to s_f at the packing

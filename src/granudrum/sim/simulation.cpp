@@ -44,7 +44,46 @@ StabilityInputs Simulation::stability_inputs() const {
   in.particle = copy(params_.particle);
   in.wall = copy(params_.wall);
   in.has_walls = !walls_.empty();
+  const LiquidParameters& liq = params_.liquid;
+  if (liq.enabled) {
+    // The stiffest wet pair: two of the smallest wet particles, with half the liquid of one of
+    // them in the bridge (a lower bound of V_b in practice; the current minimum when bridges exist).
+    double r_min = 0.0, v_min = 0.0;
+    const auto wet = particles_.wet();
+    for (std::size_t i = 0; i < particles_.size(); ++i) {
+      if (!wet[i] || particles_.liquid_volume()[i] <= 0.0) continue;
+      if (r_min == 0.0 || particles_.radius()[i] < r_min) r_min = particles_.radius()[i];
+      if (v_min == 0.0 || particles_.liquid_volume()[i] < v_min) v_min = particles_.liquid_volume()[i];
+    }
+    double v_b = 0.5 * v_min;
+    for (const WetSlot& w : wet_slots_) {
+      if (pair_history_[w.slot].bridged()) v_b = std::min(v_b, pair_history_[w.slot].bridge_volume);
+    }
+    if (r_min > 0.0) {
+      in.lubrication_gamma_max = liq.lubrication.coefficient(0.0, r_min, r_min);
+      in.capillary_stiffness_max =
+          std::visit([&](const auto& law) { return law.stiffness(r_min, r_min, v_b); }, liq.capillary);
+    }
+  }
   return in;
+}
+
+double Simulation::wet_range() const {
+  if (!params_.liquid.enabled) return 0.0;
+  // Any bridge holds at most twice the largest particle liquid in both modes: in global mode
+  // the bridged particles number at most twice the bridges, in local mode V_b <= V_li + V_lj.
+  double v_max = 0.0, r_min = 0.0;
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    if (!particles_.wet()[i]) continue;
+    v_max = std::max(v_max, particles_.liquid_volume()[i]);
+    if (r_min == 0.0 || particles_.radius()[i] < r_min) r_min = particles_.radius()[i];
+  }
+  if (v_max <= 0.0) return 0.0;
+  return rupture_distance(params_.liquid.capillary, 2.0 * v_max, r_min, r_min);
+}
+
+LiquidBalance Simulation::liquid_balance() const {
+  return granudrum::liquid_balance(wet_slots_, pair_history_, particles_.wet(), particles_.liquid_volume());
 }
 
 double Simulation::wall_displacement_since_build() const {
@@ -117,6 +156,7 @@ void Simulation::rebuild_lists() {
 
   NeighborRange range;
   range.skin = params_.skin;
+  range.wet_range = wet_range();
   list_.build(particles_, range);
   pair_history_.assign(list_.size(), ContactState{});
 
@@ -139,6 +179,18 @@ void Simulation::rebuild_lists() {
         }
       }
     }
+  }
+  // The wet-wet slots, for the liquid bookkeeping.
+  wet_slots_.clear();
+  if (params_.liquid.enabled) {
+    const auto wet = particles_.wet();
+    for (std::size_t i = 0; i + 1 < new_offsets.size(); ++i) {
+      if (!wet[i]) continue;
+      for (std::uint32_t k = new_offsets[i]; k < new_offsets[i + 1]; ++k) {
+        if (wet[new_neighbors[k]]) wet_slots_.push_back({k, static_cast<std::uint32_t>(i), new_neighbors[k]});
+      }
+    }
+    liquid_dirty_ = true;
   }
   rebuild_wall_list();
   lists_valid_ = true;
@@ -204,7 +256,16 @@ void Simulation::compute_forces(double spring_dt) {
   dissipative_.clear();
   {
     auto scope = timers_.scope(Phase::PairForces);
-    pair_forces(spring_dt);
+    if (params_.liquid.enabled) {
+      std::visit([&](const auto& law) { pair_forces(spring_dt, &law); }, params_.liquid.capillary);
+    } else {
+      pair_forces<RichefeuCapillary>(spring_dt, nullptr);
+    }
+  }
+  if (liquid_dirty_) {
+    auto scope = timers_.scope(Phase::Liquid);
+    redistribute_liquid(params_.liquid.mode, wet_slots_, pair_history_, particles_.liquid_volume(), bridge_count_);
+    liquid_dirty_ = false;
   }
   {
     auto scope = timers_.scope(Phase::WallForces);
@@ -215,16 +276,20 @@ void Simulation::compute_forces(double spring_dt) {
   }
 }
 
-void Simulation::pair_forces(double spring_dt) {
+template <class Capillary>
+void Simulation::pair_forces(double spring_dt, const Capillary* capillary) {
   const auto x = particles_.position();
   const auto v = particles_.velocity();
   const auto w = particles_.angular_velocity();
   const auto r = particles_.radius();
+  const auto wet = particles_.wet();
   auto f = particles_.force();
   auto t = particles_.torque();
   const auto offsets = list_.offsets();
   const auto nbr = list_.neighbors();
   const ContactLaw& law = params_.particle;
+  const NormalLubrication& lub = params_.liquid.lubrication;
+  const bool coulomb_capillary = params_.liquid.coulomb_includes_capillary;
   std::size_t contacts = 0;
   for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
     for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
@@ -233,19 +298,54 @@ void Simulation::pair_forces(double spring_dt) {
       const Vec3 d = x[i] - x[j];
       const double dist2 = norm2(d);
       const double touch = r[i] + r[j];
-      if (dist2 >= touch * touch) {
-        if (h.touching()) {
-          h.tangential_spring = {};
-          h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact); // the contact ended
-        }
-        continue;
+      const bool touching = dist2 < touch * touch;
+      if (!touching && h.touching()) {
+        h.tangential_spring = {};
+        h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact); // the contact ended
       }
+      const bool wet_pair = capillary != nullptr && wet[i] != 0 && wet[j] != 0;
+      if (!touching && !(wet_pair && h.bridged())) continue;
+
       const double dist = std::sqrt(dist2);
       PairGeometry g;
       g.normal = dist > 0.0 ? d / dist : Vec3{0.0, 0.0, 1.0};
       g.gap = dist - touch; // delta_n = |r_i - r_j| - (R_i + R_j)
       g.radius_i = r[i];
       g.radius_j = r[j];
+      DissipativePair p;
+      p.i = static_cast<std::uint32_t>(i);
+      p.j = j;
+      p.normal = g.normal;
+
+      // Liquid bridge (wet-wet pairs only): forms at contact, breaks beyond d_rupt(V_b).
+      double capillary_force = 0.0; // f_c (N, negative = attraction)
+      if (wet_pair) {
+        if (touching && !h.bridged()) {
+          h.flags |= ContactState::has_bridge;
+          h.bridge_age = 0.0;
+          ++bridges_formed_;
+          liquid_dirty_ = true;
+        } else if (!touching && g.gap > capillary->rupture_distance(h.bridge_volume, r[i], r[j])) {
+          h.flags &= static_cast<std::uint8_t>(~ContactState::has_bridge);
+          h.bridge_volume = 0.0;
+          ++bridges_ruptured_;
+          liquid_dirty_ = true;
+          continue;
+        }
+        h.bridge_age += spring_dt;
+        // In contact the force does not depend on V_b, so a bridge formed this step needs none.
+        capillary_force = capillary->force(g.gap, r[i], r[j], h.bridge_volume);
+        p.gamma_lub = lub.viscosity > 0.0 ? lub.coefficient(g.gap, r[i], r[j]) : 0.0;
+      }
+
+      if (!touching) { // bridge beyond contact: capillary and lubrication only
+        f[i] += g.normal * capillary_force;
+        f[j] -= g.normal * capillary_force;
+        p.branch_i = r[i] + 0.5 * g.gap;
+        p.branch_j = r[j] + 0.5 * g.gap;
+        dissipative_.push_back(p);
+        continue;
+      }
       const double overlap = -g.gap;
       g.branch_i = r[i] - 0.5 * overlap; // contact point at the middle of the overlap
       g.branch_j = r[j] - 0.5 * overlap;
@@ -254,19 +354,17 @@ void Simulation::pair_forces(double spring_dt) {
       g.contact_velocity = v[i] + cross(w[i], ci) - v[j] - cross(w[j], cj);
       h.flags |= ContactState::in_contact;
       const double fn = law.normal.force(overlap); // f_n^e = k_n overlap
-      const Vec3 ft = law.tangential.spring_force(g, h.tangential_spring, fn, spring_dt);
-      const Vec3 fij = g.normal * fn + ft;
+      const double coulomb_extra = coulomb_capillary ? -capillary_force : 0.0;
+      const Vec3 ft = law.tangential.spring_force(g, h.tangential_spring, fn + coulomb_extra, spring_dt);
+      const Vec3 fij = g.normal * (fn + capillary_force) + ft; // (f_n + f_c) n_ij + f_t t_ij
       f[i] += fij;
       f[j] -= fij;
       t[i] += cross(ci, ft); // c_ij x (f_t t_ij)
       t[j] -= cross(cj, ft);
-      DissipativePair p;
-      p.i = static_cast<std::uint32_t>(i);
-      p.j = j;
-      p.normal = g.normal;
       p.branch_i = g.branch_i;
       p.branch_j = g.branch_j;
       p.elastic_normal = fn;
+      p.coulomb_extra = coulomb_extra;
       p.spring_force = ft;
       p.gamma_n = law.gamma_n;
       p.gamma_t = law.gamma_t;

@@ -6,6 +6,8 @@
 #include "granudrum/core/timer.hpp"
 #include "granudrum/integrate/dissipative_step.hpp"
 #include "granudrum/integrate/stability.hpp"
+#include "granudrum/liquid/bridge_liquid.hpp"
+#include "granudrum/liquid/liquid_model.hpp"
 #include "granudrum/models/linear_normal.hpp"
 #include "granudrum/models/linear_tangential.hpp"
 #include "granudrum/neighbor/verlet_list.hpp"
@@ -32,6 +34,7 @@ struct SimulationParameters {
   ContactLaw wall{};                  ///< particle-wall
   double skin = 1e-6;                 ///< m, neighbour-list skin
   DissipationScheme scheme = DissipationScheme::Exact;
+  LiquidParameters liquid{};          ///< liquid bridges between wet particles (SPEC 3)
 };
 
 struct Energies {
@@ -88,11 +91,20 @@ public:
   /// Computes the forces at the current positions without stepping (done before the first step).
   void prepare();
 
+  /// Liquid held in bridges and on unbridged wet particles (SPEC 3 conservation).
+  LiquidBalance liquid_balance() const;
+  std::span<const WetSlot> wet_slots() const { return wet_slots_; }
+  std::uint64_t bridges_formed() const { return bridges_formed_; }
+  std::uint64_t bridges_ruptured() const { return bridges_ruptured_; }
+  /// Largest gap at which the neighbour list keeps a wet-wet pair beyond contact (m).
+  double wet_range() const;
+
 private:
   void rebuild_lists();
   void rebuild_wall_list();
   void compute_forces(double spring_dt);
-  void pair_forces(double spring_dt);
+  template <class Capillary>
+  void pair_forces(double spring_dt, const Capillary* capillary);
   void wall_forces(double spring_dt);
   void kick(double half_dt);
   double wall_displacement_since_build() const;
@@ -112,6 +124,10 @@ private:
   std::vector<DissipativePair> dissipative_;
   std::vector<std::uint32_t> facet_candidates_;
   std::size_t pair_contacts_ = 0, wall_contacts_ = 0;
+  std::vector<WetSlot> wet_slots_;
+  std::vector<std::uint32_t> bridge_count_;
+  std::uint64_t bridges_formed_ = 0, bridges_ruptured_ = 0;
+  bool liquid_dirty_ = false;
   double time_ = 0.0;
   std::uint64_t step_ = 0;
   bool prepared_ = false;

@@ -1,0 +1,36 @@
+// Bridge volumes and liquid conservation (SPEC 3): each wet particle owns V_l = w V_g; the
+// liquid of the particles that hold bridges is shared among their bridges (global or local
+// mode), recomputed whenever a bridge forms or breaks, so that the liquid in bridges plus the
+// liquid on unbridged wet particles always equals the initial total.
+#pragma once
+
+#include "granudrum/contact/contact_state.hpp"
+#include "granudrum/liquid/liquid_model.hpp"
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace granudrum {
+
+/// A wet-wet slot of the neighbour list.
+struct WetSlot {
+  std::uint32_t slot = 0, i = 0, j = 0;
+};
+
+struct LiquidBalance {
+  double in_bridges = 0.0;   ///< m^3, sum of V_b
+  double on_particles = 0.0; ///< m^3, liquid of wet particles without a bridge
+  std::size_t bridges = 0;
+  double total() const { return in_bridges + on_particles; }
+};
+
+/// Recomputes V_b of every active bridge. `bridge_count` is scratch of the particles' size.
+void redistribute_liquid(LiquidMode mode, std::span<const WetSlot> wet_slots, std::span<ContactState> history,
+                         std::span<const double> liquid_volume, std::vector<std::uint32_t>& bridge_count);
+
+/// Where the liquid is now.
+LiquidBalance liquid_balance(std::span<const WetSlot> wet_slots, std::span<const ContactState> history,
+                             std::span<const std::uint8_t> wet, std::span<const double> liquid_volume);
+
+} // namespace granudrum
