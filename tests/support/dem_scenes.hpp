@@ -39,14 +39,20 @@ inline FacetMesh box_mesh(const Vec3& lo, const Vec3& hi) {
   FacetMesh mesh;
   const auto add = [&mesh](std::array<Vec3, 4> v) { mesh.add_polygon(v); };
   // floor (normal +y) and ceiling (normal -y)
-  add({Vec3{lo.x, lo.y, lo.z}, Vec3{lo.x, lo.y, hi.z}, Vec3{hi.x, lo.y, hi.z}, Vec3{hi.x, lo.y, lo.z}});
-  add({Vec3{lo.x, hi.y, lo.z}, Vec3{hi.x, hi.y, lo.z}, Vec3{hi.x, hi.y, hi.z}, Vec3{lo.x, hi.y, hi.z}});
+  add({Vec3{lo.x, lo.y, lo.z}, Vec3{lo.x, lo.y, hi.z}, Vec3{hi.x, lo.y, hi.z},
+       Vec3{hi.x, lo.y, lo.z}});
+  add({Vec3{lo.x, hi.y, lo.z}, Vec3{hi.x, hi.y, lo.z}, Vec3{hi.x, hi.y, hi.z},
+       Vec3{lo.x, hi.y, hi.z}});
   // x = lo.x (normal +x) and x = hi.x (normal -x)
-  add({Vec3{lo.x, lo.y, lo.z}, Vec3{lo.x, hi.y, lo.z}, Vec3{lo.x, hi.y, hi.z}, Vec3{lo.x, lo.y, hi.z}});
-  add({Vec3{hi.x, lo.y, lo.z}, Vec3{hi.x, lo.y, hi.z}, Vec3{hi.x, hi.y, hi.z}, Vec3{hi.x, hi.y, lo.z}});
+  add({Vec3{lo.x, lo.y, lo.z}, Vec3{lo.x, hi.y, lo.z}, Vec3{lo.x, hi.y, hi.z},
+       Vec3{lo.x, lo.y, hi.z}});
+  add({Vec3{hi.x, lo.y, lo.z}, Vec3{hi.x, lo.y, hi.z}, Vec3{hi.x, hi.y, hi.z},
+       Vec3{hi.x, hi.y, lo.z}});
   // z = lo.z (normal +z) and z = hi.z (normal -z)
-  add({Vec3{lo.x, lo.y, lo.z}, Vec3{hi.x, lo.y, lo.z}, Vec3{hi.x, hi.y, lo.z}, Vec3{lo.x, hi.y, lo.z}});
-  add({Vec3{lo.x, lo.y, hi.z}, Vec3{lo.x, hi.y, hi.z}, Vec3{hi.x, hi.y, hi.z}, Vec3{hi.x, lo.y, hi.z}});
+  add({Vec3{lo.x, lo.y, lo.z}, Vec3{hi.x, lo.y, lo.z}, Vec3{hi.x, hi.y, lo.z},
+       Vec3{lo.x, hi.y, lo.z}});
+  add({Vec3{lo.x, lo.y, hi.z}, Vec3{lo.x, hi.y, hi.z}, Vec3{hi.x, hi.y, hi.z},
+       Vec3{hi.x, lo.y, hi.z}});
   return mesh;
 }
 
@@ -65,12 +71,14 @@ inline std::optional<std::size_t> pair_slot(const Simulation& sim, ParticleId a,
   const ParticleStore& p = sim.particles();
   const VerletList& list = sim.neighbor_list();
   const std::size_t ia = p.index_of(a), ib = p.index_of(b);
-  if (ia >= p.size() || ib >= p.size() || list.rows() != p.size()) return std::nullopt;
+  if (ia >= p.size() || ib >= p.size() || list.rows() != p.size())
+    return std::nullopt;
   for (const auto& [owner, other] : {std::pair{ia, ib}, std::pair{ib, ia}}) {
     const auto offsets = list.offsets();
     const auto nbr = list.neighbors();
     for (std::uint32_t s = offsets[owner]; s < offsets[owner + 1]; ++s) {
-      if (nbr[s] == other) return s;
+      if (nbr[s] == other)
+        return s;
     }
   }
   return std::nullopt;
@@ -78,13 +86,15 @@ inline std::optional<std::size_t> pair_slot(const Simulation& sim, ParticleId a,
 
 /// The slot of the contact of particle `id` with facet `facet` of wall `wall` in
 /// Simulation::wall_history(), or nothing when that facet is not in the particle's wall list.
-inline std::optional<std::size_t> wall_slot(const Simulation& sim, ParticleId id, std::uint32_t wall,
-                                            std::uint32_t facet) {
+inline std::optional<std::size_t> wall_slot(const Simulation& sim, ParticleId id,
+                                            std::uint32_t wall, std::uint32_t facet) {
   const std::size_t i = sim.particles().index_of(id);
   const auto offsets = sim.wall_offsets();
-  if (i + 1 >= offsets.size()) return std::nullopt;
+  if (i + 1 >= offsets.size())
+    return std::nullopt;
   for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
-    if (sim.wall_slots()[s].wall == wall && sim.wall_slots()[s].facet == facet) return s;
+    if (sim.wall_slots()[s].wall == wall && sim.wall_slots()[s].facet == facet)
+      return s;
   }
   return std::nullopt;
 }

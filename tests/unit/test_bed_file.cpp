@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -221,6 +222,14 @@ TEST(BedFile, RefusesEveryFlippedByte) {
     for (const unsigned mask : {0x01u, 0x20u, 0x80u}) {
       std::string bad = good;
       bad[i] = static_cast<char>(static_cast<unsigned char>(bad[i]) ^ mask);
+      // Upper case hex digits in the checksum read as the same number: nothing is damaged.
+      const bool same_hex = i >= checksum_at + 9 && mask == 0x20u && std::isxdigit(static_cast<unsigned char>(good[i])) &&
+                            std::isalpha(static_cast<unsigned char>(good[i]));
+      if (same_hex) {
+        EXPECT_NO_THROW(parse_bed(bad, "bed.txt")) << "byte " << i;
+        continue;
+      }
+      SCOPED_TRACE(fmt::format("byte {} ('{}') ^ {:#x}", i, good[i], mask));
       const std::string message = error_of(bad);
       if (i + 1 < checksum_at) { // (the newline before 'checksum' hides the checksum line itself)
         EXPECT_NE(message.find("checksum mismatch"), std::string::npos) << "byte " << i << ": " << message;

@@ -44,8 +44,12 @@ ParticleStore random_system(const System& s, std::size_t n, std::uint64_t seed) 
   }
   const double side = std::cbrt(volume / s.solid_fraction);
   ParticleStore p;
-  for (double r : radii) p.add({rng.uniform(-0.5, 0.5) * side, rng.uniform(0.0, 1.0) * side, rng.uniform(0.3, 1.3) * side}, r, 2500.0);
-  for (auto& w : p.wet()) w = rng.uniform() < s.wet_fraction ? 1 : 0;
+  for (double r : radii)
+    p.add(
+        {rng.uniform(-0.5, 0.5) * side, rng.uniform(0.0, 1.0) * side, rng.uniform(0.3, 1.3) * side},
+        r, 2500.0);
+  for (auto& w : p.wet())
+    w = rng.uniform() < s.wet_fraction ? 1 : 0;
   return p;
 }
 
@@ -62,7 +66,8 @@ void expect_exact(const VerletList& list, const ParticleStore& p, const Neighbor
   std::size_t wrong_owner = 0;
   for (std::size_t i = 0; i < list.rows(); ++i) {
     for (std::uint32_t j : list.row(i)) {
-      if (!VerletList::owns(r[i], id[i], r[j], id[j])) ++wrong_owner;
+      if (!VerletList::owns(r[i], id[i], r[j], id[j]))
+        ++wrong_owner;
     }
   }
   EXPECT_EQ(wrong_owner, 0u);
@@ -72,7 +77,8 @@ void expect_exact(const VerletList& list, const ParticleStore& p, const Neighbor
 void jitter(ParticleStore& p, Rng& rng, double max_step) {
   for (Vec3& x : p.position()) {
     Vec3 d{rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)};
-    while (norm(d) > 1.0 || norm(d) < 1e-3) d = {rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)};
+    while (norm(d) > 1.0 || norm(d) < 1e-3)
+      d = {rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)};
     x += d / norm(d) * (max_step * rng.uniform());
   }
 }
@@ -80,7 +86,8 @@ void jitter(ParticleStore& p, Rng& rng, double max_step) {
 void random_permute(ParticleStore& p, Rng& rng) {
   std::vector<std::size_t> order(p.size());
   std::iota(order.begin(), order.end(), std::size_t{0});
-  for (std::size_t k = order.size(); k > 1; --k) std::swap(order[k - 1], order[rng.below(k)]);
+  for (std::size_t k = order.size(); k > 1; --k)
+    std::swap(order[k - 1], order[rng.below(k)]);
   p.permute(order);
 }
 
@@ -90,8 +97,8 @@ TEST_P(NeighborListExact, MatchesBruteForceBeforeAndAfterMovesAndReordering) {
   const System s = GetParam();
   ParticleStore p = random_system(s, 1500, 17);
   const std::vector<NeighborRange> ranges{
-      {0.2 * r_min, 0.0},       // dry list
-      {0.2 * r_min, 0.5 * r_min}, // wet pairs reach further
+      {0.2 * r_min, 0.0},          // dry list
+      {0.2 * r_min, 0.5 * r_min},  // wet pairs reach further
       {0.05 * r_min, 4.0 * r_min}, // wet range beyond the smallest diameter
   };
   // The cases are not vacuous: pairs exist, and wet pairs add some beyond the dry reach.
@@ -119,9 +126,9 @@ TEST_P(NeighborListExact, MatchesBruteForceBeforeAndAfterMovesAndReordering) {
 }
 
 INSTANTIATE_TEST_SUITE_P(SizeRatioAndDensity, NeighborListExact,
-                         ::testing::Values(System{1.0, 0.5, 0.3}, System{5.0, 0.55, 0.3}, System{5.0, 0.03, 0.3},
-                                           System{10.0, 0.55, 0.3}, System{10.0, 0.03, 0.3},
-                                           System{10.0, 0.3, 1.0}),
+                         ::testing::Values(System{1.0, 0.5, 0.3}, System{5.0, 0.55, 0.3},
+                                           System{5.0, 0.03, 0.3}, System{10.0, 0.55, 0.3},
+                                           System{10.0, 0.03, 0.3}, System{10.0, 0.3, 1.0}),
                          [](const ::testing::TestParamInfo<System>& param_info) {
                            const System& s = param_info.param;
                            return "ratio" + std::to_string(static_cast<int>(s.size_ratio)) +
@@ -144,7 +151,8 @@ TEST(NeighborList, ListBuiltBeforeSmallMovesStillHoldsEveryInteractingPair) {
   const auto interacting = brute_force_pairs(p, {0.0, range.wet_range});
   ASSERT_GT(interacting.size(), 100u);
   std::size_t missing = 0;
-  for (const auto& pr : interacting) missing += in_list.count(pr) == 0 ? 1 : 0;
+  for (const auto& pr : interacting)
+    missing += in_list.count(pr) == 0 ? 1 : 0;
   EXPECT_EQ(missing, 0u);
 }
 
@@ -163,13 +171,15 @@ TEST(NeighborList, DegenerateLayoutsAreExact) {
   // All centres on one line (a flat grid), and many spheres at the very same point.
   ParticleStore line;
   Rng rng(1);
-  for (int k = 0; k < 300; ++k) line.add({rng.uniform(0.0, 3e-3), 0.0, 0.0}, rng.uniform(r_min, 5.0 * r_min), 2500.0);
+  for (int k = 0; k < 300; ++k)
+    line.add({rng.uniform(0.0, 3e-3), 0.0, 0.0}, rng.uniform(r_min, 5.0 * r_min), 2500.0);
   const NeighborRange range{0.2 * r_min, 0.0};
   VerletList list;
   list.build(line, range);
   expect_exact(list, line, range);
   ParticleStore pile;
-  for (int k = 0; k < 40; ++k) pile.add({1e-3, 1e-3, 1e-3}, r_min * (1.0 + 0.1 * (k % 3)), 2500.0);
+  for (int k = 0; k < 40; ++k)
+    pile.add({1e-3, 1e-3, 1e-3}, r_min * (1.0 + 0.1 * (k % 3)), 2500.0);
   list.build(pile, range);
   expect_exact(list, pile, range);
   EXPECT_EQ(list.size(), 40u * 39u / 2u);
@@ -210,7 +220,8 @@ TEST(NeighborList, NeedsRebuildAtHalfTheSkin) {
   EXPECT_TRUE(list.needs_rebuild(x, 0.21 * skin));
   // Every particle moved by 0.4 skin: no rebuild (the criterion is the largest single move).
   std::vector<Vec3> y(p.position().begin(), p.position().end());
-  for (Vec3& yi : y) yi += Vec3{0.0, 0.0, 0.4 * skin};
+  for (Vec3& yi : y)
+    yi += Vec3{0.0, 0.0, 0.4 * skin};
   EXPECT_FALSE(list.needs_rebuild(y));
   // A store of another size (particles added or removed) always needs a rebuild.
   y.pop_back();

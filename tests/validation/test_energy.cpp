@@ -37,7 +37,9 @@ constexpr double W = 10e-3, H = 30e-3; // box [0, W] x [0, H] x [0, W]
 
 // dt with omega dt = `omega_dt` for the stiffest spring: two of the smallest spheres
 // (m_eff = m_min / 2) on k_n. The wall spring (m_eff = m_min) is softer.
-double step_for(double omega_dt) { return omega_dt / std::sqrt(kn / (0.5 * sphere_mass(r_min, rho))); }
+double step_for(double omega_dt) {
+  return omega_dt / std::sqrt(kn / (0.5 * sphere_mass(r_min, rho)));
+}
 
 SimulationParameters conservative(double dt, const Vec3& gravity) {
   SimulationParameters sp;
@@ -86,8 +88,9 @@ ParticleStore dropped_bed() {
   for (int j = 0; n < 200; ++j) {
     for (int i = 0; i < 4 && n < 200; ++i) {
       for (int k = 0; k < 4 && n < 200; ++k, ++n) {
-        const Vec3 x = Vec3{1.4e-3 + 1.1 * a * i, 2e-3 + a * j, 1.4e-3 + 1.1 * a * k} +
-                       Vec3{rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)} * (0.04 * r_max);
+        const Vec3 x =
+            Vec3{1.4e-3 + 1.1 * a * i, 2e-3 + a * j, 1.4e-3 + 1.1 * a * k} +
+            Vec3{rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)} * (0.04 * r_max);
         p.add(x, rng.uniform(r_min, r_max), rho);
       }
     }
@@ -100,7 +103,8 @@ ParticleStore dropped_bed() {
 // at any time once the bed is flying about; up to ~15 % sits in the springs.
 double drop_scale(const ParticleStore& p) {
   double e = 0.0;
-  for (std::size_t i = 0; i < p.size(); ++i) e += p.mass()[i] * g * (p.position()[i].y - p.radius()[i]);
+  for (std::size_t i = 0; i < p.size(); ++i)
+    e += p.mass()[i] * g * (p.position()[i].y - p.radius()[i]);
   return e;
 }
 
@@ -145,7 +149,8 @@ TEST(Energy, CompressedDensePackingKeepsItsEnergy) {
   const double side = 10e-3, grow = 1.12;
   std::vector<double> radii(250);
   double volume = 0.0;
-  for (double& r : radii) r = rng.uniform(r_min, r_max) / grow;
+  for (double& r : radii)
+    r = rng.uniform(r_min, r_max) / grow;
   std::sort(radii.begin(), radii.end(), [](double x, double y) { return x > y; });
   ParticleStore p;
   std::vector<Vec3> placed;
@@ -154,7 +159,8 @@ TEST(Energy, CompressedDensePackingKeepsItsEnergy) {
     for (int attempt = 0; attempt < 200000; ++attempt) {
       const Vec3 x{rng.uniform(R, side - R), rng.uniform(R, side - R), rng.uniform(R, side - R)};
       bool free = true;
-      for (std::size_t k = 0; k < placed.size() && free; ++k) free = norm(x - placed[k]) > r + radii[k];
+      for (std::size_t k = 0; k < placed.size() && free; ++k)
+        free = norm(x - placed[k]) > r + radii[k];
       if (free) {
         placed.push_back(x);
         p.add(x, R, rho);

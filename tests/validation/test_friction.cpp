@@ -27,8 +27,9 @@ struct Setup {
 
 // The well-resolved case: a 100 um sphere with the study's k_n = 100, k_t = 80 N/m and
 // gamma_n = gamma_t = 5e-5 N s/m. On a wall omega_n dt = 0.023 and omega_t dt = 0.04 (free
-// sphere); damping ratios 0.06 (normal) and 0.12 (tangential), so the contact rings down in
-// ~20 us, far shorter than the 0.5-5 ms of the motions measured.
+// sphere); damping ratios 0.06 (normal) and 0.12 (tangential; 0.065 with locked rotation), so
+// the contact rings down in 20-80 us (1 / (zeta omega)), short against the 0.5-5 ms of the
+// motions measured.
 constexpr Setup resolved{50e-6, 1e-7, 0.5};
 // The study's smallest sphere at the study's step: omega_n dt = 0.74, omega_t dt = 1.2,
 // gamma_n dt / m = 2.7 and gamma_t dt / m_t = 9.5: over-damped, stable only with the exact step.
@@ -40,7 +41,8 @@ Simulation sphere_on_plane(const Setup& s, double theta, bool locked_rotation) {
   const double m = sphere_mass(s.radius, rho);
   ParticleStore p;
   p.add({0.0, s.radius - m * g * std::cos(theta) / kn, 0.0}, s.radius, rho);
-  if (locked_rotation) p.inv_inertia()[0] = 0.0;
+  if (locked_rotation)
+    p.inv_inertia()[0] = 0.0;
   SimulationParameters sp;
   sp.dt = s.dt;
   sp.gravity = {g * std::sin(theta), -g * std::cos(theta), 0.0};
@@ -55,7 +57,9 @@ Simulation sphere_on_plane(const Setup& s, double theta, bool locked_rotation) {
   return sim;
 }
 
-std::uint64_t steps_for(double t, double dt) { return static_cast<std::uint64_t>(std::llround(t / dt)); }
+std::uint64_t steps_for(double t, double dt) {
+  return static_cast<std::uint64_t>(std::llround(t / dt));
+}
 
 // Slip speed of the contact point: v + omega x c with c = (0, -h, 0), h = R - overlap the
 // distance from the centre to the plane (the contact point lies on the wall, SPEC 2).
@@ -93,7 +97,9 @@ void launched_sphere_ends_rolling(const Setup& s, double v0) {
   EXPECT_LT(slip_speed(sim), 1e-3 * v_roll);
 }
 
-TEST(FrictionPlane, LaunchedSphereEndsRollingAtFiveSevenths) { launched_sphere_ends_rolling(resolved, 0.01); }
+TEST(FrictionPlane, LaunchedSphereEndsRollingAtFiveSevenths) {
+  launched_sphere_ends_rolling(resolved, 0.01);
+}
 
 TEST(FrictionPlane, LaunchedSphereEndsRollingAtFiveSeventhsLowFriction) {
   launched_sphere_ends_rolling({resolved.radius, resolved.dt, 0.2}, 0.01);
@@ -113,12 +119,12 @@ TEST(FrictionPlane, StudyOverDampedContactEndsRollingAtFiveSevenths) {
 // = 0) turns it into a block, which does stick below tan(theta) = mu. Both are tested.
 
 struct InclineMotion {
-  double acceleration;  // along the slope (+x), fitted from v(t1), v(t2)
-  double spin_rate;     // d omega_z / dt over the same window
-  double displacement;  // along x since the start, at t2
+  double acceleration;      // along the slope (+x), fitted from v(t1), v(t2)
+  double spin_rate;         // d omega_z / dt over the same window
+  double displacement;      // along x since the start, at t2
   double late_displacement; // along x between t1 and t2
-  double speed;         // |v| at t2
-  double slip;          // slip speed of the contact point at t2
+  double speed;             // |v| at t2
+  double slip;              // slip speed of the contact point at t2
   bool finite;
 };
 
@@ -206,7 +212,8 @@ TEST(FrictionIncline, FreeSphereSlidesAboveSevenHalvesMu) {
     const InclineMotion got = run_incline(resolved, theta, false, t1, t2);
     expect_slides(resolved, theta, got, 0.01);
     // Kinetic friction also spins it up at 5 mu g cos(theta) / (2 R).
-    const double alpha = 5.0 * resolved.mu * g * std::cos(theta * pi / 180.0) / (2.0 * resolved.radius);
+    const double alpha =
+        5.0 * resolved.mu * g * std::cos(theta * pi / 180.0) / (2.0 * resolved.radius);
     EXPECT_NEAR(-got.spin_rate, alpha, 0.01 * alpha);
     EXPECT_GT(got.slip, 0.1 * got.speed);
   }

@@ -14,15 +14,15 @@
 #include <cmath>
 #include <functional>
 #include <stdexcept>
-#include <vector>
 #include <string>
+#include <vector>
 
 namespace granudrum {
 namespace {
 
 struct Momenta {
-  Vec3 linear;   // sum m v (kg m/s)
-  Vec3 angular;  // sum r x m v + I omega about `origin` (kg m^2/s)
+  Vec3 linear;          // sum m v (kg m/s)
+  Vec3 angular;         // sum r x m v + I omega about `origin` (kg m^2/s)
   double linear_scale;  // sum |m v|: the size of the terms that cancel
   double angular_scale; // sum |r x m v| + |I omega|
 };
@@ -68,9 +68,11 @@ ParticleStore make_cluster(const Cluster& c, std::uint64_t seed) {
   std::vector<Vec3> placed;
   for (double r : radii) {
     for (int attempt = 0;; ++attempt) {
-      if (attempt > 100000) throw std::runtime_error("could not place the cluster");
+      if (attempt > 100000)
+        throw std::runtime_error("could not place the cluster");
       const Vec3 u{rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)};
-      if (norm(u) > 1.0) continue;
+      if (norm(u) > 1.0)
+        continue;
       const Vec3 x = centre + u * (ball - r);
       bool free = true;
       for (std::size_t k = 0; k < placed.size() && free; ++k) {
@@ -83,14 +85,16 @@ ParticleStore make_cluster(const Cluster& c, std::uint64_t seed) {
     }
   }
   ParticleStore p;
-  for (std::size_t k = 0; k < n; ++k) p.add(placed[k], radii[k], 3500.0);
+  for (std::size_t k = 0; k < n; ++k)
+    p.add(placed[k], radii[k], 3500.0);
   const Vec3 drift{0.3 * c.speed, -0.1 * c.speed, 0.2 * c.speed};
   const Vec3 turn{0.0, 0.0, 0.5 * c.speed / ball};
   for (std::size_t i = 0; i < p.size(); ++i) {
     const Vec3 rel = p.position()[i] - centre;
     p.velocity()[i] = drift + cross(turn, rel) - rel * (c.speed / ball) +
                       Vec3{rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)} * c.speed;
-    p.angular_velocity()[i] = Vec3{rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)} * (c.speed / p.radius()[i]);
+    p.angular_velocity()[i] = Vec3{rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)} *
+                              (c.speed / p.radius()[i]);
   }
   return p;
 }
@@ -136,7 +140,8 @@ void expect_conserved(const Cluster& c, std::uint64_t steps) {
   EXPECT_LT(worst_linear, 1e-13);
   EXPECT_LT(worst_angular, static_cast<double>(steps) * 1e-16);
   ::testing::Test::RecordProperty("worst_relative_linear", ::testing::PrintToString(worst_linear));
-  ::testing::Test::RecordProperty("worst_relative_angular", ::testing::PrintToString(worst_angular));
+  ::testing::Test::RecordProperty("worst_relative_angular",
+                                  ::testing::PrintToString(worst_angular));
   ::testing::Test::RecordProperty("contact_steps", ::testing::PrintToString(contact_steps));
   ::testing::Test::RecordProperty("max_contacts", ::testing::PrintToString(max_contacts));
 }
@@ -144,16 +149,19 @@ void expect_conserved(const Cluster& c, std::uint64_t steps) {
 TEST(Momentum, StudyLawOverDampedExactStepConservesBoth) {
   // The study's law on 10-50 um spheres at dt = 1e-7 s: gamma dt / m_eff up to 5.5 for the
   // smallest pairs (SPEC 4), where only the exact dissipative step is stable.
-  expect_conserved({5e-6, 25e-6, 0.2, 1e-7, DissipationScheme::Exact, 100.0, 80.0, 5e-5, 5e-5, 0.5}, 20000);
+  expect_conserved({5e-6, 25e-6, 0.2, 1e-7, DissipationScheme::Exact, 100.0, 80.0, 5e-5, 5e-5, 0.5},
+                   20000);
 }
 
 TEST(Momentum, ResolvedLawExplicitDashpotConservesBoth) {
   // 100-500 um spheres, well resolved (omega dt ~ 0.03): the explicit dashpot as well.
-  expect_conserved({50e-6, 250e-6, 0.2, 2e-7, DissipationScheme::Explicit, 100.0, 80.0, 5e-5, 5e-5, 0.5}, 20000);
+  expect_conserved(
+      {50e-6, 250e-6, 0.2, 2e-7, DissipationScheme::Explicit, 100.0, 80.0, 5e-5, 5e-5, 0.5}, 20000);
 }
 
 TEST(Momentum, ResolvedLawExactStepHighFrictionConservesBoth) {
-  expect_conserved({50e-6, 250e-6, 0.2, 2e-7, DissipationScheme::Exact, 100.0, 80.0, 5e-4, 5e-4, 0.9}, 20000);
+  expect_conserved(
+      {50e-6, 250e-6, 0.2, 2e-7, DissipationScheme::Exact, 100.0, 80.0, 5e-4, 5e-4, 0.9}, 20000);
 }
 
 } // namespace

@@ -37,7 +37,7 @@ struct Orbit {
   static constexpr int steps_per_turn = 4000;
   static constexpr double distance = ra + rb - overlap;
   double omega_orbit = 2.0 * pi / (steps_per_turn * dt); // rad/s
-  ParticleId a = 0, b = 1; // ids given to add_with_id below
+  ParticleId a = 0, b = 1;                               // ids given to add_with_id below
   Simulation sim;
 
   static Simulation make() {
@@ -110,12 +110,16 @@ TEST(TangentialHistory, SlidingOrbitKeepsTheSpringAtTheCoulombCap) {
     const double cap = mu * kn * o.current_overlap(); // mu f_n (N)
     const double ft = kt * norm(h.tangential_spring);
     max_ratio = std::max(max_ratio, ft / cap);
-    if (s > 10) min_ratio_after_start = std::min(min_ratio_after_start, ft / cap);
-    max_normal_part = std::max(max_normal_part, std::abs(dot(h.tangential_spring, o.current_normal())) /
-                                                    norm(h.tangential_spring));
+    if (s > 10)
+      min_ratio_after_start = std::min(min_ratio_after_start, ft / cap);
+    max_normal_part =
+        std::max(max_normal_part, std::abs(dot(h.tangential_spring, o.current_normal())) /
+                                      norm(h.tangential_spring));
     // A sees B's surface move along +t under it, so A's spring points along -t (it is the
     // displacement of A's contact point relative to B's).
-    if (s > 10) min_alignment = std::min(min_alignment, -dot(h.tangential_spring, o.tangent(phi)) / norm(h.tangential_spring));
+    if (s > 10)
+      min_alignment = std::min(min_alignment, -dot(h.tangential_spring, o.tangent(phi)) /
+                                                  norm(h.tangential_spring));
   }
   // The cap holds to round-off at every step of 20 turns and ~8000 rebuilds, and the spring
   // sits at the cap (it slides all the time): it neither grows nor decays.
@@ -146,7 +150,8 @@ TEST(TangentialHistory, RollingOrbitKeepsTheSpringLengthAndTurnsIt) {
     if (s % 1000 == 0) {
       // Reorder the store (the history must follow the pair by id) and force a rebuild.
       std::vector<std::size_t> order{1, 0};
-      if (rng.uniform() < 0.5) std::swap(order[0], order[1]);
+      if (rng.uniform() < 0.5)
+        std::swap(order[0], order[1]);
       o.sim.particles().permute(order);
       o.sim.invalidate_lists();
     }
@@ -200,10 +205,12 @@ TEST(TangentialHistory, OffCentreCollisionErasesItsHistoryWhenItEnds) {
   for (int s = 0; s < 20000 && !parted; ++s) {
     sim.step();
     const auto slot = pair_slot(sim, a, b);
-    if (!slot) continue;
+    if (!slot)
+      continue;
     const ContactState& h = sim.pair_history()[*slot];
     const auto x = sim.particles().position();
-    const double overlap = r + 0.9 * r - norm(x[sim.particles().index_of(a)] - x[sim.particles().index_of(b)]);
+    const double overlap =
+        r + 0.9 * r - norm(x[sim.particles().index_of(a)] - x[sim.particles().index_of(b)]);
     if (overlap > 0.0) {
       touched = true;
       ++contact_steps;

@@ -41,7 +41,8 @@ Load wall_load(std::vector<FacetMesh> meshes, const Vec3& x, RigidRotation motio
   sp.skin = 0.1 * R;
   sp.wall.normal.k_n = kn;
   Simulation sim(std::move(p), sp);
-  for (FacetMesh& m : meshes) sim.add_wall(make_wall(std::move(m), "wall", motion));
+  for (FacetMesh& m : meshes)
+    sim.add_wall(make_wall(std::move(m), "wall", motion));
   sim.prepare();
   return {sim.particles().force()[0], sim.particles().torque()[0], sim.wall_contacts()};
 }
@@ -82,7 +83,9 @@ TEST(WallContact, FaceEdgeAndCornerMatchTheExactDistance) {
   };
   const std::array<Case, 6> cases{{
       {"face, above", {0.3 * L, 0.9 * R, -0.2 * L}, {0.3 * L, 0.0, -0.2 * L}},
-      {"face, below (a lone facet is two-sided)", {0.1 * L, -0.8 * R, 0.4 * L}, {0.1 * L, 0.0, 0.4 * L}},
+      {"face, below (a lone facet is two-sided)",
+       {0.1 * L, -0.8 * R, 0.4 * L},
+       {0.1 * L, 0.0, 0.4 * L}},
       {"edge x = L", {L + 0.3 * R, 0.5 * R, 0.2 * L}, {L, 0.0, 0.2 * L}},
       {"edge z = -L, from below", {-0.6 * L, -0.45 * R, -L - 0.35 * R}, {-0.6 * L, 0.0, -L}},
       {"corner (L, 0, -L)", {L + 0.3 * R, 0.4 * R, -L - 0.2 * R}, {L, 0.0, -L}},
@@ -144,8 +147,10 @@ TEST(WallContact, SharedCornerOfFourCoplanarFacetsCountsOnce) {
   m.add_polygon(square_y(0.0, L, -L, 0.0));
   m.add_polygon(square_y(-L, 0.0, 0.0, L));
   m.add_polygon(square_y(0.0, L, 0.0, L));
-  for (const Vec3& centre : {Vec3{0.2 * R, 0.9 * R, -0.3 * R}, Vec3{0.0, 0.9 * R, 0.4 * R}, Vec3{0.0, 0.9 * R, 0.0}}) {
-    SCOPED_TRACE(::testing::Message() << "centre (" << centre.x << ", " << centre.y << ", " << centre.z << ")");
+  for (const Vec3& centre :
+       {Vec3{0.2 * R, 0.9 * R, -0.3 * R}, Vec3{0.0, 0.9 * R, 0.4 * R}, Vec3{0.0, 0.9 * R, 0.0}}) {
+    SCOPED_TRACE(::testing::Message()
+                 << "centre (" << centre.x << ", " << centre.y << ", " << centre.z << ")");
     const Load got = wall_load(m, centre);
     EXPECT_EQ(got.contacts, 1u);
     expect_force(got.force, expected_force(centre, {centre.x, 0.0, centre.z}));
@@ -168,13 +173,69 @@ TEST(WallContact, DiagonalOfATriangulatedSquareCountsOnce) {
   }
 }
 
+TEST(WallContact, CentreOfAFanTriangulatedCapCountsOnce) {
+  // A flat disc as an STL exporter writes an end cap: 12 triangles fanning out from the centre.
+  // A sphere resting on the cap's centre, or beside it, overlaps the plane once: one contact
+  // with k_n (R - h) along +y. (The triangles that share only the centre vertex with the one
+  // under the sphere have their closest points on their own radial edges, which lie inside the
+  // sphere but are no separate contact: the surface is one plane there.)
+  FacetMesh m;
+  const int n = 12;
+  for (int k = 0; k < n; ++k) {
+    const double a0 = 2.0 * pi * k / n, a1 = 2.0 * pi * (k + 1) / n;
+    // Counter-clockwise seen from +y: (x, z) = (cos, -sin) turns positively about +y.
+    const std::array<Vec3, 3> t{Vec3{0.0, 0.0, 0.0}, Vec3{L * std::cos(a0), 0.0, -L * std::sin(a0)},
+                                Vec3{L * std::cos(a1), 0.0, -L * std::sin(a1)}};
+    m.add_polygon(t);
+    ASSERT_GT(m.normal(static_cast<std::size_t>(k)).y, 0.0);
+  }
+  for (const Vec3& centre : {Vec3{0.0, 0.9 * R, 0.0}, Vec3{0.3 * R, 0.9 * R, 0.1 * R}}) {
+    SCOPED_TRACE(::testing::Message()
+                 << "centre (" << centre.x << ", " << centre.y << ", " << centre.z << ")");
+    const Load got = wall_load(m, centre);
+    EXPECT_EQ(got.contacts, 1u);
+    expect_force(got.force, expected_force(centre, {centre.x, 0.0, centre.z}));
+  }
+}
+
+TEST(WallContact, SphereRestingNearAVertexOfATriangulatedFloorFeelsOneContact) {
+  // A flat floor as an STL file gives it: squares of side 2 R, each split along the same
+  // diagonal, so that six triangles meet at every inner vertex. A sphere resting with the
+  // study's tiny relative overlap (1e-3 R; the overlap disc on the plane has radius
+  // sqrt(2 R 1e-3 R) = 0.045 R) with its foot 0.02 R from the vertex at the origin, in any
+  // direction, overlaps the plane once: one contact, k_n 1e-3 R along +y.
+  FacetMesh m;
+  const double h = 2.0 * R;
+  for (int i = -2; i < 2; ++i) {
+    for (int j = -2; j < 2; ++j) {
+      const double x0 = i * h, x1 = x0 + h, z0 = j * h, z1 = z0 + h;
+      const std::array<Vec3, 3> lower{Vec3{x0, 0.0, z0}, Vec3{x1, 0.0, z1}, Vec3{x1, 0.0, z0}};
+      const std::array<Vec3, 3> upper{Vec3{x0, 0.0, z0}, Vec3{x0, 0.0, z1}, Vec3{x1, 0.0, z1}};
+      m.add_polygon(lower);
+      m.add_polygon(upper);
+    }
+  }
+  for (std::size_t f = 0; f < m.size(); ++f)
+    ASSERT_GT(m.normal(f).y, 0.0);
+  for (int k = 0; k < 12; ++k) {
+    const double a = 2.0 * pi * (k + 0.25) / 12.0;
+    const Vec3 centre{0.02 * R * std::cos(a), R - 1e-3 * R, 0.02 * R * std::sin(a)};
+    SCOPED_TRACE(::testing::Message() << "foot at angle " << a * 180.0 / pi << " degrees");
+    const Load got = wall_load(m, centre);
+    EXPECT_EQ(got.contacts, 1u);
+    expect_force(got.force, expected_force(centre, {centre.x, 0.0, centre.z}));
+  }
+}
+
 TEST(WallContact, ConvexRidgeIsOneEdgeContactOrTheNearerFace) {
   // A roof: facets A (x >= 0) and B (x <= 0) sloping down by 20 degrees from the ridge x = y = 0.
   const double phi = 20.0 * pi / 180.0;
   const double c = std::cos(phi), s = std::sin(phi);
   FacetMesh m;
-  const std::array<Vec3, 4> a{Vec3{0.0, 0.0, -L}, Vec3{0.0, 0.0, L}, Vec3{L * c, -L * s, L}, Vec3{L * c, -L * s, -L}};
-  const std::array<Vec3, 4> b{Vec3{0.0, 0.0, -L}, Vec3{-L * c, -L * s, -L}, Vec3{-L * c, -L * s, L}, Vec3{0.0, 0.0, L}};
+  const std::array<Vec3, 4> a{Vec3{0.0, 0.0, -L}, Vec3{0.0, 0.0, L}, Vec3{L * c, -L * s, L},
+                              Vec3{L * c, -L * s, -L}};
+  const std::array<Vec3, 4> b{Vec3{0.0, 0.0, -L}, Vec3{-L * c, -L * s, -L}, Vec3{-L * c, -L * s, L},
+                              Vec3{0.0, 0.0, L}};
   m.add_polygon(a);
   m.add_polygon(b);
   ASSERT_GT(m.normal(0).y, 0.0);
@@ -204,13 +265,15 @@ TEST(WallContact, ConcaveCornerGivesBothFaceContacts) {
   // both faces, as it touches the drum's cylinder and end cap.
   FacetMesh m;
   m.add_polygon(square_y(0.0, L, -L, L));
-  const std::array<Vec3, 4> side{Vec3{0.0, 0.0, -L}, Vec3{0.0, L, -L}, Vec3{0.0, L, L}, Vec3{0.0, 0.0, L}};
+  const std::array<Vec3, 4> side{Vec3{0.0, 0.0, -L}, Vec3{0.0, L, -L}, Vec3{0.0, L, L},
+                                 Vec3{0.0, 0.0, L}};
   m.add_polygon(side);
   ASSERT_GT(m.normal(1).x, 0.0);
   const Vec3 centre{0.8 * R, 0.9 * R, 0.0};
   const Load got = wall_load(m, centre);
   EXPECT_EQ(got.contacts, 2u);
-  expect_force(got.force, expected_force(centre, {centre.x, 0.0, 0.0}) + expected_force(centre, {0.0, centre.y, 0.0}));
+  expect_force(got.force, expected_force(centre, {centre.x, 0.0, 0.0}) +
+                              expected_force(centre, {0.0, centre.y, 0.0}));
 }
 
 TEST(WallContact, EdgeOfAnotherFacetNextToAFaceContactIsFelt) {
@@ -221,7 +284,8 @@ TEST(WallContact, EdgeOfAnotherFacetNextToAFaceContactIsFelt) {
   FacetMesh m;
   m.add_polygon(square_y(-L, L, -L, L));
   // The step's riser (plane x = xs, normal -x, facing the sphere) and its top (y = hs, +y).
-  const std::array<Vec3, 4> riser{Vec3{xs, 0.0, -L}, Vec3{xs, 0.0, L}, Vec3{xs, hs, L}, Vec3{xs, hs, -L}};
+  const std::array<Vec3, 4> riser{Vec3{xs, 0.0, -L}, Vec3{xs, 0.0, L}, Vec3{xs, hs, L},
+                                  Vec3{xs, hs, -L}};
   m.add_polygon(riser);
   m.add_polygon(square_y(xs, L, -L, L, hs));
   ASSERT_LT(m.normal(1).x, 0.0);
@@ -247,7 +311,8 @@ TEST(WallContact, FacetsOfDifferentWallsAreSeparateContacts) {
   FacetMesh floor;
   floor.add_polygon(square_y(-L, L, -L, L));
   FacetMesh step;
-  const std::array<Vec3, 4> riser{Vec3{xs, 0.0, -L}, Vec3{xs, 0.0, L}, Vec3{xs, hs, L}, Vec3{xs, hs, -L}};
+  const std::array<Vec3, 4> riser{Vec3{xs, 0.0, -L}, Vec3{xs, 0.0, L}, Vec3{xs, hs, L},
+                                  Vec3{xs, hs, -L}};
   step.add_polygon(riser);
   std::vector<FacetMesh> meshes;
   meshes.push_back(std::move(floor));
@@ -255,13 +320,14 @@ TEST(WallContact, FacetsOfDifferentWallsAreSeparateContacts) {
   const Vec3 centre{xs - 0.7 * R, 0.95 * R, 0.0};
   const Load got = wall_load(std::move(meshes), centre);
   EXPECT_EQ(got.contacts, 2u);
-  expect_force(got.force, expected_force(centre, {centre.x, 0.0, 0.0}) + expected_force(centre, {xs, hs, 0.0}));
+  expect_force(got.force, expected_force(centre, {centre.x, 0.0, 0.0}) +
+                              expected_force(centre, {xs, hs, 0.0}));
 }
 
 // ---- moving walls ----------------------------------------------------------------------------
 
 // The study's contact law on a 100 um sphere: omega_n dt = 0.023, damping ratio 0.06 (normal)
-// and 0.12 (tangential), so the contact is well resolved and rings down in ~20 us.
+// and 0.12 (tangential), so the contact is well resolved and rings down in under 0.1 ms.
 constexpr double rs = 50e-6, rho = 3500.0, g = 9.81, mu = 0.5;
 
 SimulationParameters moving_wall_parameters(double dt) {
@@ -288,11 +354,13 @@ Drag drag_on_moving_floor(bool locked_rotation, double V, double t_mid, double t
   const double m = sphere_mass(rs, rho);
   ParticleStore p;
   p.add({0.0, rs - m * g / kn, 0.0}, rs, rho); // at its equilibrium overlap
-  if (locked_rotation) p.inv_inertia()[0] = 0.0;
+  if (locked_rotation)
+    p.inv_inertia()[0] = 0.0;
   Simulation sim(std::move(p), moving_wall_parameters(dt));
   FacetMesh floor;
   floor.add_polygon(square_y(-2e-3, 2e-3, -2e-3, 2e-3));
-  sim.add_wall(make_wall(std::move(floor), "belt", RigidRotation({0.0, 0.0, -Z}, {0.0, 1.0, 0.0}, omega)));
+  sim.add_wall(
+      make_wall(std::move(floor), "belt", RigidRotation({0.0, 0.0, -Z}, {0.0, 1.0, 0.0}, omega)));
   const auto n_mid = static_cast<std::uint64_t>(std::llround(t_mid / dt));
   const auto n_end = static_cast<std::uint64_t>(std::llround(t_end / dt));
   sim.run(n_mid);
@@ -359,10 +427,12 @@ TEST(Drum, LockedSphereSlipsWhereTheFacetSlopeReachesTheFrictionAngle) {
   Simulation sim(std::move(p), sp);
   const std::size_t w = sim.add_wall(make_wall(make_drum_mesh(D, length, n), "drum", motion));
   sim.prepare();
-  ASSERT_NEAR(sim.walls()[w].motion.direction_to_world(sim.walls()[w].mesh.normal(facet)).y, 1.0, 1e-12);
+  ASSERT_NEAR(sim.walls()[w].motion.direction_to_world(sim.walls()[w].mesh.normal(facet)).y, 1.0,
+              1e-12);
 
   const double ratio = omega * omega * r_c / g;
-  const double a_slip = testing::bisect([&](double a) { return std::sin(a) - mu * (std::cos(a) + ratio); }, 0.0, 1.0);
+  const double a_slip =
+      testing::bisect([&](double a) { return std::sin(a) - mu * (std::cos(a) + ratio); }, 0.0, 1.0);
   double a_found = -1.0;
   for (int s = 0; s < 400'000 && a_found < 0.0; ++s) {
     sim.step();

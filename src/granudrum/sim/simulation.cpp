@@ -390,11 +390,12 @@ void Simulation::wall_forces(double spring_dt) {
     if (begin == end) continue;
     // Each physical contact counts once: a face contact at the same point as one already taken
     // (a sphere over the seam or the diagonal of coplanar facets) is dropped, and an edge or
-    // vertex contact is dropped when its point lies on a facet that already has a face contact
-    // (the edge that facet shares with its neighbour) or repeats a point already taken.
+    // vertex contact is dropped when its point lies in the plane of a face contact of the same
+    // wall (the surface already touched there) or repeats a point already taken.
     std::array<Vec3, 16> taken_points;
     std::array<std::uint32_t, 16> taken_walls;
-    std::array<std::uint32_t, 16> face_slots;
+    std::array<std::uint32_t, 16> face_walls;
+    std::array<Vec3, 16> face_points, face_normals; // body frame, normal toward the particle
     std::size_t n_taken = 0, n_faces = 0;
     const double tol2 = 1e-12 * r[i] * r[i];
     for (std::uint32_t pass = 0; pass < 2; ++pass) {
@@ -411,10 +412,11 @@ void Simulation::wall_forces(double spring_dt) {
           if (taken_walls[q] == slot.wall && norm2(taken_points[q] - sp.point) <= tol2) accept = false;
         }
         if (accept && !face) {
+          // An edge or vertex that lies in (or behind) the plane of a face contact of the same
+          // wall is part of that surface: coplanar neighbours, fans, ridges next to the face.
           for (std::size_t q = 0; q < n_faces && accept; ++q) {
-            const WallSlot other = wall_slots_[face_slots[q]];
-            if (other.wall != slot.wall) continue;
-            if (wall.mesh.closest_point(other.facet, sp.point).distance <= 1e-6 * r[i]) accept = false;
+            if (face_walls[q] != slot.wall) continue;
+            if (dot(sp.point - face_points[q], face_normals[q]) <= 1e-6 * r[i]) accept = false;
           }
         }
         if (!accept) {
@@ -428,7 +430,11 @@ void Simulation::wall_forces(double spring_dt) {
           taken_walls[n_taken] = slot.wall;
           taken_points[n_taken++] = sp.point;
         }
-        if (face && n_faces < face_slots.size()) face_slots[n_faces++] = s;
+        if (face && n_faces < face_walls.size()) {
+          face_walls[n_faces] = slot.wall;
+          face_points[n_faces] = sp.point;
+          face_normals[n_faces++] = sp.normal;
+        }
         PairGeometry g;
         g.is_wall = true;
         g.normal = wall.motion.direction_to_world(sp.normal);

@@ -118,7 +118,7 @@ std::size_t FacetMesh::add_polygon(std::span<const Vec3> v) {
   const Vec3 normal = area2 / area2_norm;
   const Box box = box_of(v);
   facets_.push_back({static_cast<std::uint32_t>(vertices_.size()), static_cast<std::uint32_t>(n),
-                     normal, 0.5 * area2_norm, box});
+                     normal, 0.5 * area2_norm, box, Vec3{}, 0.0});
   for (std::size_t k = 0; k < n; ++k) {
     const Vec3 e = v[next_index(k, n)] - v[k];
     const double length = norm(e);
@@ -128,6 +128,18 @@ std::size_t FacetMesh::add_polygon(std::span<const Vec3> v) {
     const Vec3 inward = cross(normal, direction);
     vertices_.push_back(v[k]);
     edges_.push_back({direction, inward / norm(inward), length});
+  }
+  {
+    // The inscribed disc about the centroid: its radius is the distance to the nearest edge line,
+    // shrunk slightly so that round-off never calls a point outside the polygon a face point.
+    Facet& f = facets_.back();
+    f.centre = centroid(facets_.size() - 1);
+    double r = std::numeric_limits<double>::infinity();
+    for (std::size_t k = 0; k < n; ++k) {
+      r = std::min(r, dot(f.centre - vertices_[f.first + k], edges_[f.first + k].inward));
+    }
+    r *= 1.0 - 1e-9;
+    f.inner_radius2 = r > 0.0 ? r * r : 0.0;
   }
   bounds_.lo = {std::min(bounds_.lo.x, box.lo.x), std::min(bounds_.lo.y, box.lo.y),
                 std::min(bounds_.lo.z, box.lo.z)};
@@ -171,6 +183,9 @@ SurfacePoint FacetMesh::closest_point(std::size_t facet, const Vec3& p) const {
   const std::uint32_t n = f.count;
   const double height = dot(p - v[0], f.normal);
   const Vec3 side_normal = height >= 0.0 ? f.normal : -f.normal;
+  if (norm2(p - f.centre) - height * height <= f.inner_radius2) {
+    return {p - height * f.normal, side_normal, std::abs(height), FacetFeature::Face};
+  }
 
   // If p lies inside every edge's half-plane its projection is inside the polygon. Otherwise, by
   // convexity, the closest point lies on an edge whose half-plane excludes p, so only those edges

@@ -82,6 +82,10 @@ private:
     Vec3 normal;
     double area;
     Box bounds;
+    /// A point of the facet and the radius of a disc about it inside the polygon: a query whose
+    /// projection falls in that disc is a face contact without testing the edges (big end caps).
+    Vec3 centre;
+    double inner_radius2;
   };
   /// Edge k of a facet runs from vertex k to vertex k+1 (wrapping); aligned with vertices_.
   struct Edge {
