@@ -86,6 +86,20 @@ LiquidBalance Simulation::liquid_balance() const {
   return granudrum::liquid_balance(wet_slots_, pair_history_, particles_.wet(), particles_.liquid_volume());
 }
 
+namespace {
+// Largest distance of a wall's vertices from its rotation axis (the line, not the point).
+double reach_from_axis(const Wall& w) {
+  double d2 = 0.0;
+  for (std::size_t f = 0; f < w.mesh.size(); ++f) {
+    for (const Vec3& v : w.mesh.vertices(f)) {
+      const Vec3 rel = v - w.motion.axis_point();
+      d2 = std::max(d2, norm2(rel - w.motion.axis_direction() * dot(rel, w.motion.axis_direction())));
+    }
+  }
+  return std::sqrt(d2);
+}
+} // namespace
+
 double Simulation::wall_displacement_since_build() const {
   double d = 0.0;
   for (const Wall& w : walls_) d = std::max(d, std::abs(w.motion.omega()) * (time_ - wall_build_time_) * w.reach_from_axis);
@@ -153,6 +167,7 @@ void Simulation::rebuild_lists() {
   old_neighbors_.assign(list_.neighbors().begin(), list_.neighbors().end());
   old_ids_.assign(list_.ids_at_build().begin(), list_.ids_at_build().end());
   old_pair_history_.swap(pair_history_);
+  if (params_.sort_every_rebuilds > 0 && list_.builds() % params_.sort_every_rebuilds == 0) sort_particles();
 
   NeighborRange range;
   range.skin = params_.skin;
@@ -196,6 +211,34 @@ void Simulation::rebuild_lists() {
   lists_valid_ = true;
 }
 
+void Simulation::sort_particles() {
+  // Storage order along the cells of a grid a few particles wide, so that neighbours in space
+  // are neighbours in memory: the pair, wall and dissipative loops then stream through caches.
+  const auto x = particles_.position();
+  const std::size_t n = particles_.size();
+  if (n < 2) return;
+  Vec3 lo = x[0], hi = x[0];
+  for (const Vec3& p : x) {
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  }
+  const double cell = std::max(4.0 * particles_.min_radius(), 1e-300);
+  const auto count = [&](double extent) { return static_cast<std::uint64_t>(extent / cell) + 1; };
+  const std::uint64_t nx = count(hi.x - lo.x), ny = count(hi.y - lo.y);
+  std::vector<std::pair<std::uint64_t, std::size_t>> keys(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto ix = static_cast<std::uint64_t>((x[i].x - lo.x) / cell);
+    const auto iy = static_cast<std::uint64_t>((x[i].y - lo.y) / cell);
+    const auto iz = static_cast<std::uint64_t>((x[i].z - lo.z) / cell);
+    keys[i] = {(iz * ny + iy) * nx + ix, i};
+  }
+  std::sort(keys.begin(), keys.end());
+  std::vector<std::size_t> order(n);
+  for (std::size_t k = 0; k < n; ++k) order[k] = keys[k].second;
+  particles_.permute(order);
+  ++sorts_;
+}
+
 void Simulation::rebuild_wall_list() {
   const std::size_t n = particles_.size();
   std::vector<std::uint32_t> old_offsets = std::move(wall_offsets_);
@@ -211,7 +254,7 @@ void Simulation::rebuild_wall_list() {
       // Grid cells a few particle sizes wide; the margin covers the largest search radius.
       w.grid_margin = 2.0 * reach_max;
       w.grid.build(w.mesh, std::max(4.0 * reach_max, 2.0 * particles_.min_radius()), w.grid_margin);
-      w.reach_from_axis = w.mesh.max_distance_from(w.motion.axis_point());
+      w.reach_from_axis = reach_from_axis(w);
     }
   }
   for (std::size_t i = 0; i < n; ++i) {
@@ -228,6 +271,7 @@ void Simulation::rebuild_wall_list() {
     wall_offsets_[i + 1] = static_cast<std::uint32_t>(wall_slots_.size());
   }
   wall_history_.assign(wall_slots_.size(), ContactState{});
+  wall_points_.resize(wall_slots_.size());
   // Remap the wall history by particle id and (wall, facet).
   for (std::size_t o = 0; o + 1 < old_offsets.size(); ++o) {
     const std::size_t i = o < old_ids_.size() ? particles_.index_of(old_ids_[o]) : n;
@@ -385,6 +429,9 @@ void Simulation::wall_forces(double spring_dt) {
   auto t = particles_.torque();
   const ContactLaw& law = params_.wall;
   std::size_t contacts = 0;
+  // Per-particle scratch of the de-duplication below (body frame, normal toward the particle).
+  std::array<Vec3, 16> taken_points, face_points, face_normals;
+  std::array<std::uint32_t, 16> taken_walls, face_walls;
   for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
     const std::uint32_t begin = wall_offsets_[i], end = wall_offsets_[i + 1];
     if (begin == end) continue;
@@ -392,18 +439,39 @@ void Simulation::wall_forces(double spring_dt) {
     // (a sphere over the seam or the diagonal of coplanar facets) is dropped, and an edge or
     // vertex contact is dropped when its point lies in the plane of a face contact of the same
     // wall (the surface already touched there) or repeats a point already taken.
-    std::array<Vec3, 16> taken_points;
-    std::array<std::uint32_t, 16> taken_walls;
-    std::array<std::uint32_t, 16> face_walls;
-    std::array<Vec3, 16> face_points, face_normals; // body frame, normal toward the particle
     std::size_t n_taken = 0, n_faces = 0;
     const double tol2 = 1e-12 * r[i] * r[i];
+    // One closest-point query per slot (rows are grouped by wall, so the body-frame position is
+    // computed once per wall); then faces first, edges and vertices second.
+    bool any_touch = false;
+    {
+      std::uint32_t body_wall = ~0u;
+      Vec3 body{};
+      for (std::uint32_t s = begin; s < end; ++s) {
+        const WallSlot slot = wall_slots_[s];
+        if (slot.wall != body_wall) {
+          body_wall = slot.wall;
+          body = walls_[slot.wall].motion.to_body(x[i]);
+        }
+        wall_points_[s] = walls_[slot.wall].mesh.closest_point(slot.facet, body);
+        any_touch = any_touch || wall_points_[s].distance < r[i];
+      }
+    }
+    if (!any_touch) {
+      for (std::uint32_t s = begin; s < end; ++s) {
+        ContactState& h = wall_history_[s];
+        if (h.touching()) {
+          h.tangential_spring = {};
+          h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact);
+        }
+      }
+      continue;
+    }
     for (std::uint32_t pass = 0; pass < 2; ++pass) {
       for (std::uint32_t s = begin; s < end; ++s) {
         const WallSlot slot = wall_slots_[s];
         const Wall& wall = walls_[slot.wall];
-        const Vec3 body = wall.motion.to_body(x[i]);
-        const SurfacePoint sp = wall.mesh.closest_point(slot.facet, body);
+        const SurfacePoint& sp = wall_points_[s];
         ContactState& h = wall_history_[s];
         const bool face = sp.feature == FacetFeature::Face;
         if ((pass == 0) != face) continue;

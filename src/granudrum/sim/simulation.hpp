@@ -35,6 +35,9 @@ struct SimulationParameters {
   double skin = 1e-6;                 ///< m, neighbour-list skin
   DissipationScheme scheme = DissipationScheme::Exact;
   LiquidParameters liquid{};          ///< liquid bridges between wet particles (SPEC 3)
+  /// Re-sort the particle storage spatially every this many neighbour rebuilds (0 = never).
+  /// Ids are stable, so only storage indices change (ParticleStore::index_of).
+  unsigned sort_every_rebuilds = 20;
 };
 
 struct Energies {
@@ -102,6 +105,7 @@ public:
 private:
   void rebuild_lists();
   void rebuild_wall_list();
+  void sort_particles();
   void compute_forces(double spring_dt);
   template <class Capillary>
   void pair_forces(double spring_dt, const Capillary* capillary);
@@ -119,6 +123,7 @@ private:
   std::vector<std::uint32_t> wall_offsets_;
   std::vector<WallSlot> wall_slots_;
   std::vector<ContactState> wall_history_;
+  std::vector<SurfacePoint> wall_points_; ///< scratch: closest point of each wall slot this step
   std::vector<Vec3> wall_body_positions_at_build_;
   double wall_build_time_ = 0.0;
   std::vector<DissipativePair> dissipative_;
@@ -127,6 +132,7 @@ private:
   std::vector<WetSlot> wet_slots_;
   std::vector<std::uint32_t> bridge_count_;
   std::uint64_t bridges_formed_ = 0, bridges_ruptured_ = 0;
+  std::uint64_t sorts_ = 0;
   bool liquid_dirty_ = false;
   double time_ = 0.0;
   std::uint64_t step_ = 0;
