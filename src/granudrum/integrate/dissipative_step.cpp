@@ -47,6 +47,16 @@ PairKinematics kinematics(const DissipativePair& p, const DissipativeState& s) {
 
 } // namespace
 
+void dashpot_factors(double gamma_n, double gamma_t, double inv_m, double inv_rot, double dt, double& decay_n,
+                     double& psi_n, double& decay_t, double& psi_t) {
+  const double z_n = gamma_n * dt * inv_m;             // gamma dt / m_eff
+  const double z_t = gamma_t * dt * (inv_m + inv_rot); // gamma dt / m_t
+  decay_n = std::exp(-z_n);
+  psi_n = dissipative_psi(z_n);
+  decay_t = std::exp(-z_t);
+  psi_t = dissipative_psi(z_t);
+}
+
 void apply_dissipation(std::span<const DissipativePair> pairs, const DissipativeState& s, double dt) {
   for (const DissipativePair& p : pairs) {
     const bool wall = p.j == DissipativePair::wall_partner;
@@ -61,10 +71,15 @@ void apply_dissipation(std::span<const DissipativePair> pairs, const Dissipative
     const double gamma_normal = p.gamma_n + p.gamma_lub;
     if (gamma_normal > 0.0) {
       const double m_eff = 1.0 / inv_m;
-      const double z = gamma_normal * dt / m_eff; // gamma dt / m_eff
-      const double u = dot(k.vel_rel, n);         // separation rate
+      const double u = dot(k.vel_rel, n); // separation rate
       const double a = dot(k.acc_rel, n);
-      const double u_new = u * std::exp(-z) + a * dt * dissipative_psi(z);
+      double decay = p.decay_n, psi = p.psi_n;
+      if (!p.has_factors || p.gamma_lub > 0.0) {
+        const double z = gamma_normal * dt / m_eff; // gamma dt / m_eff
+        decay = std::exp(-z);
+        psi = dissipative_psi(z);
+      }
+      const double u_new = u * decay + a * dt * psi;
       const double total = m_eff * (u_new - u);
       double contact_part = total * (p.gamma_n / gamma_normal);
       // The contact force (spring + dashpot) never pulls the pair together (SPEC 2).
@@ -84,8 +99,13 @@ void apply_dissipation(std::span<const DissipativePair> pairs, const Dissipative
         const Vec3 w = k.point_rel - n * dot(k.point_rel, n);
         const Vec3 a_t = k.point_acc - n * dot(k.point_acc, n);
         const double m_t = 1.0 / (inv_m + inv_rot); // tangential effective mass (translation + spin)
-        const double z = p.gamma_t * dt / m_t;
-        const Vec3 w_new = w * std::exp(-z) + a_t * (dt * dissipative_psi(z));
+        double decay = p.decay_t, psi = p.psi_t;
+        if (!p.has_factors) {
+          const double z = p.gamma_t * dt / m_t;
+          decay = std::exp(-z);
+          psi = dissipative_psi(z);
+        }
+        const Vec3 w_new = w * decay + a_t * (dt * psi);
         impulse = (w_new - w) * m_t;
       }
       const Vec3 spring_impulse = p.spring_force * dt;

@@ -32,6 +32,10 @@ struct DissipativePair {
   double gamma_lub = 0.0;        ///< lubrication coefficient 3/2 pi R^2 eta / (gap + d0) (N s/m)
   double gamma_t = 0.0;          ///< tangential dashpot (N s/m), 0 when not touching
   double mu = 0.0;               ///< Coulomb coefficient
+  /// Precomputed e^-z and psi(z) of the contact dashpots (valid when has_factors; the normal
+  /// ones only when gamma_lub == 0, since lubrication changes with the gap).
+  double decay_n = 0.0, psi_n = 0.0, decay_t = 0.0, psi_t = 0.0;
+  bool has_factors = false;
   Vec3 wall_velocity{};          ///< velocity of the wall at the contact point (m/s)
   Vec3 wall_acceleration{};      ///< acceleration of the wall at the contact point (m/s^2)
 };
@@ -53,6 +57,11 @@ inline double dissipative_psi(double z) {
   const double em1 = std::expm1(-z); // e^-z - 1, accurate for small z
   return -em1 / z - 1.0 - 0.5 * em1;
 }
+
+/// e^-z and psi(z) of the contact dashpots of a pair with inverse masses inv_m (sum) and
+/// inverse tangential inertia inv_rot (sum of |c|^2 / I), for caching in the pair history.
+void dashpot_factors(double gamma_n, double gamma_t, double inv_m, double inv_rot, double dt, double& decay_n,
+                     double& psi_n, double& decay_t, double& psi_t);
 
 /// Applies the dissipative impulses of all pairs, in order, to the velocities (exact scheme).
 void apply_dissipation(std::span<const DissipativePair> pairs, const DissipativeState& state, double dt);

@@ -31,6 +31,10 @@ void Simulation::set_dt(double dt) {
   if (!(dt > 0.0)) throw Error(fmt::format("time step dt = {} s must be positive", dt));
   params_.dt = dt;
   stability().require_stable();
+  // The cached dashpot factors depend on dt.
+  for (auto* table : {&pair_history_, &wall_history_}) {
+    for (ContactState& h : *table) h.flags &= static_cast<std::uint8_t>(~ContactState::has_factors);
+  }
 }
 
 StabilityInputs Simulation::stability_inputs() const {
@@ -327,6 +331,8 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary) {
   const auto w = particles_.angular_velocity();
   const auto r = particles_.radius();
   const auto wet = particles_.wet();
+  const auto im = particles_.inv_mass();
+  const auto ii = particles_.inv_inertia();
   auto f = particles_.force();
   auto t = particles_.torque();
   const auto offsets = list_.offsets();
@@ -413,6 +419,17 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary) {
       p.gamma_n = law.gamma_n;
       p.gamma_t = law.gamma_t;
       p.mu = law.tangential.mu;
+      if (!(h.flags & ContactState::has_factors)) {
+        // Branch lengths at zero overlap: the tangential inertia changes by O(overlap/R) only.
+        dashpot_factors(law.gamma_n, law.gamma_t, im[i] + im[j], r[i] * r[i] * ii[i] + r[j] * r[j] * ii[j],
+                        params_.dt, h.decay_n, h.psi_n, h.decay_t, h.psi_t);
+        h.flags |= ContactState::has_factors;
+      }
+      p.decay_n = h.decay_n;
+      p.psi_n = h.psi_n;
+      p.decay_t = h.decay_t;
+      p.psi_t = h.psi_t;
+      p.has_factors = true;
       dissipative_.push_back(p);
       ++contacts;
     }
@@ -527,6 +544,17 @@ void Simulation::wall_forces(double spring_dt) {
         p.gamma_n = law.gamma_n;
         p.gamma_t = law.gamma_t;
         p.mu = law.tangential.mu;
+        if (!(h.flags & ContactState::has_factors)) {
+          dashpot_factors(law.gamma_n, law.gamma_t, particles_.inv_mass()[i],
+                          r[i] * r[i] * particles_.inv_inertia()[i], params_.dt, h.decay_n, h.psi_n, h.decay_t,
+                          h.psi_t);
+          h.flags |= ContactState::has_factors;
+        }
+        p.decay_n = h.decay_n;
+        p.psi_n = h.psi_n;
+        p.decay_t = h.decay_t;
+        p.psi_t = h.psi_t;
+        p.has_factors = true;
         p.wall_velocity = wall_v;
         p.wall_acceleration = wall.motion.acceleration_at(point);
         dissipative_.push_back(p);

@@ -1,0 +1,62 @@
+// Kinetic model of granule growth (SPEC 7): the model curves N_g, N_g+, N_g- against the number
+// of drum rotations, and its least-squares fit for k+ and k- with N_w and N_g0 known.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+namespace granudrum {
+
+/// The measured series of one run, one entry per sample, all four vectors of the same length.
+struct KineticData {
+  std::vector<double> rotations;    ///< N_r, number of drum rotations at the sample (>= 0)
+  std::vector<double> granule_size; ///< N_g, wet particles in the granule
+  std::vector<double> accreted;     ///< N_g+, cumulative free wet particles that joined
+  std::vector<double> eroded;       ///< N_g-, cumulative members that left
+  double n_wet = 0.0;               ///< N_w, all wet particles (granule included), > 0
+  double n_granule0 = 0.0;          ///< N_g0, initial granule size, 0 <= N_g0 <= N_w
+};
+
+/// Result of fit_kinetic_model. Every number is finite: a fit that cannot be made (or whose
+/// parameters the data do not determine) has converged = false, a message saying why, and the
+/// best values it found (zeros where there are none); standard errors that do not exist are 0.
+struct KineticFit {
+  double k_plus = 0.0;      ///< accretion rate k+ (particles per rotation), > 0
+  double k_minus = 0.0;     ///< erosion rate k- (particles per rotation), >= 0
+  double k_plus_err = 0.0;  ///< standard error of k+
+  double k_minus_err = 0.0; ///< standard error of k-
+  double r2_size = 0.0;     ///< coefficient of determination of N_g
+  double r2_accreted = 0.0; ///< of N_g+
+  double r2_eroded = 0.0;   ///< of N_g-
+  double asymptote = 0.0;   ///< N_w (1 - k-/k+), the granule size for N_r -> infinity
+  bool granule_survives = false; ///< k+ > k-: the asymptote is positive
+  std::size_t points = 0;        ///< samples used
+  bool converged = false;
+  std::string message;
+};
+
+/// Model granule size N_g(N_r) = N_g0 + {N_w (1 - k-/k+) - N_g0} (1 - exp(-k+ N_r / N_w)).
+/// Evaluated in a form that stays finite and accurate as k+ -> 0 (k_plus >= 0, n_wet > 0).
+double kinetic_granule_size(double n_r, double k_plus, double k_minus, double n_wet, double n_g0);
+
+/// Model cumulative accretion N_g+(N_r) = {N_w (1 - k-/k+) - N_g0} (1 - exp(-k+ N_r / N_w))
+/// + k- N_r, so that N_g = N_g0 + N_g+ - N_g- (k_plus >= 0, n_wet > 0).
+double kinetic_accreted(double n_r, double k_plus, double k_minus, double n_wet, double n_g0);
+
+/// Model cumulative erosion N_g-(N_r) = k- N_r.
+double kinetic_eroded(double n_r, double k_minus);
+
+/// Joint weighted least-squares fit of the three series for k+ > 0 and k- >= 0 (see the .cpp for
+/// the weights and the method). Throws Error when the vectors differ in length, a value is not
+/// finite, a rotation count is negative, N_w <= 0 or N_g0 is outside [0, N_w]; every other
+/// difficulty (too few points, constant data, k+ -> 0, k+ too large to resolve) gives
+/// converged = false and a message.
+KineticFit fit_kinetic_model(const KineticData& data);
+
+/// All fields of the fit under the names of its members.
+nlohmann::json to_json(const KineticFit& fit);
+
+} // namespace granudrum
