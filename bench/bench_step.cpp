@@ -49,7 +49,6 @@ constexpr double d_min = 10e-6;
 constexpr double alpha = 5.0;
 constexpr double density = 3500.0;
 constexpr double dt = 1e-7;
-constexpr double box_height = 0.3e-3;
 constexpr double insertion_fraction = 0.40;
 
 struct Packing {
@@ -103,7 +102,7 @@ Packing insert(std::size_t n) {
   std::sort(d.begin(), d.end(), [](double a, double b) { return a > b; });
   double solid = 0.0;
   for (const double x : d) solid += pi / 6.0 * x * x * x;
-  const double width = std::sqrt(solid / insertion_fraction / box_height);
+  const double width = std::cbrt(solid / insertion_fraction), box_height = width; // a cube
   Packing pk;
   pk.hi = {width, box_height, width};
 
@@ -154,37 +153,52 @@ double kinetic_per_particle(const ParticleStore& p) {
   return e / static_cast<double>(p.size());
 }
 
+// Scales the packing and its box about the origin corner by `c`.
+void scale(Packing& pk, double c) {
+  for (Vec3& x : pk.particles.position()) x = x * c;
+  pk.hi = pk.hi * c;
+}
+
 const Packing& packing(std::size_t n) {
   static std::map<std::size_t, Packing> cache;
   if (const auto it = cache.find(n); it != cache.end()) return it->second;
   const auto start = std::chrono::steady_clock::now();
   Packing pk = insert(n);
-  // Compact under 2e4 m/s^2 with 20x damping, then rest under 9.81 m/s^2.
-  Simulation sim(pk.particles, study_parameters(2e4, 20.0));
-  sim.add_wall(box_wall(pk.hi));
-  sim.run(2000);
-  Simulation rest(sim.particles(), study_parameters(9.81, 20.0));
+  double solid = 0.0;
+  for (const double m : pk.particles.mass()) solid += m / density;
+  // Compress in steps of 1 % in length, frictionless and with 20x damping, relaxing 200 steps
+  // after each, until the packing is jammed: 5 contacts per particle (or a solid fraction of 0.74).
+  SimulationParameters prep = study_parameters(0.0, 20.0);
+  prep.particle.tangential.mu = 0.0;
+  prep.wall.tangential.mu = 0.0;
+  double contacts_per_particle = 0.0, phi = 0.0;
+  int stages = 0;
+  while (true) {
+    Simulation sim(pk.particles, prep);
+    sim.add_wall(box_wall(pk.hi));
+    sim.run(200);
+    pk.particles = sim.particles();
+    contacts_per_particle = 2.0 * static_cast<double>(sim.pair_contacts()) / static_cast<double>(n);
+    phi = solid / (pk.hi.x * pk.hi.y * pk.hi.z);
+    if (contacts_per_particle >= 5.0 || phi > 0.74) break;
+    scale(pk, 0.99);
+    ++stages;
+  }
+  // At rest under gravity with the study's law (friction on), then zero velocities.
+  Simulation rest(pk.particles, study_parameters(9.81, 20.0));
   rest.add_wall(box_wall(pk.hi));
-  rest.run(500);
+  rest.run(200);
   pk.particles = rest.particles();
   for (Vec3& v : pk.particles.velocity()) v = {};
   for (Vec3& w : pk.particles.angular_velocity()) w = {};
   pk.setup_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  // The bed's solid fraction below its top (heights of the particle tops, 99th percentile).
-  std::vector<double> tops;
-  double solid = 0.0;
-  for (std::size_t i = 0; i < pk.particles.size(); ++i) {
-    tops.push_back(pk.particles.position()[i].y + pk.particles.radius()[i]);
-    solid += pk.particles.mass()[i] / density;
-  }
-  std::nth_element(tops.begin(), tops.begin() + static_cast<long>(0.99 * static_cast<double>(tops.size())), tops.end());
-  const double top = tops[static_cast<std::size_t>(0.99 * static_cast<double>(tops.size()))];
   std::fprintf(stderr,
-               "packing of %zu particles: box %.3g x %.3g x %.3g mm, bed solid fraction %.3f, %zu contacts "
-               "(%.2f per particle) and %zu wall contacts before rest, kinetic energy %.3g J/particle, set-up %.1f s\n",
-               n, 1e3 * pk.hi.x, 1e3 * pk.hi.y, 1e3 * pk.hi.z, solid / (pk.hi.x * pk.hi.z * top), rest.pair_contacts(),
-               2.0 * static_cast<double>(rest.pair_contacts()) / static_cast<double>(n), rest.wall_contacts(),
-               kinetic_per_particle(rest.particles()), pk.setup_s);
+               "packing of %zu particles: box %.3g x %.3g x %.3g mm after %d compressions, solid fraction %.3f, "
+               "%.2f contacts per particle (%.2f after rest, kinetic energy %.2g J/particle), %zu wall contacts, "
+               "set-up %.1f s\n",
+               n, 1e3 * pk.hi.x, 1e3 * pk.hi.y, 1e3 * pk.hi.z, stages, phi, contacts_per_particle,
+               2.0 * static_cast<double>(rest.pair_contacts()) / static_cast<double>(n), kinetic_per_particle(rest.particles()),
+               rest.wall_contacts(), pk.setup_s);
   return cache.emplace(n, std::move(pk)).first->second;
 }
 

@@ -25,7 +25,9 @@ namespace {
 constexpr double pi_ = std::numbers::pi;
 constexpr double rel_tol = 1e-13;
 
-double sphere_volume(double r) { return 4.0 / 3.0 * pi_ * r * r * r; }
+double sphere_volume(double r) {
+  return 4.0 / 3.0 * pi_ * r * r * r;
+}
 
 // ---- Richefeu, SPEC 3, written from the SPEC's own symbols ------------------------------
 struct RichefeuReference {
@@ -39,8 +41,10 @@ struct RichefeuReference {
   }
   double force(double gap, double ri, double rj, double v_b) const {
     const double R = std::sqrt(ri * rj);
-    if (gap < 0.0) return -kappa() * R;
-    if (gap > d_rupt(v_b)) return 0.0;
+    if (gap < 0.0)
+      return -kappa() * R;
+    if (gap > d_rupt(v_b))
+      return 0.0;
     return -kappa() * R * std::exp(-gap / lambda(v_b, ri, rj));
   }
 };
@@ -71,16 +75,20 @@ TEST(CapillaryRichefeu, ForceGapCurveMatchesSpecFormula) {
     law.surface_tension = 0.072;
     law.contact_angle = theta;
     const RichefeuReference ref{0.072, theta};
-    expect_rel(law.kappa(), 2.0 * pi_ * 0.072 * std::cos(theta), rel_tol, "kappa = 2 pi gamma_s cos theta");
+    expect_rel(law.kappa(), 2.0 * pi_ * 0.072 * std::cos(theta), rel_tol,
+               "kappa = 2 pi gamma_s cos theta");
     for (const Pair& p : pairs()) {
       for (const double vb : volumes(p)) {
         const double d = ref.d_rupt(vb);
-        expect_rel(law.rupture_distance(vb, p.ri, p.rj), d, rel_tol, "d_rupt = (1 + theta/2) V_b^(1/3)");
+        expect_rel(law.rupture_distance(vb, p.ri, p.rj), d, rel_tol,
+                   "d_rupt = (1 + theta/2) V_b^(1/3)");
         expect_rel(law.decay_length(vb, p.ri, p.rj), ref.lambda(vb, p.ri, p.rj), rel_tol, "lambda");
         // The curve from deep contact to just below rupture.
-        for (const double frac : {-0.01, -1e-6, 0.0, 1e-9, 0.05, 0.2, 0.5, 0.8, 0.999, 1.0 - 1e-12}) {
+        for (const double frac :
+             {-0.01, -1e-6, 0.0, 1e-9, 0.05, 0.2, 0.5, 0.8, 0.999, 1.0 - 1e-12}) {
           const double gap = frac * d;
-          expect_rel(law.force(gap, p.ri, p.rj, vb), ref.force(gap, p.ri, p.rj, vb), rel_tol, "f_c(gap)");
+          expect_rel(law.force(gap, p.ri, p.rj, vb), ref.force(gap, p.ri, p.rj, vb), rel_tol,
+                     "f_c(gap)");
           EXPECT_LT(law.force(gap, p.ri, p.rj, vb), 0.0) << "attractive up to d_rupt";
         }
       }
@@ -105,8 +113,9 @@ TEST(CapillaryRichefeu, ExactlyZeroBeyondRuptureAndContinuousAtContact) {
       EXPECT_EQ(law.force(d * (1.0 + 1e-9), p.ri, p.rj, vb), 0.0);
       EXPECT_EQ(law.force(10.0 * d, p.ri, p.rj, vb), 0.0);
       // At d_rupt itself the bridge still pulls with kappa R exp(-d_rupt/lambda).
-      expect_rel(law.force(d, p.ri, p.rj, vb), -ref.kappa() * R * std::exp(-d / ref.lambda(vb, p.ri, p.rj)),
-                 rel_tol, "f_c(d_rupt)");
+      expect_rel(law.force(d, p.ri, p.rj, vb),
+                 -ref.kappa() * R * std::exp(-d / ref.lambda(vb, p.ri, p.rj)), rel_tol,
+                 "f_c(d_rupt)");
       // Continuity at contact: the contact value -kappa R equals the limit from the open side,
       // and the one-sided slope there is kappa R / lambda (the law's 'stiffness').
       const double f_in = law.force(-1e-12, p.ri, p.rj, vb);
@@ -115,12 +124,15 @@ TEST(CapillaryRichefeu, ExactlyZeroBeyondRuptureAndContinuousAtContact) {
       expect_rel(f_0, f_in, rel_tol, "f_c continuous at gap 0");
       const double lambda = ref.lambda(vb, p.ri, p.rj);
       const double h = 1e-7 * lambda;
-      EXPECT_NEAR(law.force(h, p.ri, p.rj, vb), f_in, 2e-7 * std::abs(f_in)) << "f_c(0+) -> -kappa R";
-      expect_rel(law.stiffness(p.ri, p.rj, vb), ref.kappa() * R / lambda, rel_tol, "|df/dgap| at contact");
+      EXPECT_NEAR(law.force(h, p.ri, p.rj, vb), f_in, 2e-7 * std::abs(f_in))
+          << "f_c(0+) -> -kappa R";
+      expect_rel(law.stiffness(p.ri, p.rj, vb), ref.kappa() * R / lambda, rel_tol,
+                 "|df/dgap| at contact");
       // Numerical slope of the reference at 0+ (one-sided difference over 2h of the closed
       // form, truncation error h/lambda = 1e-4 relative at h = 1e-4 lambda).
       const double hh = 1e-4 * lambda;
-      const double slope = (ref.force(2.0 * hh, p.ri, p.rj, vb) - ref.force(0.0, p.ri, p.rj, vb)) / (2.0 * hh);
+      const double slope =
+          (ref.force(2.0 * hh, p.ri, p.rj, vb) - ref.force(0.0, p.ri, p.rj, vb)) / (2.0 * hh);
       EXPECT_NEAR(law.stiffness(p.ri, p.rj, vb), slope, 1e-3 * slope);
     }
   }
@@ -153,8 +165,10 @@ struct WillettReference {
   double force(double gap, double ri, double rj, double v) const {
     const double rs = r_star(ri, rj);
     const double f0 = -2.0 * pi_ * rs * gamma_s * std::cos(theta);
-    if (gap <= 0.0) return f0;
-    if (gap > s_c(v, ri, rj)) return 0.0;
+    if (gap <= 0.0)
+      return f0;
+    if (gap > s_c(v, ri, rj))
+      return 0.0;
     const double s_plus = 0.5 * gap * std::sqrt(rs / v);
     return f0 / (1.0 + 2.1 * s_plus + 10.0 * s_plus * s_plus);
   }
@@ -172,7 +186,8 @@ TEST(CapillaryWillett, ForceGapCurveAndRuptureMatchClosedForm) {
         expect_rel(law.rupture_distance(vb, p.ri, p.rj), sc, rel_tol, "Willett S_c");
         for (const double frac : {-0.01, 0.0, 1e-9, 0.05, 0.2, 0.5, 0.8, 0.999, 1.0 - 1e-12}) {
           const double gap = frac * sc;
-          expect_rel(law.force(gap, p.ri, p.rj, vb), ref.force(gap, p.ri, p.rj, vb), rel_tol, "Willett f_c(gap)");
+          expect_rel(law.force(gap, p.ri, p.rj, vb), ref.force(gap, p.ri, p.rj, vb), rel_tol,
+                     "Willett f_c(gap)");
         }
         const double sc_law = law.rupture_distance(vb, p.ri, p.rj); // same value to an ulp
         EXPECT_LT(law.force(sc_law, p.ri, p.rj, vb), 0.0);
@@ -180,8 +195,9 @@ TEST(CapillaryWillett, ForceGapCurveAndRuptureMatchClosedForm) {
         EXPECT_EQ(law.force(3.0 * sc, p.ri, p.rj, vb), 0.0);
         // |dF/dS| at contact: 2.1/2 |F0| sqrt(R*/V).
         const double rs = WillettReference::r_star(p.ri, p.rj);
-        expect_rel(law.stiffness(p.ri, p.rj, vb), 1.05 * std::abs(ref.force(0.0, p.ri, p.rj, vb)) * std::sqrt(rs / vb),
-                   rel_tol, "Willett stiffness");
+        expect_rel(law.stiffness(p.ri, p.rj, vb),
+                   1.05 * std::abs(ref.force(0.0, p.ri, p.rj, vb)) * std::sqrt(rs / vb), rel_tol,
+                   "Willett stiffness");
       }
     }
   }
@@ -191,9 +207,10 @@ TEST(CapillaryModel, VariantRuptureDistanceDispatchesToTheChosenLaw) {
   const double vb = 4e-17, ri = 5e-6, rj = 10e-6;
   CapillaryModel richefeu = RichefeuCapillary{0.072, 0.0698, 0.9};
   CapillaryModel willett = WillettCapillary{0.072, 0.0698};
-  expect_rel(rupture_distance(richefeu, vb, ri, rj), RichefeuReference{0.072, 0.0698}.d_rupt(vb), rel_tol, "variant");
-  expect_rel(rupture_distance(willett, vb, ri, rj), WillettReference{0.072, 0.0698}.s_c(vb, ri, rj), rel_tol,
-             "variant");
+  expect_rel(rupture_distance(richefeu, vb, ri, rj), RichefeuReference{0.072, 0.0698}.d_rupt(vb),
+             rel_tol, "variant");
+  expect_rel(rupture_distance(willett, vb, ri, rj), WillettReference{0.072, 0.0698}.s_c(vb, ri, rj),
+             rel_tol, "variant");
 }
 
 // ---- Lubrication, SPEC 3 ---------------------------------------------------------------
@@ -205,16 +222,18 @@ TEST(Lubrication, CoefficientIsThreeHalvesPiRSquaredEtaOverGapPlusAsperity) {
     for (const Pair& p : pairs()) {
       const double R2 = p.ri * p.rj; // R^2 with R = sqrt(R_i R_j)
       for (const double gap : {1e-10, 5e-9, 1e-7, 2e-6}) {
-        expect_rel(lub.coefficient(gap, p.ri, p.rj), 1.5 * pi_ * R2 * eta / (gap + 5e-9), rel_tol, "c(gap)");
+        expect_rel(lub.coefficient(gap, p.ri, p.rj), 1.5 * pi_ * R2 * eta / (gap + 5e-9), rel_tol,
+                   "c(gap)");
       }
       // In contact (gap <= 0) the coefficient is 3/2 pi R^2 eta / delta_n0, whatever the overlap.
       for (const double gap : {0.0, -1e-12, -1e-8}) {
-        expect_rel(lub.coefficient(gap, p.ri, p.rj), 1.5 * pi_ * R2 * eta / 5e-9, rel_tol, "c in contact");
+        expect_rel(lub.coefficient(gap, p.ri, p.rj), 1.5 * pi_ * R2 * eta / 5e-9, rel_tol,
+                   "c in contact");
       }
     }
   }
-  // Hand-worked: two 10 um spheres in contact in water, 1.5 pi (5e-6)^2 1e-3 / 5e-9 = 2.3562e-5 N s/m,
-  // about half of gamma_n = 5e-5 (SPEC 4).
+  // Hand-worked: two 10 um spheres in contact in water, 1.5 pi (5e-6)^2 1e-3 / 5e-9 = 2.3562e-5 N
+  // s/m, about half of gamma_n = 5e-5 (SPEC 4).
   NormalLubrication water;
   EXPECT_NEAR(water.coefficient(0.0, 5e-6, 5e-6), 2.35619449e-5, 1e-13);
 }

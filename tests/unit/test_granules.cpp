@@ -117,8 +117,9 @@ TEST(UnionFind, MatchesBreadthFirstSearchOnRandomGraphs) {
       const std::size_t r = uf.find(i);
       const auto [it, inserted] = root_of_label.emplace(ref[i], r);
       ASSERT_EQ(it->second, r) << "seed " << seed << " vertex " << i;
-      if (inserted)
+      if (inserted) {
         ASSERT_TRUE(roots.insert(r).second) << "seed " << seed << ": two components share a root";
+      }
       ASSERT_EQ(uf.size_of(i), ref_size[ref[i]]);
     }
   }
@@ -511,7 +512,6 @@ TEST(GranuleTracker, LongRandomHistoryMatchesReferenceAndBalances) {
     std::uint64_t accreted = 0;
     std::uint64_t eroded = 0;
     bool disappeared = false;
-    std::size_t largest_seen = 0;
     Ids wet;
     std::vector<Bond> bonds;
     for (int sample = 0; sample < 1000; ++sample) {
@@ -539,10 +539,11 @@ TEST(GranuleTracker, LongRandomHistoryMatchesReferenceAndBalances) {
       ASSERT_EQ(s.largest_cluster, ref.largest);
       ASSERT_EQ(s.free_wet, wet.size() - ref.members.size());
       ASSERT_EQ(s.disappeared, disappeared);
-      largest_seen = std::max(largest_seen, s.size);
       previous = ref.members;
     }
-    // The history must exercise both accretion and erosion to mean anything.
+    // The history must exercise both accretion and erosion to mean anything, and the crumbling
+    // networks must take the granule through disappearance while the percolating ones keep it.
+    EXPECT_EQ(t.disappeared(), seed % 2 == 1) << "seed " << seed;
     EXPECT_GT(accreted, 50u) << "seed " << seed;
     EXPECT_GT(eroded, 50u) << "seed " << seed;
   }

@@ -136,9 +136,13 @@ void check_coverage(const Noise& sigma) {
   }
 }
 
-TEST(KineticFit, StandardErrorsAreHonestWithEqualNoise) { check_coverage({2.0, 2.0, 2.0}); }
+TEST(KineticFit, StandardErrorsAreHonestWithEqualNoise) {
+  check_coverage({2.0, 2.0, 2.0});
+}
 
-TEST(KineticFit, StandardErrorsAreHonestWithUnequalNoise) { check_coverage({4.0, 1.5, 0.3}); }
+TEST(KineticFit, StandardErrorsAreHonestWithUnequalNoise) {
+  check_coverage({4.0, 1.5, 0.3});
+}
 
 TEST(KineticFit, NoisyFitIsGood) {
   const KineticFit f = fit_kinetic_model(synthetic({5.0, 1.0}, {2.0, 2.0, 2.0}, 7));
@@ -275,9 +279,9 @@ TEST(KineticFit, BadInputThrows) {
 TEST(KineticFit, JsonHasEveryField) {
   const KineticFit f = fit_kinetic_model(synthetic({5.0, 1.0}));
   const nlohmann::json j = to_json(f);
-  for (const char* key : {"k_plus", "k_minus", "k_plus_err", "k_minus_err", "r2_size",
-                          "r2_accreted", "r2_eroded", "asymptote", "granule_survives", "points",
-                          "converged", "message"}) {
+  for (const char* key :
+       {"k_plus", "k_minus", "k_plus_err", "k_minus_err", "r2_size", "r2_accreted", "r2_eroded",
+        "asymptote", "granule_survives", "points", "converged", "message"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   EXPECT_EQ(j.size(), 12U);

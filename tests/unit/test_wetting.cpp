@@ -48,7 +48,9 @@ Vec3 centre_of_mass(const ParticleStore& p) {
   return c / m;
 }
 
-std::set<ParticleId> as_set(const std::vector<ParticleId>& v) { return {v.begin(), v.end()}; }
+std::set<ParticleId> as_set(const std::vector<ParticleId>& v) {
+  return {v.begin(), v.end()};
+}
 
 TEST(Wetting, ProbeHoldsExactlyTheGranuleAndTheOthersAreOutside) {
   ParticleStore bed = make_bed(500, 11);
@@ -62,7 +64,8 @@ TEST(Wetting, ProbeHoldsExactlyTheGranuleAndTheOthersAreOutside) {
   // Exactly N_g0 centres lie within the probe radius, and they are the granule.
   std::set<ParticleId> inside;
   for (std::size_t k = 0; k < bed.size(); ++k) {
-    if (norm(bed.position()[k] - com) <= res.probe_radius_m) inside.insert(bed.id()[k]);
+    if (norm(bed.position()[k] - com) <= res.probe_radius_m)
+      inside.insert(bed.id()[k]);
   }
   EXPECT_EQ(inside.size(), n_g0);
   EXPECT_EQ(inside, as_set(res.granule));
@@ -110,7 +113,8 @@ TEST(Wetting, SameBedAndSeedGiveTheSameSetAlsoAfterPermutation) {
   std::vector<std::size_t> order(c.size());
   std::iota(order.begin(), order.end(), std::size_t{0});
   Rng rng(99);
-  for (std::size_t k = order.size() - 1; k > 0; --k) std::swap(order[k], order[rng.below(k + 1)]);
+  for (std::size_t k = order.size() - 1; k > 0; --k)
+    std::swap(order[k], order[rng.below(k + 1)]);
   c.permute(order);
   ASSERT_NE(c.id()[0], a.id()[0]) << "the permutation must change the storage order";
 
@@ -153,8 +157,10 @@ TEST(Wetting, FreeWetParticlesAreDrawnUniformlyAmongTheRest) {
   for (std::size_t s = 0; s < seeds; ++s) {
     ParticleStore bed = base;
     const WettingResult res = wet_particles(bed, n_g0, n_w, 0.09, 1000 + s);
-    if (s == 0) granule = as_set(res.granule);
-    for (ParticleId id : res.free_wet) ++count[id];
+    if (s == 0)
+      granule = as_set(res.granule);
+    for (ParticleId id : res.free_wet)
+      ++count[id];
   }
   const double p = static_cast<double>(n_w - n_g0) / static_cast<double>(n - n_g0);
   const double expected = static_cast<double>(seeds) * p;

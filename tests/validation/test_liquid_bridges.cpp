@@ -11,11 +11,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
 namespace granudrum {
 namespace {
+
+std::string sci(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3e", v);
+  return buf;
+}
 
 using testing::box_mesh;
 using testing::floor_mesh;
@@ -23,19 +30,22 @@ using testing::make_wall;
 using testing::sphere_mass;
 
 constexpr double rho = 3500.0;
-constexpr double r10 = 5e-6;      // the study's 10 um particles
-constexpr double theta = 0.0698;  // 4 degrees
-constexpr double w_study = 0.09;  // liquid content
-constexpr double k_n = 100.0;     // N/m, the study's normal stiffness
+constexpr double r10 = 5e-6;     // the study's 10 um particles
+constexpr double theta = 0.0698; // 4 degrees
+constexpr double w_study = 0.09; // liquid content
+constexpr double k_n = 100.0;    // N/m, the study's normal stiffness
 
-double sphere_volume(double r) { return 4.0 / 3.0 * pi * r * r * r; }
+double sphere_volume(double r) {
+  return 4.0 / 3.0 * pi * r * r * r;
+}
 
 void make_wet(ParticleStore& p, std::size_t k, double w) {
   p.wet()[k] = 1;
   p.liquid_volume()[k] = w * sphere_volume(p.radius()[k]); // V_l = w V_g
 }
 
-SimulationParameters wet_parameters(const CapillaryModel& law, LiquidMode mode = LiquidMode::Global) {
+SimulationParameters wet_parameters(const CapillaryModel& law,
+                                    LiquidMode mode = LiquidMode::Global) {
   SimulationParameters sp;
   sp.dt = 1e-7;
   sp.gravity = {};
@@ -47,8 +57,12 @@ SimulationParameters wet_parameters(const CapillaryModel& law, LiquidMode mode =
   return sp;
 }
 
-RichefeuCapillary richefeu(double surface_tension = 0.072) { return RichefeuCapillary{surface_tension, theta, 0.9}; }
-WillettCapillary willett(double surface_tension = 0.072) { return WillettCapillary{surface_tension, theta}; }
+RichefeuCapillary richefeu(double surface_tension = 0.072) {
+  return RichefeuCapillary{surface_tension, theta, 0.9};
+}
+WillettCapillary willett(double surface_tension = 0.072) {
+  return WillettCapillary{surface_tension, theta};
+}
 
 // The contact value |f_c(0)| of each law: kappa R = 2 pi gamma_s cos(theta) sqrt(R_i R_j)
 // (Richefeu) and 2 pi gamma_s cos(theta) R* with R* = 2 R_i R_j/(R_i + R_j) (Willett).
@@ -89,7 +103,9 @@ TEST_P(CapillaryEquilibrium, SettlesWhereSpringBalancesContactPull) {
   p.velocity()[1] = {-0.5 * u0, 0.0, 0.0};
   Simulation sim(std::move(p), wet_parameters(c.law));
   const auto at = [&sim](ParticleId id) { return sim.particles().index_of(id); };
-  const auto separation = [&] { return sim.particles().position()[at(b)].x - sim.particles().position()[at(a)].x; };
+  const auto separation = [&] {
+    return sim.particles().position()[at(b)].x - sim.particles().position()[at(a)].x;
+  };
   // Before contact: no bridge, no force, the velocities do not change at all.
   int before = 0;
   while (separation() > ri + rj + u0 * sim.parameters().dt) {
@@ -154,7 +170,8 @@ double closed_form_work(const CapillaryModel& law, double ri, double rj, double 
   const double k = std::sqrt(r_star / v_b);
   const double D = 10.0 - 1.05 * 1.05;
   const double sq = std::sqrt(D);
-  return contact_pull(law, ri, rj) / k * (2.0 / sq) * (std::atan((5.0 * k * G + 1.05) / sq) - std::atan(1.05 / sq));
+  return contact_pull(law, ri, rj) / k * (2.0 / sq) *
+         (std::atan((5.0 * k * G + 1.05) / sq) - std::atan(1.05 / sq));
 }
 
 double closed_form_force(const CapillaryModel& law, double ri, double rj, double v_b, double g) {
@@ -168,7 +185,8 @@ double closed_form_force(const CapillaryModel& law, double ri, double rj, double
 }
 
 double closed_form_rupture(const CapillaryModel& law, double ri, double rj, double v_b) {
-  if (std::holds_alternative<RichefeuCapillary>(law)) return (1.0 + 0.5 * theta) * std::cbrt(v_b);
+  if (std::holds_alternative<RichefeuCapillary>(law))
+    return (1.0 + 0.5 * theta) * std::cbrt(v_b);
   const double r_star = 2.0 * ri * rj / (ri + rj);
   return (1.0 + 0.5 * theta) * (std::cbrt(v_b) + 0.1 * std::pow(v_b, 2.0 / 3.0) / r_star);
 }
@@ -208,7 +226,8 @@ TEST_P(PullOff, ForceCurveRuptureDistanceAndWork) {
     const double gap = ps.position()[at(b)].x - ps.position()[at(a)].x - ri - rj;
     const double f = -ps.force()[at(b)].x; // attraction: the force on b points to -x
     const bool bridged = sim.liquid_balance().bridges == 1;
-    if (gap <= 0.0) continue;
+    if (gap <= 0.0)
+      continue;
     if (!bridged) {
       first_broken = gap;
       EXPECT_EQ(f, 0.0) << "no force once the bridge has broken";
@@ -228,10 +247,11 @@ TEST_P(PullOff, ForceCurveRuptureDistanceAndWork) {
   EXPECT_LE(worst_force, 1e-12 * pull) << "force-gap curve";
   EXPECT_LE(last_bridged, d_rupt);
   EXPECT_GT(first_broken, d_rupt);
-  EXPECT_NEAR(first_broken - last_bridged, speed * dt, 1e-6 * speed * dt) << "within one step's displacement";
+  EXPECT_NEAR(first_broken - last_bridged, speed * dt, 1e-6 * speed * dt)
+      << "within one step's displacement";
   const double reference = closed_form_work(c.law, ri, rj, v_b, last_bridged);
   EXPECT_NEAR(work, reference, 1e-4 * reference);
-  RecordProperty("work_relative_error", std::to_string(work / reference - 1.0));
+  RecordProperty("work_relative_error", sci(work / reference - 1.0));
 }
 
 INSTANTIATE_TEST_SUITE_P(
@@ -276,8 +296,10 @@ Trajectory collide(bool wet_a, bool wet_b, bool liquid_on) {
   ParticleStore p;
   p.add({0.0, 0.0, 0.0}, r10, rho);
   p.add({2.7 * r10, 0.4 * r10, 0.1 * r10}, 1.5 * r10, rho); // gap 0.23 R
-  if (wet_a) make_wet(p, 0, w_study);
-  if (wet_b) make_wet(p, 1, w_study);
+  if (wet_a)
+    make_wet(p, 0, w_study);
+  if (wet_b)
+    make_wet(p, 1, w_study);
   p.velocity()[0] = {0.02, 0.0, 0.0};
   p.velocity()[1] = {-0.03, 0.002, 0.0};
   p.angular_velocity()[0] = {0.0, 0.0, 2e3};
@@ -305,8 +327,10 @@ TEST(NoLiquidAction, WetDryPairFeelsExactlyTheDryForces) {
   EXPECT_EQ(wet_dry.bridges_formed, 0u);
   EXPECT_EQ(dry_wet.bridges_formed, 0u);
   for (std::size_t s = 0; s < dry_dry.frames.size(); ++s) {
-    ASSERT_TRUE(wet_dry.frames[s] == dry_dry.frames[s]) << "wet-dry differs from dry-dry at step " << s;
-    ASSERT_TRUE(dry_wet.frames[s] == dry_dry.frames[s]) << "dry-wet differs from dry-dry at step " << s;
+    ASSERT_TRUE(wet_dry.frames[s] == dry_dry.frames[s])
+        << "wet-dry differs from dry-dry at step " << s;
+    ASSERT_TRUE(dry_wet.frames[s] == dry_dry.frames[s])
+        << "dry-wet differs from dry-dry at step " << s;
     ASSERT_TRUE(no_liquid.frames[s] == dry_dry.frames[s]) << "liquid off differs at step " << s;
   }
   // Control: two wet spheres form a bridge and move differently.
@@ -358,10 +382,12 @@ TEST(NoLiquidAction, WetSphereOnAWallFeelsExactlyTheDryForces) {
 }
 
 // ---- (d) liquid conservation in a sheared wet packing -----------------------------------
-// 200 wet and 20 dry spheres (radii 0.4-0.6 mm) in a closed box of facet walls that turns
+// 180 wet and 20 dry spheres (radii 0.4-0.6 mm) in a closed box of facet walls that turns
 // about a horizontal axis under gravity, so the packing avalanches and bridges keep forming
-// and breaking. The surface tension is lowered (gamma_s = 0.01 N/m: contact pull ~2 weights)
-// so that the flow breaks bridges. At every one of the 1e5 steps:
+// and breaking (about 1400 formations and 900 ruptures per run). The surface tension is lowered
+// (gamma_s = 0.01 N/m: contact pull ~2 weights) so that the flow breaks bridges, and the
+// liquid content is w = 0.05 (d_rupt ~ 0.7 R) to keep the wet neighbour range, and the run
+// time, moderate. At every one of the 1e5 steps:
 //   * the liquid in bridges plus that on unbridged wet particles equals the initial total,
 //     to round-off: relative 1e-12 (a few hundred terms of similar size, eps = 1.1e-16);
 //   * every bridged pair (found by scanning the whole neighbour list, not the engine's wet
@@ -373,7 +399,8 @@ struct ConservationStats {
   std::uint64_t formed = 0, ruptured = 0;
   std::size_t max_bridges = 0;
   double worst_total = 0.0, worst_volume = 0.0;
-  std::size_t violations = 0; // bridges with a dry particle, wet contacts without a bridge, V_b > V_li + V_lj
+  std::size_t violations =
+      0; // bridges with a dry particle, wet contacts without a bridge, V_b > V_li + V_lj
 };
 
 ConservationStats shear_wet_packing(LiquidMode mode, std::uint64_t steps) {
@@ -382,19 +409,24 @@ ConservationStats shear_wet_packing(LiquidMode mode, std::uint64_t steps) {
   ParticleStore p;
   const double spacing = 1.3e-3;
   const std::size_t per_row = static_cast<std::size_t>((W - 2.0 * r_hi) / spacing) + 1;
-  for (std::size_t k = 0; k < 220; ++k) {
-    const double ix = static_cast<double>(k % per_row), iz = static_cast<double>((k / per_row) % per_row);
+  for (std::size_t k = 0; k < 200; ++k) {
+    const double ix = static_cast<double>(k % per_row),
+                 iz = static_cast<double>((k / per_row) % per_row);
     const double iy = static_cast<double>(k / (per_row * per_row));
-    const Vec3 at{r_hi + 0.05e-3 + ix * spacing, r_hi + 0.05e-3 + iy * spacing, r_hi + 0.05e-3 + iz * spacing};
+    const Vec3 at{r_hi + 0.05e-3 + ix * spacing, r_hi + 0.05e-3 + iy * spacing,
+                  r_hi + 0.05e-3 + iz * spacing};
     const Vec3 jitter{rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)};
     p.add(at + jitter * 0.02e-3, rng.uniform(r_lo, r_hi), rho);
-    p.velocity()[k] = Vec3{rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)} * 0.05;
+    p.velocity()[k] =
+        Vec3{rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)} * 0.05;
   }
-  for (std::size_t k = 0; k < 220; ++k) {
-    if (k % 11 != 5) make_wet(p, k, w_study); // 200 wet, 20 dry
+  for (std::size_t k = 0; k < 200; ++k) {
+    if (k % 10 != 5)
+      make_wet(p, k, 0.05); // 180 wet, 20 dry
   }
   double total0 = 0.0;
-  for (std::size_t k = 0; k < p.size(); ++k) total0 += p.wet()[k] ? p.liquid_volume()[k] : 0.0;
+  for (std::size_t k = 0; k < p.size(); ++k)
+    total0 += p.wet()[k] ? p.liquid_volume()[k] : 0.0;
 
   SimulationParameters sp;
   const double m_min = sphere_mass(r_lo, rho);
@@ -407,7 +439,8 @@ ConservationStats shear_wet_packing(LiquidMode mode, std::uint64_t steps) {
   sp.liquid.mode = mode;
   Simulation sim(std::move(p), sp);
   const Vec3 centre{0.5 * W, 0.5 * W, 0.5 * W};
-  sim.add_wall(make_wall(box_mesh({0.0, 0.0, 0.0}, {W, W, W}), "box", RigidRotation(centre, {0.0, 0.0, 1.0}, 4.0)));
+  sim.add_wall(make_wall(box_mesh({0.0, 0.0, 0.0}, {W, W, W}), "box",
+                         RigidRotation(centre, {0.0, 0.0, 1.0}, 4.0)));
 
   ConservationStats st;
   std::vector<std::uint32_t> n_bridges;
@@ -417,7 +450,8 @@ ConservationStats shear_wet_packing(LiquidMode mode, std::uint64_t steps) {
     const LiquidBalance bal = sim.liquid_balance();
     st.worst_total = std::max(st.worst_total, std::abs(bal.total() - total0) / total0);
     st.max_bridges = std::max(st.max_bridges, bal.bridges);
-    if (sim.bridges_formed() - sim.bridges_ruptured() != bal.bridges) ++st.violations;
+    if (sim.bridges_formed() - sim.bridges_ruptured() != bal.bridges)
+      ++st.violations;
 
     // Independent scan of the neighbour list.
     const auto offsets = sim.neighbor_list().offsets();
@@ -437,24 +471,30 @@ ConservationStats shear_wet_packing(LiquidMode mode, std::uint64_t steps) {
           ++n_bridges[i];
           ++n_bridges[j];
           ++bridges;
-          if (!wet[i] || !wet[j]) ++st.violations;
+          if (!wet[i] || !wet[j])
+            ++st.violations;
         } else if (touching && wet[i] && wet[j]) {
           ++st.violations; // a wet contact without a bridge
         }
       }
     }
-    if (bridges != bal.bridges) ++st.violations;
+    if (bridges != bal.bridges)
+      ++st.violations;
     double pool = 0.0;
-    for (std::size_t i = 0; i < ps.size(); ++i) pool += n_bridges[i] > 0 ? vl[i] : 0.0;
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      pool += n_bridges[i] > 0 ? vl[i] : 0.0;
     for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
       for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
-        if (!hist[k].bridged()) continue;
+        if (!hist[k].bridged())
+          continue;
         const std::uint32_t j = nbr[k];
         const double expected = mode == LiquidMode::Global
                                     ? pool / static_cast<double>(bridges)
                                     : vl[i] / n_bridges[i] + vl[j] / n_bridges[j];
-        st.worst_volume = std::max(st.worst_volume, std::abs(hist[k].bridge_volume - expected) / expected);
-        if (mode == LiquidMode::Local && hist[k].bridge_volume > (vl[i] + vl[j]) * (1.0 + 1e-12)) ++st.violations;
+        st.worst_volume =
+            std::max(st.worst_volume, std::abs(hist[k].bridge_volume - expected) / expected);
+        if (mode == LiquidMode::Local && hist[k].bridge_volume > (vl[i] + vl[j]) * (1.0 + 1e-12))
+          ++st.violations;
       }
     }
   }
@@ -475,11 +515,16 @@ TEST_P(LiquidConservation, TotalIsConstantAndBridgeVolumesFollowTheMode) {
   EXPECT_GT(st.max_bridges, 100u);
   RecordProperty("bridges_formed", std::to_string(st.formed));
   RecordProperty("bridges_ruptured", std::to_string(st.ruptured));
-  RecordProperty("worst_total_relative", std::to_string(st.worst_total));
+  RecordProperty("worst_total_relative", sci(st.worst_total));
+  RecordProperty("worst_volume_relative", sci(st.worst_volume));
 }
 
-INSTANTIATE_TEST_SUITE_P(Modes, LiquidConservation, ::testing::Values(LiquidMode::Global, LiquidMode::Local),
-                         [](const auto& param_info) { return std::string(param_info.param == LiquidMode::Global ? "Global" : "Local"); });
+INSTANTIATE_TEST_SUITE_P(Modes, LiquidConservation,
+                         ::testing::Values(LiquidMode::Global, LiquidMode::Local),
+                         [](const auto& param_info) {
+                           return std::string(param_info.param == LiquidMode::Global ? "Global"
+                                                                                     : "Local");
+                         });
 
 // ---- (e) a hanging chain: static threshold ----------------------------------------------
 // n = 4 wet spheres (10 um) hang in a vertical line below a wet anchor sphere of the same size
@@ -513,11 +558,13 @@ ChainResult hang_chain(double gamma_factor, int steps) {
   double y = 0.0;
   for (int k = 1; k <= n; ++k) {
     const double load = (n - k + 1) * m * g;
-    delta[k] = std::max((kappa_r - load) / k_n, 1e-3 * kappa_r / k_n); // barely touching if it cannot hold
+    delta[k] =
+        std::max((kappa_r - load) / k_n, 1e-3 * kappa_r / k_n); // barely touching if it cannot hold
     y -= 2.0 * r10 - delta[k];
     p.add({0.0, y, 0.0}, r10, rho);
   }
-  for (std::size_t k = 0; k < p.size(); ++k) make_wet(p, k, w_study);
+  for (std::size_t k = 0; k < p.size(); ++k)
+    make_wet(p, k, w_study);
   SimulationParameters sp = wet_parameters(richefeu(gamma_factor * gamma_star));
   sp.gravity = {0.0, -g, 0.0};
   sp.particle.gamma_n = 0.0;
@@ -531,7 +578,8 @@ ChainResult hang_chain(double gamma_factor, int steps) {
   const auto at = [&sim](ParticleId id) { return sim.particles().index_of(id); };
   const auto chain_com_velocity = [&] {
     double v = 0.0;
-    for (ParticleId id = 1; id <= static_cast<ParticleId>(n); ++id) v += sim.particles().velocity()[at(id)].y;
+    for (ParticleId id = 1; id <= static_cast<ParticleId>(n); ++id)
+      v += sim.particles().velocity()[at(id)].y;
     return v / n;
   };
   double t_break = -1.0, v_break = 0.0;
@@ -546,7 +594,8 @@ ChainResult hang_chain(double gamma_factor, int steps) {
     for (int k = 1; k <= n && gamma_factor > 1.0; ++k) {
       const double d = 2.0 * r10 - (ps.position()[at(static_cast<ParticleId>(k - 1))].y -
                                     ps.position()[at(static_cast<ParticleId>(k))].y);
-      out.worst_overlap_error = std::max(out.worst_overlap_error, std::abs(d - delta[k]) / delta[k]);
+      out.worst_overlap_error =
+          std::max(out.worst_overlap_error, std::abs(d - delta[k]) / delta[k]);
     }
     if (t_break < 0.0 && sim.bridges_ruptured() > 0) {
       t_break = sim.time();
@@ -555,7 +604,8 @@ ChainResult hang_chain(double gamma_factor, int steps) {
   }
   out.ruptured = sim.bridges_ruptured();
   out.bridges_at_end = sim.liquid_balance().bridges;
-  if (t_break > 0.0 && sim.time() > t_break) out.com_acceleration = (chain_com_velocity() - v_break) / (sim.time() - t_break);
+  if (t_break > 0.0 && sim.time() > t_break)
+    out.com_acceleration = (chain_com_velocity() - v_break) / (sim.time() - t_break);
   return out;
 }
 
@@ -569,6 +619,7 @@ TEST(HangingChain, HoldsAboveTheThresholdAndBreaksBelow) {
   // would set the undamped chain oscillating with amplitude dF / k_n: this catches any error
   // of the pull above 1e-5 kappa R.
   EXPECT_LT(hold.worst_overlap_error, 1e-4);
+  RecordProperty("hold_worst_overlap_error", sci(hold.worst_overlap_error));
 
   const ChainResult fall = hang_chain(0.9, 60'000);
   EXPECT_EQ(fall.ruptured, 1u) << "only the top bridge breaks";

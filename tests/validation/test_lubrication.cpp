@@ -32,11 +32,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
 namespace granudrum {
 namespace {
+
+std::string sci(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3e", v);
+  return buf;
+}
 
 using testing::sphere_mass;
 
@@ -110,8 +117,12 @@ TEST_P(LubricationFreeMotion, FollowsTheLogarithmicClosedForm) {
   ASSERT_EQ(sim.bridges_formed(), 1u);
   // Particles by id (0 at the origin, 1 on +x): the engine may re-sort its storage.
   const auto at = [&sim](ParticleId id) { return sim.particles().index_of(id); };
-  const auto gap = [&] { return sim.particles().position()[at(1)].x - sim.particles().position()[at(0)].x - ri - rj; };
-  const auto rate = [&] { return sim.particles().velocity()[at(1)].x - sim.particles().velocity()[at(0)].x; };
+  const auto gap = [&] {
+    return sim.particles().position()[at(1)].x - sim.particles().position()[at(0)].x - ri - rj;
+  };
+  const auto rate = [&] {
+    return sim.particles().velocity()[at(1)].x - sim.particles().velocity()[at(0)].x;
+  };
   sim.particles().position()[at(1)] = {ri + rj + g0, 0.0, 0.0};
   // Opposite momenta: the centre of mass stays at rest, u = v1 - v0 = u0.
   sim.particles().velocity()[at(0)] = {-u0 * mj / (mi + mj), 0.0, 0.0};
@@ -131,7 +142,8 @@ TEST_P(LubricationFreeMotion, FollowsTheLogarithmicClosedForm) {
     const double u_ref = u0 - A * std::log((h + d0) / (h0 + d0));
     worst = std::max(worst, std::abs(u - u_ref) / A);
     worst_z = std::max(worst_z, A * dt / (g + d0));
-    if (std::abs(u) < 1e-6 * A) break; // stopped
+    if (std::abs(u) < 1e-6 * A)
+      break; // stopped
   }
   ASSERT_LT(steps, 100'000u) << "the pair did not stop";
   EXPECT_LT(worst, 0.01) << "largest |u - u(g)| / u0 along the path";
@@ -142,16 +154,17 @@ TEST_P(LubricationFreeMotion, FollowsTheLogarithmicClosedForm) {
   // No other force: the momenta still cancel.
   const auto v = sim.particles().velocity();
   EXPECT_NEAR(mi * v[at(0)].x + mj * v[at(1)].x, 0.0, 1e-12 * mi * A);
-  RecordProperty("worst_velocity_error_over_u0", std::to_string(worst));
+  RecordProperty("worst_velocity_error_over_u0", sci(worst));
   RecordProperty("steps", std::to_string(steps));
 }
 
-INSTANTIATE_TEST_SUITE_P(StudyViscosities, LubricationFreeMotion,
-                         ::testing::Values(FreeMotionCase{1e-3, 1.0, true}, FreeMotionCase{1e-2, 1.0, true},
-                                           FreeMotionCase{1e-1, 1.0, true}, FreeMotionCase{1e-3, 1.0, false},
-                                           FreeMotionCase{1e-2, 1.0, false}, FreeMotionCase{1e-1, 1.0, false},
-                                           FreeMotionCase{1e-2, 2.0, true}, FreeMotionCase{1e-2, 5.0, false}),
-                         case_name);
+INSTANTIATE_TEST_SUITE_P(
+    StudyViscosities, LubricationFreeMotion,
+    ::testing::Values(FreeMotionCase{1e-3, 1.0, true}, FreeMotionCase{1e-2, 1.0, true},
+                      FreeMotionCase{1e-1, 1.0, true}, FreeMotionCase{1e-3, 1.0, false},
+                      FreeMotionCase{1e-2, 1.0, false}, FreeMotionCase{1e-1, 1.0, false},
+                      FreeMotionCase{1e-2, 2.0, true}, FreeMotionCase{1e-2, 5.0, false}),
+    case_name);
 
 // In contact at eta = 0.1 Pa s the lubrication coefficient 3/2 pi R^2 eta/d0 gives
 // c dt/m_eff = 257 for two 10 um spheres at dt = 1e-7 s (SPEC 4: ~30 gamma_n and more). The
@@ -219,12 +232,13 @@ TEST(LubricationInContact, ExactStepStaysBoundedWhereExplicitDiverges) {
   ASSERT_EQ(exact.overlap_dev.size(), 1000u);
   EXPECT_GT(exact.overlap_dev[0], 0.0);
   EXPECT_LE(exact.overlap_dev[0], u0 * dt * (1.0 + 1e-6));
-  for (const double dev : exact.overlap_dev) EXPECT_GE(dev, 0.0) << "over-damped: no overshoot";
+  for (const double dev : exact.overlap_dev)
+    EXPECT_GE(dev, 0.0) << "over-damped: no overshoot";
   const double c = c0 + 1e-6, k = 100.0;
   const double s_slow = (-c + std::sqrt(c * c - 4.0 * m_eff * k)) / (2.0 * m_eff);
   const double rate = std::log(exact.overlap_dev[900] / exact.overlap_dev[100]) / (800.0 * dt);
   EXPECT_NEAR(rate, s_slow, 0.01 * std::abs(s_slow));
-  RecordProperty("creep_rate_over_closed_form", std::to_string(rate / s_slow));
+  RecordProperty("creep_rate_over_closed_form", sci(rate / s_slow));
 
   // Control: without lubrication the explicit scheme is stable for this pair (z = 0.11).
   const ContactRun explicit_dry = run_in_contact(0.0, DissipationScheme::Explicit, u0, 1000);
@@ -236,7 +250,7 @@ TEST(LubricationInContact, ExactStepStaysBoundedWhereExplicitDiverges) {
   const ContactRun explicit_wet = run_in_contact(0.1, DissipationScheme::Explicit, u0, 50);
   EXPECT_TRUE(!explicit_wet.finite || explicit_wet.max_speed > 100.0 * u0)
       << "explicit max |u| = " << explicit_wet.max_speed;
-  RecordProperty("explicit_max_speed_over_u0", std::to_string(explicit_wet.max_speed / u0));
+  RecordProperty("explicit_max_speed_over_u0", sci(explicit_wet.max_speed / u0));
 }
 
 TEST(LubricationStability, ReportHasTheLubricationEntryInContact) {
@@ -252,10 +266,12 @@ TEST(LubricationStability, ReportHasTheLubricationEntryInContact) {
     Simulation sim(std::move(p), sp);
     const StabilityReport report = sim.stability();
     const double m_eff = 0.5 * sphere_mass(r10, rho);
-    const double expected = 1.5 * pi * r10 * r10 * eta / d0 * dt / m_eff; // 3/2 pi R^2 eta/d0 dt/m_eff
+    const double expected =
+        1.5 * pi * r10 * r10 * eta / d0 * dt / m_eff; // 3/2 pi R^2 eta/d0 dt/m_eff
     bool found = false;
     for (const StabilityEntry& e : report.entries) {
-      if (e.name.find("lubrication") == std::string::npos) continue;
+      if (e.name.find("lubrication") == std::string::npos)
+        continue;
       found = true;
       EXPECT_FALSE(e.conservative);
       EXPECT_EQ(e.measure, "gamma dt/m_eff");

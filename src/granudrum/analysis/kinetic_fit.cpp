@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string>
 
@@ -19,7 +20,9 @@ namespace {
 // This is algebraically the SPEC form (N_w k-/k+ E = k- N_r phi) but has no 1/k+, so it and its
 // derivatives stay finite and accurate as k+ -> 0, where the fit must be able to go.
 
-double growth(double x) { return -std::expm1(-x); }
+double growth(double x) {
+  return -std::expm1(-x);
+}
 
 double phi(double x) {
   if (std::abs(x) < 1e-3) {
@@ -41,6 +44,13 @@ double phi_prime(double x) {
     return -1.0 / 2.0 + x * (1.0 / 3.0 - x * (1.0 / 8.0 - x * (1.0 / 30.0 - x / 144.0)));
   }
   return (std::exp(-x) - phi(x)) / x;
+}
+
+// Six significant digits whatever the magnitude (std::to_string prints 6e-10 as 0.000000).
+std::string number(double value) {
+  std::array<char, 32> buffer{};
+  std::snprintf(buffer.data(), buffer.size(), "%.6g", value);
+  return buffer.data();
 }
 
 constexpr std::size_t n_series = 3; // 0: N_g, 1: N_g+, 2: N_g-
@@ -182,8 +192,7 @@ LmResult levenberg_marquardt(const KineticData& d, const Series& w, double kp, d
 // (often a few tens of particles against hundreds for N_g and N_g+) still counts. The fallback
 // for a constant series is its magnitude, then the largest range of the others, then 1.
 Series series_scales(const KineticData& d) {
-  const std::array<const std::vector<double>*, n_series> v{&d.granule_size, &d.accreted,
-                                                           &d.eroded};
+  const std::array<const std::vector<double>*, n_series> v{&d.granule_size, &d.accreted, &d.eroded};
   Series scale{};
   Series magnitude{};
   for (std::size_t s = 0; s < n_series; ++s) {
@@ -201,8 +210,7 @@ Series series_scales(const KineticData& d) {
 }
 
 double r_squared(const KineticData& d, std::size_t s, double kp, double km, double scale) {
-  const std::array<const std::vector<double>*, n_series> v{&d.granule_size, &d.accreted,
-                                                           &d.eroded};
+  const std::array<const std::vector<double>*, n_series> v{&d.granule_size, &d.accreted, &d.eroded};
   const std::vector<double>& y = *v[s];
   double mean = 0.0;
   for (double value : y) {
@@ -263,7 +271,9 @@ double kinetic_accreted(double n_r, double k_plus, double k_minus, double n_wet,
   return (n_wet - n_g0) * growth(x) + k_minus * n_r * one_minus_phi(x);
 }
 
-double kinetic_eroded(double n_r, double k_minus) { return k_minus * n_r; }
+double kinetic_eroded(double n_r, double k_minus) {
+  return k_minus * n_r;
+}
 
 // Method. The three series are fitted jointly by weighted least squares
 //   min sum_s w_s sum_i (y_si - f_s(N_r,i; k+, k-))^2.
@@ -374,12 +384,11 @@ KineticFit fit_kinetic_model(const KineticData& data) {
   if (!lm.converged || !first.converged) {
     problem = "Levenberg-Marquardt did not converge";
   } else if (x_max < 1e-6) {
-    problem = "k+ -> 0: the data show no accretion (the fit ran to k+ = " +
-              std::to_string(lm.kp) + ")";
+    problem = "k+ -> 0: the data show no accretion (the fit ran to k+ = " + number(lm.kp) + ")";
   } else if (x_first > 30.0) {
     problem = "k+ too large to resolve: the granule had reached its asymptote before the first "
               "sample at N_r = " +
-              std::to_string(r_min_pos) + "; the k+ given is a lower limit; sample more finely";
+              number(r_min_pos) + "; the k+ given is a lower limit; sample more finely";
   } else if (!invertible) {
     problem = "k+ and k- are not both determined by these data (singular normal matrix)";
   }
@@ -400,7 +409,7 @@ KineticFit fit_kinetic_model(const KineticData& data) {
     if (!fit.granule_survives) {
       fit.message += "; k- >= k+: the granule dies (asymptote <= 0)";
     }
-    if (fit.k_minus <= 0.0) {
+    if (fit.k_minus <= 1e-12 * fit.k_plus) {
       fit.message += "; k- at its bound 0";
     }
   } else {

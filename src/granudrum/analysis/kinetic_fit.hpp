@@ -24,14 +24,14 @@ struct KineticData {
 /// parameters the data do not determine) has converged = false, a message saying why, and the
 /// best values it found (zeros where there are none); standard errors that do not exist are 0.
 struct KineticFit {
-  double k_plus = 0.0;      ///< accretion rate k+ (particles per rotation), > 0
-  double k_minus = 0.0;     ///< erosion rate k- (particles per rotation), >= 0
-  double k_plus_err = 0.0;  ///< standard error of k+
-  double k_minus_err = 0.0; ///< standard error of k-
-  double r2_size = 0.0;     ///< coefficient of determination of N_g
-  double r2_accreted = 0.0; ///< of N_g+
-  double r2_eroded = 0.0;   ///< of N_g-
-  double asymptote = 0.0;   ///< N_w (1 - k-/k+), the granule size for N_r -> infinity
+  double k_plus = 0.0;           ///< accretion rate k+ (particles per rotation), > 0
+  double k_minus = 0.0;          ///< erosion rate k- (particles per rotation), >= 0
+  double k_plus_err = 0.0;       ///< standard error of k+
+  double k_minus_err = 0.0;      ///< standard error of k-
+  double r2_size = 0.0;          ///< coefficient of determination of N_g
+  double r2_accreted = 0.0;      ///< of N_g+
+  double r2_eroded = 0.0;        ///< of N_g-
+  double asymptote = 0.0;        ///< N_w (1 - k-/k+), the granule size for N_r -> infinity
   bool granule_survives = false; ///< k+ > k-: the asymptote is positive
   std::size_t points = 0;        ///< samples used
   bool converged = false;

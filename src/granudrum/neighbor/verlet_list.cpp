@@ -106,6 +106,40 @@ void VerletList::build(const ParticleStore& particles, const NeighborRange& rang
   }
 }
 
+void VerletList::save(BinaryWriter& out) const {
+  out.put_vector(offsets_);
+  out.put_vector(neighbors_);
+  out.put_vector(positions_at_build_);
+  out.put_vector(ids_at_build_);
+  out.put(range_);
+  out.put<std::uint64_t>(builds_);
+}
+
+void VerletList::load(BinaryReader& in, std::size_t particle_count) {
+  auto offsets = in.get_vector<std::uint32_t>();
+  auto neighbors = in.get_vector<std::uint32_t>();
+  auto positions = in.get_vector<Vec3>();
+  auto ids = in.get_vector<ParticleId>();
+  const auto range = in.get<NeighborRange>();
+  const auto builds = in.get<std::uint64_t>();
+  if (offsets.size() != particle_count + 1 || positions.size() != particle_count || ids.size() != particle_count) {
+    in.fail("the neighbour list does not match the particles");
+  }
+  for (std::size_t i = 0; i < particle_count; ++i) {
+    if (offsets[i] > offsets[i + 1]) in.fail("neighbour list offsets decrease");
+  }
+  if (offsets.back() != neighbors.size()) in.fail("neighbour list offsets do not match its length");
+  for (std::uint32_t j : neighbors) {
+    if (j >= particle_count) in.fail("a neighbour index is out of range");
+  }
+  offsets_ = std::move(offsets);
+  neighbors_ = std::move(neighbors);
+  positions_at_build_ = std::move(positions);
+  ids_at_build_ = std::move(ids);
+  range_ = range;
+  builds_ = static_cast<std::size_t>(builds);
+}
+
 double VerletList::max_displacement(std::span<const Vec3> positions) const {
   if (positions.size() != positions_at_build_.size()) return std::numeric_limits<double>::infinity();
   double d2 = 0.0;

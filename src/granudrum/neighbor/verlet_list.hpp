@@ -3,6 +3,7 @@
 #pragma once
 
 #include "granudrum/core/vec3.hpp"
+#include "granudrum/io/binary_io.hpp"
 #include "granudrum/particles/particle_store.hpp"
 
 #include <cstddef>
@@ -45,6 +46,10 @@ public:
   std::span<const ParticleId> ids_at_build() const { return ids_at_build_; }
   const NeighborRange& range() const { return range_; }
   std::size_t builds() const { return builds_; }
+
+  /// Exact state for checkpoints (the list decides the order of the force sums).
+  void save(BinaryWriter& out) const;
+  void load(BinaryReader& in, std::size_t particle_count);
 
   /// True when particle a owns the pair (a, b): larger radius, ties broken by the larger id.
   static bool owns(double radius_a, ParticleId id_a, double radius_b, ParticleId id_b) {

@@ -82,6 +82,40 @@ void ParticleStore::rebuild_index_of_id() {
   for (std::size_t k = 0; k < id_.size(); ++k) index_of_id_[id_[k]] = k;
 }
 
+void ParticleStore::save(BinaryWriter& out) const {
+  for (const auto* v : {&position_, &velocity_, &angular_velocity_, &force_, &torque_}) out.put_vector(*v);
+  for (const auto* v : {&radius_, &mass_, &inv_mass_, &inv_inertia_, &liquid_volume_}) out.put_vector(*v);
+  out.put_vector(wet_);
+  out.put_vector(id_);
+  out.put(next_id_);
+}
+
+void ParticleStore::load(BinaryReader& in) {
+  ParticleStore s;
+  for (auto* v : {&s.position_, &s.velocity_, &s.angular_velocity_, &s.force_, &s.torque_}) *v = in.get_vector<Vec3>();
+  for (auto* v : {&s.radius_, &s.mass_, &s.inv_mass_, &s.inv_inertia_, &s.liquid_volume_}) *v = in.get_vector<double>();
+  s.wet_ = in.get_vector<std::uint8_t>();
+  s.id_ = in.get_vector<ParticleId>();
+  s.next_id_ = in.get<ParticleId>();
+  const std::size_t n = s.id_.size();
+  for (const auto* v : {&s.position_, &s.velocity_, &s.angular_velocity_, &s.force_, &s.torque_}) {
+    if (v->size() != n) in.fail("particle fields of different lengths");
+  }
+  for (const auto* v : {&s.radius_, &s.mass_, &s.inv_mass_, &s.inv_inertia_, &s.liquid_volume_}) {
+    if (v->size() != n) in.fail("particle fields of different lengths");
+  }
+  if (s.wet_.size() != n) in.fail("particle fields of different lengths");
+  for (ParticleId id : s.id_) {
+    if (id >= s.next_id_) in.fail("a particle id is not below the next id");
+  }
+  s.index_of_id_.assign(s.next_id_, static_cast<std::size_t>(-1));
+  for (std::size_t k = 0; k < n; ++k) {
+    if (s.index_of_id_[s.id_[k]] != static_cast<std::size_t>(-1)) in.fail("duplicate particle id");
+    s.index_of_id_[s.id_[k]] = k;
+  }
+  *this = std::move(s);
+}
+
 double ParticleStore::min_radius() const {
   return radius_.empty() ? 0.0 : *std::min_element(radius_.begin(), radius_.end());
 }

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "granudrum/core/vec3.hpp"
+#include "granudrum/io/binary_io.hpp"
 
 #include <cstddef>
 #include <cstdint>
@@ -59,6 +60,10 @@ public:
 
   /// Reorders the storage: new index k holds the particle that was at old index order[k].
   void permute(std::span<const std::size_t> order);
+
+  /// Exact state for checkpoints (every field, bit for bit).
+  void save(BinaryWriter& out) const;
+  void load(BinaryReader& in);
 
   double min_radius() const;
   double max_radius() const;

@@ -199,20 +199,115 @@ void Simulation::rebuild_lists() {
       }
     }
   }
-  // The wet-wet slots, for the liquid bookkeeping.
-  wet_slots_.clear();
-  if (params_.liquid.enabled) {
-    const auto wet = particles_.wet();
-    for (std::size_t i = 0; i + 1 < new_offsets.size(); ++i) {
-      if (!wet[i]) continue;
-      for (std::uint32_t k = new_offsets[i]; k < new_offsets[i + 1]; ++k) {
-        if (wet[new_neighbors[k]]) wet_slots_.push_back({k, static_cast<std::uint32_t>(i), new_neighbors[k]});
-      }
-    }
-    liquid_dirty_ = true;
-  }
+  rebuild_wet_slots();
   rebuild_wall_list();
   lists_valid_ = true;
+}
+
+void Simulation::rebuild_wet_slots() {
+  // The wet-wet slots, for the liquid bookkeeping.
+  wet_slots_.clear();
+  if (!params_.liquid.enabled) return;
+  const auto offsets = list_.offsets();
+  const auto nbr = list_.neighbors();
+  const auto wet = particles_.wet();
+  for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
+    if (!wet[i]) continue;
+    for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
+      if (wet[nbr[k]]) wet_slots_.push_back({k, static_cast<std::uint32_t>(i), nbr[k]});
+    }
+  }
+  liquid_dirty_ = true;
+}
+
+void Simulation::ensure_wall_grids() {
+  const double reach_max = particles_.max_radius() + params_.skin;
+  for (Wall& w : walls_) {
+    if (w.grid_margin < reach_max) {
+      // Grid cells a few particle sizes wide; the margin covers the largest search radius.
+      w.grid_margin = 2.0 * reach_max;
+      w.grid.build(w.mesh, std::max(4.0 * reach_max, 2.0 * particles_.min_radius()), w.grid_margin);
+      w.reach_from_axis = reach_from_axis(w);
+    }
+  }
+}
+
+namespace {
+constexpr std::uint32_t state_magic = 0x53444e47; // "GNDS"
+constexpr std::uint32_t state_version = 1;
+} // namespace
+
+void Simulation::save_state(BinaryWriter& out) const {
+  out.put(state_magic);
+  out.put(state_version);
+  out.put(params_.dt);
+  out.put(time_);
+  out.put(step_);
+  out.put<std::uint64_t>(walls_.size());
+  for (const Wall& w : walls_) {
+    out.put<std::uint64_t>(w.mesh.size());
+    out.put(w.motion.angle());
+  }
+  particles_.save(out);
+  list_.save(out);
+  out.put_vector(pair_history_);
+  out.put_vector(wall_offsets_);
+  out.put_vector(wall_slots_);
+  out.put_vector(wall_history_);
+  out.put(wall_build_time_);
+  out.put(bridges_formed_);
+  out.put(bridges_ruptured_);
+  out.put(sorts_);
+  out.put<std::uint64_t>(pair_contacts_);
+  out.put<std::uint64_t>(wall_contacts_);
+  out.put<std::uint8_t>(prepared_ && lists_valid_ ? 1 : 0);
+}
+
+void Simulation::load_state(BinaryReader& in) {
+  if (in.get<std::uint32_t>() != state_magic) in.fail("not a granudrum simulation state");
+  const auto version = in.get<std::uint32_t>();
+  if (version != state_version) {
+    in.fail(fmt::format("simulation state version {} is not supported (this granudrum reads {})", version, state_version));
+  }
+  const auto dt = in.get<double>();
+  if (dt != params_.dt) in.fail(fmt::format("the state was saved with dt = {} s, the run uses {} s", dt, params_.dt));
+  time_ = in.get<double>();
+  step_ = in.get<std::uint64_t>();
+  const auto n_walls = in.get<std::uint64_t>();
+  if (n_walls != walls_.size()) in.fail(fmt::format("the state has {} walls, the run {}", n_walls, walls_.size()));
+  for (Wall& w : walls_) {
+    if (in.get<std::uint64_t>() != w.mesh.size()) in.fail(fmt::format("wall '{}' has a different number of facets", w.name));
+    w.motion.set_angle(in.get<double>());
+  }
+  particles_.load(in);
+  list_.load(in, particles_.size());
+  pair_history_ = in.get_vector<ContactState>();
+  wall_offsets_ = in.get_vector<std::uint32_t>();
+  wall_slots_ = in.get_vector<WallSlot>();
+  wall_history_ = in.get_vector<ContactState>();
+  if (pair_history_.size() != list_.size()) in.fail("pair history does not match the neighbour list");
+  if (wall_offsets_.size() != particles_.size() + 1 || wall_history_.size() != wall_slots_.size() ||
+      wall_offsets_.back() != wall_slots_.size()) {
+    in.fail("wall list does not match the particles");
+  }
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    if (wall_offsets_[i] > wall_offsets_[i + 1]) in.fail("wall list offsets decrease");
+  }
+  for (const WallSlot& ws : wall_slots_) {
+    if (ws.wall >= walls_.size() || ws.facet >= walls_[ws.wall].mesh.size()) in.fail("a wall slot is out of range");
+  }
+  wall_build_time_ = in.get<double>();
+  bridges_formed_ = in.get<std::uint64_t>();
+  bridges_ruptured_ = in.get<std::uint64_t>();
+  sorts_ = in.get<std::uint64_t>();
+  pair_contacts_ = static_cast<std::size_t>(in.get<std::uint64_t>());
+  wall_contacts_ = static_cast<std::size_t>(in.get<std::uint64_t>());
+  const bool ready = in.get<std::uint8_t>() != 0;
+  wall_points_.resize(wall_slots_.size());
+  ensure_wall_grids();
+  rebuild_wet_slots();
+  liquid_dirty_ = false; // the bridge volumes were saved with the history
+  prepared_ = lists_valid_ = ready;
 }
 
 void Simulation::sort_particles() {
@@ -252,15 +347,7 @@ void Simulation::rebuild_wall_list() {
   wall_slots_.clear();
   const auto pos = particles_.position();
   const auto rad = particles_.radius();
-  const double reach_max = particles_.max_radius() + params_.skin;
-  for (Wall& w : walls_) {
-    if (w.grid_margin < reach_max) {
-      // Grid cells a few particle sizes wide; the margin covers the largest search radius.
-      w.grid_margin = 2.0 * reach_max;
-      w.grid.build(w.mesh, std::max(4.0 * reach_max, 2.0 * particles_.min_radius()), w.grid_margin);
-      w.reach_from_axis = reach_from_axis(w);
-    }
-  }
+  ensure_wall_grids();
   for (std::size_t i = 0; i < n; ++i) {
     const double search = rad[i] + params_.skin;
     for (std::uint32_t wi = 0; wi < walls_.size(); ++wi) {

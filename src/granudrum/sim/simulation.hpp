@@ -94,6 +94,12 @@ public:
   /// Computes the forces at the current positions without stepping (done before the first step).
   void prepare();
 
+  /// Exact state for checkpoints: particles, lists, histories, wall angles, time and counters.
+  /// A simulation built with the same parameters and walls that loads this state continues
+  /// bit for bit as the one that saved it.
+  void save_state(BinaryWriter& out) const;
+  void load_state(BinaryReader& in);
+
   /// Liquid held in bridges and on unbridged wet particles (SPEC 3 conservation).
   LiquidBalance liquid_balance() const;
   std::span<const WetSlot> wet_slots() const { return wet_slots_; }
@@ -106,6 +112,8 @@ private:
   void rebuild_lists();
   void rebuild_wall_list();
   void sort_particles();
+  void ensure_wall_grids();
+  void rebuild_wet_slots();
   void compute_forces(double spring_dt);
   template <class Capillary>
   void pair_forces(double spring_dt, const Capillary* capillary);
