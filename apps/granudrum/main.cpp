@@ -6,7 +6,9 @@
 #include "granudrum/sim/drum_run.hpp"
 
 #include <CLI/CLI.hpp>
+#include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fmt/format.h>
@@ -16,6 +18,11 @@
 namespace {
 
 using namespace granudrum;
+
+// The one piece of global state: set by SIGINT/SIGTERM so that a run stops at the next chunk
+// with a checkpoint (a signal handler can reach nothing else).
+std::atomic<bool> stop_requested{false};
+extern "C" void request_stop(int) { stop_requested.store(true); }
 
 std::string hms(double s) {
   if (!(s >= 0.0) || s > 1e8) return "--:--:--";
@@ -97,12 +104,19 @@ int main(int argc, char** argv) {
   fill->add_option("--set", overrides, "override a configuration key: section.key=value (repeatable)");
   fill->add_flag("--force", force, "overwrite an existing bed file");
 
+  std::string resume_dir, fit_dir;
   auto* run = app.add_subcommand("run", "turn the drum with a bed (filled first when --bed is not given)");
-  run->add_option("config", config_path, "configuration file (TOML)")->required()->check(CLI::ExistingFile);
+  run->add_option("config", config_path, "configuration file (TOML)")->check(CLI::ExistingFile);
   run->add_option("--bed", bed_path, "settled bed from 'granudrum fill'")->check(CLI::ExistingFile);
-  run->add_option("-o,--output", out_path, "output folder (must not exist unless --force)")->required();
+  run->add_option("-o,--output", out_path, "output folder (must not exist unless --force)");
   run->add_option("--set", overrides, "override a configuration key: section.key=value (repeatable)");
   run->add_flag("--force", force, "replace an existing output folder");
+  run->add_option("--resume", resume_dir,
+                  "continue the run in this output folder from its last checkpoint (no CONFIG needed)")
+      ->check(CLI::ExistingDirectory);
+
+  auto* fit = app.add_subcommand("fit", "fit the kinetic model of granule growth to a run's time series");
+  fit->add_option("outdir", fit_dir, "output folder of a granulation run")->required()->check(CLI::ExistingDirectory);
 
   CLI11_PARSE(app, argc, argv);
 
@@ -112,6 +126,35 @@ int main(int argc, char** argv) {
     if (!quiet) std::fprintf(stderr, "%s%s", s.c_str(), s.ends_with('\n') ? "" : "\n");
   };
   try {
+    if (fit->parsed()) {
+      const KineticFit f = fit_outdir(fit_dir);
+      std::printf("k+ = %.6g +- %.3g per rotation\nk- = %.6g +- %.3g per rotation\n"
+                  "R^2: N_g %.4f, N_g+ %.4f, N_g- %.4f\npredicted asymptote N_w(1 - k-/k+) = %.6g\n"
+                  "granule %s%s%s\nwritten to %s/summary.json and fit.json\n",
+                  f.k_plus, f.k_plus_err, f.k_minus, f.k_minus_err, f.r2_size, f.r2_accreted, f.r2_eroded,
+                  f.asymptote, f.granule_survives ? "grows (k+ > k-)" : "disappears (k- >= k+)",
+                  f.converged ? "" : "\nnote: ", f.converged ? "" : f.message.c_str(), fit_dir.c_str());
+      return 0;
+    }
+    std::signal(SIGINT, request_stop);
+    std::signal(SIGTERM, request_stop);
+    if (run->parsed() && !resume_dir.empty()) {
+      if (!config_path.empty() || !bed_path.empty() || !overrides.empty()) {
+        throw Error("--resume continues a run with its own saved configuration; give no CONFIG, --bed or --set");
+      }
+      RunOptions options;
+      options.outdir = resume_dir;
+      options.tools_dir = tools_dir(argv[0]);
+      options.progress = progress;
+      options.log = log;
+      options.stop_requested = &stop_requested;
+      const RunResult r = resume_drum(options);
+      log(fmt::format("{}: {} steps, {:.3f} rotations; results in {}", r.completed ? "done" : "stopped", r.steps,
+                      r.simulated_rotations, resume_dir));
+      return r.completed ? 0 : 3;
+    }
+    if (config_path.empty()) throw Error("give a configuration file (granudrum run CONFIG -o OUTDIR), or --resume OUTDIR");
+    if (run->parsed() && out_path.empty()) throw Error("give the output folder with -o OUTDIR");
     const Config config = load_config(config_path, overrides);
     if (fill->parsed()) {
       if (std::filesystem::exists(bed_path) && !force) {
@@ -141,10 +184,12 @@ int main(int argc, char** argv) {
     options.tools_dir = tools_dir(argv[0]);
     options.progress = progress;
     options.log = log;
+    options.stop_requested = &stop_requested;
     const RunResult r = run_drum(config, bed, options);
+    if (!r.completed) return 3;
     log(fmt::format("done: {} steps, {:.3f} rotations in {:.1f} s ({:.1f} ns per particle-step); results in {}{}",
                     r.steps, r.simulated_rotations, r.wall_seconds, r.ns_per_particle_step, out_path,
-                    r.picture_written ? " (picture: cross_section.png)" : ""));
+                    r.picture_written ? " (pictures: cross_section.png and others)" : ""));
     return 0;
   } catch (const granudrum::Error& e) {
     printer.end_line();

@@ -9,6 +9,8 @@
 #include "granudrum/io/snapshot_csv.hpp"
 #include "granudrum/io/vtk_writer.hpp"
 #include "granudrum/liquid/wetting.hpp"
+#include "granudrum/analysis/granule_tracker.hpp"
+#include "granudrum/io/binary_io.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
 
 #include <algorithm>
@@ -17,6 +19,8 @@
 #include <cstdlib>
 #include <fmt/format.h>
 #include <fstream>
+#include <optional>
+#include <sstream>
 
 namespace granudrum {
 
@@ -140,27 +144,24 @@ void check_particles_inside(const ParticleStore& particles, const DrumGeometry& 
 
 namespace {
 
-struct Sample {
-  double kinetic = 0.0, mean_speed = 0.0, beta_deg = 0.0;
-};
+constexpr std::string_view checkpoint_magic = "GRANUDRUM-CHECKPOINT\n";
+constexpr std::uint32_t checkpoint_version = 1;
 
-Sample measure(const Simulation& sim) {
-  const ParticleStore& p = sim.particles();
-  const Energies e = sim.energies();
-  double speed = 0.0;
-  for (const Vec3& v : p.velocity()) speed += norm(v);
-  Sample s;
-  s.kinetic = e.translational + e.rotational;
-  s.mean_speed = speed / static_cast<double>(std::max<std::size_t>(1, p.size()));
-  s.beta_deg = free_surface_angle(p.position(), p.radius()) * 180.0 / pi;
-  return s;
+const std::vector<std::string>& series_columns() {
+  static const std::vector<std::string> columns = {
+      "step",       "t_s",          "N_r",          "kinetic_energy_J",  "mean_speed_m_s", "beta_deg",
+      "contacts",   "wall_contacts", "bridges",     "liquid_total_m3",   "N_g",            "N_g_plus",
+      "N_g_minus",  "granule_volume_m3", "granule_x_m", "granule_y_m", "granule_z_m",     "granule_rg_m",
+      "free_wet",   "clusters"};
+  return columns;
 }
 
 void prepare_outdir(const std::filesystem::path& dir, bool force) {
   namespace fs = std::filesystem;
   if (fs::exists(dir)) {
     if (!force) {
-      throw Error(fmt::format("output folder '{}' already exists; choose another -o, or pass --force to overwrite it",
+      throw Error(fmt::format("output folder '{}' already exists; choose another -o, pass --force to replace it, "
+                              "or --resume to continue the run in it",
                               dir.string()));
     }
     fs::remove_all(dir);
@@ -170,13 +171,7 @@ void prepare_outdir(const std::filesystem::path& dir, bool force) {
   if (ec) throw Error(fmt::format("cannot create output folder '{}': {}", dir.string(), ec.message()));
 }
 
-} // namespace
-
-RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& options) {
-  namespace fs = std::filesystem;
-  const auto log = [&](const std::string& s) {
-    if (options.log) options.log(s);
-  };
+DrumGeometry run_drum_geometry(const Config& config, const Bed& bed) {
   DrumGeometry drum;
   drum.diameter_m = bed.drum_diameter_m;
   drum.length_m = bed.drum_length_m;
@@ -186,144 +181,534 @@ RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& optio
   drum.omega_rad_s = config.drum.rotation_input == RotationInput::omega
                          ? config.drum.omega_rad_s
                          : omega_from_froude(config.drum.froude, drum.diameter_m, config.drum.gravity_m_s2);
-  const SimulationParameters params = simulation_parameters(config, bed.particles);
-  Simulation sim(bed.particles, params);
-  sim.add_wall(make_drum_wall(drum));
-  const GranulationConfig& gc = config.granulation;
+  return drum;
+}
+
+// Velocity profile across the flowing layer: along the line through the drum axis perpendicular
+// to the free surface, accumulated over the second half of the run.
+class VelocityProfile {
+public:
+  void configure(double drum_radius, double bin_width) {
+    radius_ = drum_radius;
+    bin_ = bin_width;
+    const auto n = static_cast<std::size_t>(std::ceil(2.0 * radius_ / bin_)) + 1;
+    sum_v_.assign(n, 0.0);
+    sum_speed_.assign(n, 0.0);
+    count_.assign(n, 0.0);
+  }
+  void add(const ParticleStore& p, double beta_rad, double band_half_width) {
+    // n_in points from the axis into the bed (the centroid direction), t along the surface.
+    const Vec3 n_in{std::sin(beta_rad), -std::cos(beta_rad), 0.0};
+    const Vec3 t_dir{std::cos(beta_rad), std::sin(beta_rad), 0.0};
+    const auto x = p.position();
+    const auto v = p.velocity();
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const Vec3 xy{x[i].x, x[i].y, 0.0};
+      if (std::abs(dot(xy, t_dir)) > band_half_width) continue;
+      const double s = dot(xy, n_in) + radius_; // 0 at the far wall above, 2R at the bed's wall
+      const auto b = static_cast<std::size_t>(std::clamp(s / bin_, 0.0, static_cast<double>(count_.size() - 1)));
+      sum_v_[b] += dot(v[i], t_dir);
+      sum_speed_[b] += norm(v[i]);
+      count_[b] += 1.0;
+    }
+  }
+  void save(BinaryWriter& out) const {
+    out.put(radius_);
+    out.put(bin_);
+    out.put_vector(sum_v_);
+    out.put_vector(sum_speed_);
+    out.put_vector(count_);
+  }
+  void load(BinaryReader& in) {
+    radius_ = in.get<double>();
+    bin_ = in.get<double>();
+    sum_v_ = in.get_vector<double>();
+    sum_speed_ = in.get_vector<double>();
+    count_ = in.get_vector<double>();
+    if (sum_v_.size() != count_.size() || sum_speed_.size() != count_.size()) in.fail("malformed velocity profile");
+  }
+  void write(const std::filesystem::path& path) const {
+    std::string text = "distance_from_axis_m,v_along_surface_m_s,speed_m_s,samples\n";
+    for (std::size_t b = 0; b < count_.size(); ++b) {
+      if (count_[b] == 0.0) continue;
+      // Signed distance from the axis along the normal into the bed (negative: above the axis).
+      text += fmt::format("{},{},{},{}\n", (static_cast<double>(b) + 0.5) * bin_ - radius_, sum_v_[b] / count_[b],
+                          sum_speed_[b] / count_[b], count_[b]);
+    }
+    write_file_atomic(path, text);
+  }
+
+private:
+  double radius_ = 0.0, bin_ = 1.0;
+  std::vector<double> sum_v_, sum_speed_, count_;
+};
+
+// Everything of a run that a checkpoint must restore, besides the simulation itself.
+struct RunState {
+  int frame = 0;
+  std::uint64_t next_snapshot = 0;
+  std::uint64_t next_checkpoint = 0;
   bool wetted = false;
-  const auto wet_now = [&] {
-    const WettingResult w = wet_particles(sim.particles(), gc.n_granule, gc.n_wet, config.liquid.liquid_content,
-                                          config.run.seed);
-    sim.invalidate_lists();
-    wetted = true;
+  double beta_sum = 0.0, speed_sum = 0.0;
+  std::uint64_t late_samples = 0;
+  std::vector<double> frame_times;
+  std::string tracker; // GranuleTracker::serialize(), empty before wetting
+  VelocityProfile profile;
+  double wall_seconds = 0.0; // summary only, never in the results
+};
+
+class DrumRun {
+public:
+  DrumRun(const Config& config, const Bed& bed, const RunOptions& options)
+      : config_(config), options_(options), drum_(run_drum_geometry(config, bed)),
+        params_(simulation_parameters(config, bed.particles)), sim_(bed.particles, params_), bed_(bed) {
+    sim_.add_wall(make_drum_wall(drum_));
+    period_s_ = 2.0 * pi / std::abs(drum_.omega_rad_s);
+    total_steps_ = static_cast<std::uint64_t>(std::llround(config_.run.rotations * period_s_ / params_.dt));
+    sample_every_ = std::max<std::uint64_t>(1, config_.run.sample_every_steps);
+    snapshot_every_ = steps_for(config_.run.snapshot_every_rotations);
+    checkpoint_every_ = steps_for(config_.run.checkpoint_every_rotations);
+    state_.profile.configure(0.5 * drum_.diameter_m, 0.5 * config_.particles.d_min_m);
+  }
+
+  void start_fresh() {
+    prepare_outdir(options_.outdir, options_.force);
+    write_file_atomic(options_.outdir / "config.toml", to_toml(config_));
+    write_bed(options_.outdir / "bed.txt", bed_);
+    if (config_.granulation.enabled && config_.granulation.wet_after_rotations <= 0.0) wet_now();
+    report_start();
+    check_particles_inside(sim_.particles(), drum_);
+    series_.emplace(options_.outdir / "timeseries.csv", series_columns(), false);
+    sim_.prepare();
+    state_.next_snapshot = snapshot_every_;
+    state_.next_checkpoint = checkpoint_every_;
+    sample();
+    snapshot();
+  }
+
+  void start_resumed() {
+    const std::filesystem::path path = options_.outdir / "checkpoint.bin";
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw Error(fmt::format("cannot resume: no checkpoint '{}'", path.string()));
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    const std::string bytes = ss.str();
+    const std::string what = fmt::format("checkpoint '{}'", path.string());
+    if (!bytes.starts_with(checkpoint_magic)) throw Error(what + " is not a granudrum checkpoint");
+    BinaryReader header(std::string_view(bytes).substr(checkpoint_magic.size()), what);
+    const auto version = header.get<std::uint32_t>();
+    if (version != checkpoint_version) {
+      throw Error(fmt::format("{} has format version {}; this granudrum reads version {}", what, version,
+                              checkpoint_version));
+    }
+    const auto size = header.get<std::uint64_t>();
+    const auto sum = header.get<std::uint64_t>();
+    const std::size_t offset = checkpoint_magic.size() + 4 + 8 + 8;
+    if (bytes.size() != offset + size) throw Error(what + " is truncated or has trailing bytes");
+    const std::string_view payload = std::string_view(bytes).substr(offset);
+    if (fnv1a64(payload) != sum) throw Error(what + ": checksum mismatch; the file is corrupted");
+    BinaryReader r(payload, what);
+    sim_.load_state(r);
+    state_.frame = r.get<int>();
+    state_.next_snapshot = r.get<std::uint64_t>();
+    state_.next_checkpoint = r.get<std::uint64_t>();
+    state_.wetted = r.get<std::uint8_t>() != 0;
+    state_.beta_sum = r.get<double>();
+    state_.speed_sum = r.get<double>();
+    state_.late_samples = r.get<std::uint64_t>();
+    state_.frame_times = r.get_vector<double>();
+    state_.tracker = r.get_string();
+    state_.profile.load(r);
+    state_.wall_seconds = r.get<double>();
+    if (!r.at_end()) r.fail("trailing data");
+    if (!state_.tracker.empty()) tracker_ = GranuleTracker::deserialize(state_.tracker);
+    for (std::size_t k = 0; k < state_.frame_times.size(); ++k) add_frame_to_pvd(static_cast<int>(k), state_.frame_times[k]);
+    truncate_series_after(sim_.step_count());
+    series_.emplace(options_.outdir / "timeseries.csv", series_columns(), true);
+    log(fmt::format("resumed from step {} (N_r = {:.4f})", sim_.step_count(), rotations(drum_.omega_rad_s, sim_.time())));
+    report_start();
+  }
+
+  RunResult run() {
+    const auto wall_start = std::chrono::steady_clock::now();
+    auto last_report = wall_start;
+    RunResult result;
+    while (sim_.step_count() < total_steps_) {
+      if (options_.stop_requested && options_.stop_requested->load()) {
+        state_.wall_seconds += seconds_since(wall_start);
+        checkpoint();
+        log(fmt::format("stopped on request at step {}; continue with: granudrum run --resume {}",
+                        sim_.step_count(), options_.outdir.string()));
+        result.completed = false;
+        break;
+      }
+      const std::uint64_t chunk =
+          std::min(sample_every_ - sim_.step_count() % sample_every_, total_steps_ - sim_.step_count());
+      sim_.run(chunk);
+      if (config_.granulation.enabled && !state_.wetted &&
+          rotations(drum_.omega_rad_s, sim_.time()) >= config_.granulation.wet_after_rotations) {
+        wet_now();
+      }
+      if (sim_.step_count() % sample_every_ == 0 || sim_.step_count() == total_steps_) {
+        check_particles_inside(sim_.particles(), drum_);
+        sample();
+      }
+      if (snapshot_every_ > 0 && sim_.step_count() >= state_.next_snapshot) {
+        snapshot();
+        state_.next_snapshot += snapshot_every_;
+      }
+      if (checkpoint_every_ > 0 && sim_.step_count() >= state_.next_checkpoint && sim_.step_count() < total_steps_) {
+        state_.next_checkpoint += checkpoint_every_;
+        checkpoint();
+      }
+      const auto now = std::chrono::steady_clock::now();
+      if (options_.progress && (now - last_report > std::chrono::milliseconds(250) || sim_.step_count() == total_steps_)) {
+        last_report = now;
+        const double wall = seconds_since(wall_start);
+        const double done = rotations(drum_.omega_rad_s, sim_.time());
+        const double start_rot = rotations(drum_.omega_rad_s, start_time_);
+        const double rate = wall > 0.0 ? (done - start_rot) / wall * 3600.0 : 0.0;
+        options_.progress({"run", done, config_.run.rotations, rate,
+                           rate > 0.0 ? (config_.run.rotations - done) / rate * 3600.0 : 0.0});
+      }
+    }
+    if (result.completed) {
+      state_.wall_seconds += seconds_since(wall_start);
+      if (snapshot_every_ == 0 || state_.frame_times.empty() || state_.frame_times.back() != sim_.time()) snapshot();
+      state_.profile.write(options_.outdir / "velocity_profile.csv");
+      checkpoint();
+      write_summary();
+      const KineticFit fit = fit_outdir(options_.outdir);
+      (void)fit;
+      result.picture_written = make_pictures();
+    } else {
+      write_summary();
+    }
+    result.steps = sim_.step_count();
+    result.simulated_rotations = rotations(drum_.omega_rad_s, sim_.time());
+    result.wall_seconds = state_.wall_seconds;
+    result.ns_per_particle_step = ns_per_particle_step();
+    return result;
+  }
+
+private:
+  std::uint64_t steps_for(double rotations_count) const {
+    if (!(rotations_count > 0.0)) return 0;
+    return std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::llround(rotations_count * period_s_ / params_.dt)));
+  }
+  static double seconds_since(std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  }
+  void log(const std::string& s) const {
+    if (options_.log) options_.log(s);
+  }
+  double ns_per_particle_step() const {
+    const double steps = static_cast<double>(sim_.step_count() - start_step_);
+    return steps > 0 ? state_.wall_seconds * 1e9 / (steps * static_cast<double>(sim_.particles().size())) : 0.0;
+  }
+
+  void report_start() {
+    start_step_ = sim_.step_count();
+    start_time_ = sim_.time();
+    state_.wall_seconds = start_step_ == 0 ? 0.0 : state_.wall_seconds;
+    const StabilityReport stability = sim_.stability();
+    log(stability.to_string());
+    stability.require_stable();
+    log(fmt::format("drum: d_c = {:.6g} m, L = {:.6g} m, {} facets, omega = {:.6g} rad/s (period {:.6g} s); "
+                    "{} particles; dt = {:.4g} s; {} steps for {} rotations",
+                    drum_.diameter_m, drum_.length_m, drum_.n_facets, drum_.omega_rad_s, period_s_,
+                    sim_.particles().size(), params_.dt, total_steps_, config_.run.rotations));
+  }
+
+  void wet_now() {
+    const GranulationConfig& gc = config_.granulation;
+    const WettingResult w =
+        wet_particles(sim_.particles(), gc.n_granule, gc.n_wet, config_.liquid.liquid_content, config_.run.seed);
+    sim_.invalidate_lists();
+    state_.wetted = true;
+    tracker_ = GranuleTracker(w.granule, gc.disappear_threshold);
     log(fmt::format("wetting: {} granule particles (probe radius {:.4g} m) and {} free wet particles, "
                     "{:.4g} m^3 of liquid",
                     w.granule.size(), w.probe_radius_m, w.free_wet.size(), w.total_liquid_m3));
-  };
-  if (gc.enabled && gc.wet_after_rotations <= 0.0) wet_now();
-  const StabilityReport stability = sim.stability();
-  log(stability.to_string());
-  stability.require_stable();
-  check_particles_inside(sim.particles(), drum);
+  }
 
-  prepare_outdir(options.outdir, options.force);
-  write_file_atomic(options.outdir / "config.toml", to_toml(config));
-
-  const double period_s = 2.0 * pi / std::abs(drum.omega_rad_s);
-  const auto total_steps = static_cast<std::uint64_t>(std::llround(config.run.rotations * period_s / params.dt));
-  const std::uint64_t sample_every = std::max<std::size_t>(1, config.run.sample_every_steps);
-  const std::uint64_t snapshot_every =
-      config.run.snapshot_every_rotations > 0.0
-          ? std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::llround(config.run.snapshot_every_rotations * period_s / params.dt)))
-          : 0;
-  log(fmt::format("drum: d_c = {:.6g} m, L = {:.6g} m, {} facets, omega = {:.6g} rad/s (period {:.6g} s); "
-                  "{} particles; dt = {:.4g} s; {} steps for {} rotations",
-                  drum.diameter_m, drum.length_m, drum.n_facets, drum.omega_rad_s, period_s, sim.particles().size(),
-                  params.dt, total_steps, config.run.rotations));
-
-  CsvWriter series(options.outdir / "timeseries.csv",
-                   {"step", "t_s", "N_r", "kinetic_energy_J", "mean_speed_m_s", "beta_deg", "contacts", "wall_contacts",
-                    "bridges", "liquid_total_m3"});
-  PvdWriter particles_pvd(options.outdir / "particles.pvd");
-  PvdWriter drum_pvd(options.outdir / "drum.pvd");
-  int frame = 0;
-  const auto snapshot = [&] {
-    const std::string stem = fmt::format("frame_{:06d}", frame++);
-    write_snapshot_csv(options.outdir / "snapshots" / (stem + ".csv"), sim.particles());
-    if (config.output.vtk) {
-      write_particles_vtu(options.outdir / "snapshots" / (stem + ".vtu"), sim.particles());
-      write_mesh_vtu(options.outdir / "snapshots" / ("drum_" + stem + ".vtu"), sim.walls()[0].mesh, sim.walls()[0].motion);
-      particles_pvd.add(sim.time(), fs::path("snapshots") / (stem + ".vtu"));
-      drum_pvd.add(sim.time(), fs::path("snapshots") / ("drum_" + stem + ".vtu"));
-    }
-  };
-  const auto sample = [&] {
-    const Sample s = measure(sim);
-    const LiquidBalance liquid = sim.liquid_balance();
-    const double row[] = {static_cast<double>(sim.step_count()), sim.time(), rotations(drum.omega_rad_s, sim.time()),
-                          s.kinetic, s.mean_speed, s.beta_deg, static_cast<double>(sim.pair_contacts()),
-                          static_cast<double>(sim.wall_contacts()), static_cast<double>(liquid.bridges),
-                          liquid.total()};
-    series.row(row);
-    series.flush();
-    return s;
-  };
-
-  const auto wall_start = std::chrono::steady_clock::now();
-  sim.prepare();
-  sample();
-  snapshot();
-  std::uint64_t next_snapshot = snapshot_every;
-  double beta_sum = 0.0, speed_sum = 0.0;
-  std::size_t late_samples = 0;
-  auto last_report = wall_start;
-  while (sim.step_count() < total_steps) {
-    const std::uint64_t chunk = std::min(sample_every - sim.step_count() % sample_every, total_steps - sim.step_count());
-    sim.run(chunk);
-    if (gc.enabled && !wetted && rotations(drum.omega_rad_s, sim.time()) >= gc.wet_after_rotations) wet_now();
-    if (sim.step_count() % sample_every == 0 || sim.step_count() == total_steps) {
-      check_particles_inside(sim.particles(), drum);
-      const Sample s = sample();
-      if (rotations(drum.omega_rad_s, sim.time()) >= 0.5 * config.run.rotations) {
-        beta_sum += s.beta_deg;
-        speed_sum += s.mean_speed;
-        ++late_samples;
+  void sample() {
+    const ParticleStore& p = sim_.particles();
+    const Energies e = sim_.energies();
+    double speed = 0.0;
+    for (const Vec3& v : p.velocity()) speed += norm(v);
+    const double mean_speed = speed / static_cast<double>(std::max<std::size_t>(1, p.size()));
+    const double beta = free_surface_angle(p.position(), p.radius());
+    const LiquidBalance liquid = sim_.liquid_balance();
+    GranuleSample g{};
+    double volume = 0.0, rg = 0.0;
+    Vec3 centre{};
+    if (tracker_) {
+      wet_ids_.clear();
+      bonds_.clear();
+      const auto wet = p.wet();
+      for (std::size_t i = 0; i < p.size(); ++i) {
+        if (wet[i]) wet_ids_.push_back(p.id()[i]);
+      }
+      const auto history = sim_.pair_history();
+      for (const WetSlot& w : sim_.wet_slots()) {
+        if (history[w.slot].bridged()) bonds_.push_back({p.id()[w.i], p.id()[w.j]});
+      }
+      g = tracker_->update(wet_ids_, bonds_);
+      state_.tracker = tracker_->serialize();
+      // Volume, centre and radius of gyration of the granule's particles.
+      double total = 0.0;
+      for (ParticleId id : tracker_->members()) {
+        const std::size_t i = p.index_of(id);
+        const double v = 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3);
+        volume += v;
+        centre += p.position()[i] * v;
+        total += v;
+      }
+      if (total > 0.0) {
+        centre = centre / total;
+        for (ParticleId id : tracker_->members()) {
+          const std::size_t i = p.index_of(id);
+          rg += 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3) * norm2(p.position()[i] - centre);
+        }
+        rg = std::sqrt(rg / total);
       }
     }
-    if (snapshot_every > 0 && sim.step_count() >= next_snapshot) {
-      snapshot();
-      next_snapshot += snapshot_every;
-    }
-    const auto now = std::chrono::steady_clock::now();
-    if (options.progress && (now - last_report > std::chrono::milliseconds(250) || sim.step_count() == total_steps)) {
-      last_report = now;
-      const double wall = std::chrono::duration<double>(now - wall_start).count();
-      const double done = rotations(drum.omega_rad_s, sim.time());
-      const double rate = wall > 0.0 ? done / wall * 3600.0 : 0.0;
-      options.progress({"run", done, config.run.rotations, rate, rate > 0.0 ? (config.run.rotations - done) / rate * 3600.0 : 0.0});
+    const double n_r = rotations(drum_.omega_rad_s, sim_.time());
+    const double row[] = {static_cast<double>(sim_.step_count()), sim_.time(), n_r, e.translational + e.rotational,
+                          mean_speed, beta * 180.0 / pi, static_cast<double>(sim_.pair_contacts()),
+                          static_cast<double>(sim_.wall_contacts()), static_cast<double>(liquid.bridges), liquid.total(),
+                          static_cast<double>(g.size), static_cast<double>(g.accreted_total),
+                          static_cast<double>(g.eroded_total), volume, centre.x, centre.y, centre.z, rg,
+                          static_cast<double>(g.free_wet), static_cast<double>(g.clusters)};
+    series_->row(row);
+    series_->flush();
+    if (n_r >= 0.5 * config_.run.rotations) {
+      state_.beta_sum += beta * 180.0 / pi;
+      state_.speed_sum += mean_speed;
+      ++state_.late_samples;
+      state_.profile.add(p, beta, 0.25 * drum_.diameter_m * 0.5);
     }
   }
-  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
-  if (snapshot_every == 0 || next_snapshot - snapshot_every != sim.step_count()) snapshot(); // the final state
 
-  RunResult result;
-  result.steps = sim.step_count();
-  result.simulated_rotations = rotations(drum.omega_rad_s, sim.time());
-  result.wall_seconds = wall_s;
-  result.ns_per_particle_step =
-      result.steps > 0 ? wall_s * 1e9 / (static_cast<double>(result.steps) * static_cast<double>(sim.particles().size())) : 0.0;
-
-  nlohmann::json summary;
-  summary["version"] = GRANUDRUM_VERSION;
-  summary["config"] = to_json(config);
-  summary["seed"] = config.run.seed;
-  summary["bed"] = {{"fill_level", bed.fill_level}, {"packing_fraction", bed.packing_fraction}, {"seed", bed.seed},
-                    {"particles", bed.particles.size()}};
-  summary["drum"] = {{"diameter_m", drum.diameter_m}, {"length_m", drum.length_m}, {"n_facets", drum.n_facets},
-                     {"omega_rad_s", drum.omega_rad_s}, {"angle_rad", sim.walls()[0].motion.angle()}};
-  summary["steps"] = result.steps;
-  summary["dt_s"] = params.dt;
-  summary["rotations"] = result.simulated_rotations;
-  summary["wall_time_s"] = wall_s;
-  summary["ns_per_particle_step"] = result.ns_per_particle_step;
-  summary["beta_deg"] = late_samples ? beta_sum / static_cast<double>(late_samples) : measure(sim).beta_deg;
-  summary["mean_speed_m_s"] = late_samples ? speed_sum / static_cast<double>(late_samples) : measure(sim).mean_speed;
-  nlohmann::json entries = nlohmann::json::array();
-  for (const auto& e : stability.entries) entries.push_back({{"name", e.name}, {"measure", e.measure}, {"value", e.value}});
-  summary["stability"] = {{"dt_s", stability.dt}, {"entries", entries}};
-  nlohmann::json phases;
-  for (std::size_t k = 0; k < phase_names.size(); ++k) phases[std::string(phase_names[k])] = sim.timers().seconds(static_cast<Phase>(k));
-  summary["phase_seconds"] = phases;
-  write_json_atomic(options.outdir / "summary.json", summary);
-
-  if (config.output.picture && !options.tools_dir.empty()) {
-    const fs::path script = options.tools_dir / "plot_drum.py";
-    const std::string cmd = fmt::format("python3 '{}' '{}' > '{}' 2>&1", script.string(), options.outdir.string(),
-                                        (options.outdir / "plot.log").string());
-    result.picture_written = fs::exists(script) && std::system(cmd.c_str()) == 0;
-    if (!result.picture_written) log(fmt::format("note: the picture was not made; see {}", (options.outdir / "plot.log").string()));
+  void add_frame_to_pvd(int frame, double time) {
+    if (!config_.output.vtk) return;
+    const std::string stem = fmt::format("frame_{:06d}", frame);
+    particles_pvd_.add(time, std::filesystem::path("snapshots") / (stem + ".vtu"));
+    drum_pvd_.add(time, std::filesystem::path("snapshots") / ("drum_" + stem + ".vtu"));
   }
-  return result;
+
+  void snapshot() {
+    const std::string stem = fmt::format("frame_{:06d}", state_.frame);
+    std::vector<std::int32_t> labels(sim_.particles().size(), -1);
+    if (tracker_) {
+      for (ParticleId id : tracker_->members()) labels[sim_.particles().index_of(id)] = 0;
+    }
+    write_snapshot_csv(options_.outdir / "snapshots" / (stem + ".csv"), sim_.particles(), labels);
+    if (config_.output.vtk) {
+      write_particles_vtu(options_.outdir / "snapshots" / (stem + ".vtu"), sim_.particles(), labels, "granule");
+      write_mesh_vtu(options_.outdir / "snapshots" / ("drum_" + stem + ".vtu"), sim_.walls()[0].mesh,
+                     sim_.walls()[0].motion);
+    }
+    add_frame_to_pvd(state_.frame, sim_.time());
+    state_.frame_times.push_back(sim_.time());
+    ++state_.frame;
+  }
+
+  void checkpoint() {
+    auto scope_start = std::chrono::steady_clock::now();
+    BinaryWriter w;
+    sim_.save_state(w);
+    w.put(state_.frame);
+    w.put(state_.next_snapshot);
+    w.put(state_.next_checkpoint);
+    w.put<std::uint8_t>(state_.wetted ? 1 : 0);
+    w.put(state_.beta_sum);
+    w.put(state_.speed_sum);
+    w.put(state_.late_samples);
+    w.put_vector(state_.frame_times);
+    w.put_string(state_.tracker);
+    state_.profile.save(w);
+    w.put(state_.wall_seconds);
+    const std::string payload = w.take();
+    BinaryWriter head;
+    head.put(checkpoint_version);
+    head.put<std::uint64_t>(payload.size());
+    head.put(fnv1a64(payload));
+    std::string file(checkpoint_magic);
+    file += head.bytes();
+    file += payload;
+    write_file_atomic(options_.outdir / "checkpoint.bin", file);
+    checkpoint_seconds_ += seconds_since(scope_start);
+  }
+
+  // A resumed run drops the samples written after its checkpoint, so the series continues as if
+  // the run had never stopped.
+  void truncate_series_after(std::uint64_t step) {
+    const std::filesystem::path path = options_.outdir / "timeseries.csv";
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return;
+    std::string line, kept;
+    bool header = true;
+    while (std::getline(in, line)) {
+      if (header) {
+        kept += line + "\n";
+        header = false;
+        continue;
+      }
+      const auto comma = line.find(',');
+      if (comma == std::string::npos) break; // a partial last line
+      double s = 0.0;
+      try {
+        s = std::stod(line.substr(0, comma));
+      } catch (const std::exception&) {
+        break;
+      }
+      if (s > static_cast<double>(step)) break;
+      if (!in.eof()) kept += line + "\n";
+    }
+    write_file_atomic(path, kept);
+  }
+
+  void write_summary() {
+    nlohmann::json summary;
+    summary["version"] = GRANUDRUM_VERSION;
+    summary["config"] = to_json(config_);
+    summary["seed"] = config_.run.seed;
+    summary["bed"] = {{"fill_level", bed_.fill_level}, {"packing_fraction", bed_.packing_fraction},
+                      {"seed", bed_.seed}, {"particles", bed_.particles.size()}};
+    summary["drum"] = {{"diameter_m", drum_.diameter_m}, {"length_m", drum_.length_m}, {"n_facets", drum_.n_facets},
+                       {"omega_rad_s", drum_.omega_rad_s}, {"angle_rad", sim_.walls()[0].motion.angle()}};
+    summary["steps"] = sim_.step_count();
+    summary["completed"] = sim_.step_count() >= total_steps_;
+    summary["dt_s"] = params_.dt;
+    summary["rotations"] = rotations(drum_.omega_rad_s, sim_.time());
+    summary["wall_time_s"] = state_.wall_seconds;
+    summary["ns_per_particle_step"] = ns_per_particle_step();
+    summary["checkpoint_seconds"] = checkpoint_seconds_;
+    summary["beta_deg"] = state_.late_samples ? state_.beta_sum / static_cast<double>(state_.late_samples) : 0.0;
+    summary["mean_speed_m_s"] = state_.late_samples ? state_.speed_sum / static_cast<double>(state_.late_samples) : 0.0;
+    nlohmann::json frames = nlohmann::json::array();
+    for (std::size_t k = 0; k < state_.frame_times.size(); ++k) {
+      frames.push_back({{"file", fmt::format("snapshots/frame_{:06d}.csv", k)},
+                        {"N_r", rotations(drum_.omega_rad_s, state_.frame_times[k])},
+                        {"angle_rad", std::remainder(drum_.omega_rad_s * state_.frame_times[k], 2.0 * pi)}});
+    }
+    summary["snapshots"] = frames;
+    const StabilityReport stability = sim_.stability();
+    nlohmann::json entries = nlohmann::json::array();
+    for (const auto& e : stability.entries) entries.push_back({{"name", e.name}, {"measure", e.measure}, {"value", e.value}});
+    summary["stability"] = {{"dt_s", stability.dt}, {"entries", entries}};
+    nlohmann::json phases;
+    for (std::size_t k = 0; k < phase_names.size(); ++k) {
+      phases[std::string(phase_names[k])] = sim_.timers().seconds(static_cast<Phase>(k));
+    }
+    summary["phase_seconds"] = phases;
+    summary["neighbor_builds"] = sim_.neighbor_list().builds();
+    summary["granulation_enabled"] = config_.granulation.enabled;
+    write_json_atomic(options_.outdir / "summary.json", summary);
+  }
+
+  bool make_pictures() {
+    if (!config_.output.picture || options_.tools_dir.empty()) return false;
+    namespace fs = std::filesystem;
+    const fs::path script = options_.tools_dir / "plot_drum.py";
+    if (!fs::exists(script)) return false;
+    const std::string cmd = fmt::format("python3 '{}' '{}' --all > '{}' 2>&1", script.string(),
+                                        options_.outdir.string(), (options_.outdir / "plot.log").string());
+    const bool ok = std::system(cmd.c_str()) == 0;
+    if (!ok) log(fmt::format("note: the pictures were not made; see {}", (options_.outdir / "plot.log").string()));
+    return ok;
+  }
+
+  Config config_;
+  RunOptions options_;
+  DrumGeometry drum_;
+  SimulationParameters params_;
+  Simulation sim_;
+  Bed bed_;
+  double period_s_ = 0.0;
+  std::uint64_t total_steps_ = 0, sample_every_ = 1, snapshot_every_ = 0, checkpoint_every_ = 0;
+  std::uint64_t start_step_ = 0;
+  double start_time_ = 0.0;
+  double checkpoint_seconds_ = 0.0;
+  RunState state_;
+  std::optional<GranuleTracker> tracker_;
+  std::optional<CsvWriter> series_;
+  PvdWriter particles_pvd_{options_.outdir / "particles.pvd"};
+  PvdWriter drum_pvd_{options_.outdir / "drum.pvd"};
+  std::vector<ParticleId> wet_ids_;
+  std::vector<GranuleTracker::Bond> bonds_;
+};
+
+} // namespace
+
+RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& options) {
+  DrumRun run(config, bed, options);
+  run.start_fresh();
+  return run.run();
+}
+
+RunResult resume_drum(const RunOptions& options) {
+  namespace fs = std::filesystem;
+  const fs::path dir = options.outdir;
+  if (!fs::exists(dir / "config.toml") || !fs::exists(dir / "bed.txt")) {
+    throw Error(fmt::format("cannot resume '{}': it holds no config.toml and bed.txt of a granudrum run", dir.string()));
+  }
+  const Config config = load_config(dir / "config.toml", {});
+  const Bed bed = read_bed(dir / "bed.txt");
+  DrumRun run(config, bed, options);
+  run.start_resumed();
+  return run.run();
+}
+
+KineticFit fit_outdir(const std::filesystem::path& outdir) {
+  std::vector<std::string> header;
+  const auto rows = read_csv_numeric(outdir / "timeseries.csv", &header);
+  const auto column = [&](std::string_view name) {
+    const auto it = std::find(header.begin(), header.end(), name);
+    if (it == header.end()) throw Error(fmt::format("'{}' has no column '{}'", (outdir / "timeseries.csv").string(), name));
+    return static_cast<std::size_t>(it - header.begin());
+  };
+  const std::size_t c_nr = column("N_r"), c_ng = column("N_g"), c_plus = column("N_g_plus"),
+                    c_minus = column("N_g_minus");
+  const Config config = load_config(outdir / "config.toml", {});
+  nlohmann::json summary = std::filesystem::exists(outdir / "summary.json") ? read_json(outdir / "summary.json")
+                                                                            : nlohmann::json::object();
+  KineticFit fit;
+  if (!config.granulation.enabled) {
+    fit.message = "granulation is disabled in this run: nothing to fit";
+  } else {
+    // The model holds while the granule exists: the series is cut where it disappears.
+    KineticData data;
+    data.n_wet = static_cast<double>(config.granulation.n_wet);
+    data.n_granule0 = static_cast<double>(config.granulation.n_granule);
+    const double wet_after = config.granulation.wet_after_rotations;
+    for (const auto& row : rows) {
+      if (row[c_nr] < wet_after) continue;
+      data.rotations.push_back(row[c_nr] - wet_after);
+      data.granule_size.push_back(row[c_ng]);
+      data.accreted.push_back(row[c_plus]);
+      data.eroded.push_back(row[c_minus]);
+      if (row[c_ng] <= static_cast<double>(config.granulation.disappear_threshold)) break;
+    }
+    fit = fit_kinetic_model(data);
+  }
+  const double final_size = rows.empty() ? 0.0 : rows.back()[c_ng];
+  const bool survived = config.granulation.enabled && final_size > static_cast<double>(config.granulation.disappear_threshold);
+  nlohmann::json j = to_json(fit);
+  summary["fit"] = j;
+  summary["k_plus"] = fit.k_plus;
+  summary["k_minus"] = fit.k_minus;
+  summary["k_plus_err"] = fit.k_plus_err;
+  summary["k_minus_err"] = fit.k_minus_err;
+  summary["N_g_final"] = final_size;
+  summary["granule_survived"] = survived;
+  j["N_g_final"] = final_size;
+  j["granule_survived"] = survived;
+  write_json_atomic(outdir / "fit.json", j);
+  write_json_atomic(outdir / "summary.json", summary);
+  return fit;
 }
 
 } // namespace granudrum

@@ -2,10 +2,12 @@
 // turning the drum for N rotations, sampling the time series, writing snapshots and summary.
 #pragma once
 
+#include "granudrum/analysis/kinetic_fit.hpp"
 #include "granudrum/io/bed_file.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/sim/drum_setup.hpp"
 
+#include <atomic>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -35,12 +37,15 @@ Bed make_bed(const Config& config, const ProgressCallback& progress = {});
 struct RunOptions {
   std::filesystem::path outdir;
   bool force = false;                 ///< overwrite an existing OUTDIR
+  /// Set (e.g. by a SIGINT/SIGTERM handler) to stop at the next chunk boundary with a checkpoint.
+  const std::atomic<bool>* stop_requested = nullptr;
   std::filesystem::path tools_dir;    ///< where plot_drum.py lives; empty: no picture
   ProgressCallback progress;
   std::function<void(const std::string&)> log; ///< start-up report and notices
 };
 
 struct RunResult {
+  bool completed = true;              ///< false when stopped on request (resume with --resume)
   std::uint64_t steps = 0;
   double simulated_rotations = 0.0;
   double wall_seconds = 0.0;
@@ -49,8 +54,18 @@ struct RunResult {
 };
 
 /// Turns the drum with the bed for config.run.rotations rotations, writing into OUTDIR:
-/// timeseries.csv, summary.json, config.toml (resolved), snapshots/ (VTK + CSV) and the picture.
+/// timeseries.csv, summary.json, config.toml (resolved), snapshots/ (VTK + CSV),
+/// velocity_profile.csv, checkpoint.bin and the pictures. With granulation enabled the bed is
+/// wetted (SPEC 7) and the granule is tracked and fitted.
 RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& options);
+
+/// Continues the run in options.outdir from its last checkpoint: the results are bit-identical
+/// to an uninterrupted run (same binary, same thread count).
+RunResult resume_drum(const RunOptions& options);
+
+/// Fits the kinetic model to OUTDIR/timeseries.csv, writes the fit into OUTDIR/summary.json and
+/// OUTDIR/fit.json, and returns it (granudrum fit).
+KineticFit fit_outdir(const std::filesystem::path& outdir);
 
 /// Checks that every particle is inside the drum (with a tolerance of a radius); throws
 /// SimulationError naming the first particle outside, its id and position.
