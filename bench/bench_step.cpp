@@ -2,24 +2,28 @@
 // volume-uniform (d = 10-50 um), the study's contact parameters (k_n = 100, k_t = 80 N/m,
 // gamma_n = gamma_t = 5e-5 N s/m, mu = 0.5), dt = 1e-7 s, in a closed box of six facets.
 //
-// The packing is made once per size, outside the timed loop: random sequential insertion,
-// largest first, at a solid fraction of 0.40 in a flat box (0.3 mm high), then compacted under a
-// strong gravity (2e4 m/s^2) with twenty times the study's damping (the exact dissipative step is
-// stable for any damping), then brought to rest under normal gravity. The timed loop steps that
-// bed with the study's parameters.
+// Packing (made once per size, outside the timed loops): a tile of 5,000 particles is inserted
+// at random without overlap (largest first, solid fraction 0.45) into a box 0.3 mm high, then
+// compacted under a strong gravity (2e4 m/s^2, 2,500 steps, study parameters) to a solid fraction
+// of about 0.6 with about 4 contacts per particle: the "loaded" bed. Lowering gravity to
+// 9.81 m/s^2 (2e3, 2e2, 9.81 m/s^2, 200 steps each) lets the elastic energy out; at 9.81 m/s^2
+// the equilibrium overlaps (~1e-10 m) are below the residual motion, so most contacts open
+// (0.1-0.4 per particle, as in the flowing drum): the "rest" bed. A larger bed is made of copies
+// of the tile side by side in the horizontal plane (100,000 = 5 x 4 tiles), which keeps the
+// set-up under half a minute; velocities are zeroed before timing.
 //
-//   BM_Step/N           one step() (forces, dissipative step, integration; the neighbour list is
-//                       rebuilt only when a particle has moved by half the skin, so rarely in this
-//                       bed at rest: the 'rebuilds' counter says how often)
-//   BM_NeighborBuild/N  one VerletList::build of the same packing (skin 0.1 d_min), the cost a
-//                       flowing bed adds every few tens of steps
+//   BM_Step/N           one step() of the rest bed under 9.81 m/s^2
+//   BM_StepLoaded/N     one step() of the loaded bed under 2e4 m/s^2 (contacts closed)
+//   BM_NeighborBuild/N  one VerletList::build of the rest bed (skin 0.1 d_min), the cost a flowing
+//                       bed adds every time a particle has moved by half the skin
 //
-// Counters: ns_per_particle_step (wall-clock time / (particles x steps)), contacts and list
-// neighbours per particle, rebuilds during the timed loop, threads.
+// Counters: time_per_particle_step (wall-clock time / (particles x steps), an inverted rate
+// printed as e.g. "55ns"), contacts and list neighbours per particle (half list: each pair
+// once), wall contacts, neighbour rebuilds during the timed loop, OpenMP threads.
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/rng.hpp"
-#include "granudrum/particles/size_distribution.hpp"
 #include "granudrum/neighbor/verlet_list.hpp"
+#include "granudrum/particles/size_distribution.hpp"
 #include "granudrum/sim/simulation.hpp"
 #include "granudrum/walls/facet_mesh.hpp"
 #include "granudrum/walls/wall.hpp"
@@ -35,6 +39,7 @@
 #include <cstdio>
 #include <map>
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 #ifdef _OPENMP
@@ -49,7 +54,8 @@ constexpr double d_min = 10e-6;
 constexpr double alpha = 5.0;
 constexpr double density = 3500.0;
 constexpr double dt = 1e-7;
-constexpr double insertion_fraction = 0.40;
+constexpr double insertion_fraction = 0.45;
+constexpr double box_height = 0.3e-3;
 
 struct Packing {
   ParticleStore particles;
@@ -62,12 +68,18 @@ FacetMesh box_mesh(const Vec3& hi) {
   const Vec3 lo{};
   FacetMesh mesh;
   const auto add = [&mesh](std::array<Vec3, 4> v) { mesh.add_polygon(v); };
-  add({Vec3{lo.x, lo.y, lo.z}, Vec3{lo.x, lo.y, hi.z}, Vec3{hi.x, lo.y, hi.z}, Vec3{hi.x, lo.y, lo.z}});
-  add({Vec3{lo.x, hi.y, lo.z}, Vec3{hi.x, hi.y, lo.z}, Vec3{hi.x, hi.y, hi.z}, Vec3{lo.x, hi.y, hi.z}});
-  add({Vec3{lo.x, lo.y, lo.z}, Vec3{lo.x, hi.y, lo.z}, Vec3{lo.x, hi.y, hi.z}, Vec3{lo.x, lo.y, hi.z}});
-  add({Vec3{hi.x, lo.y, lo.z}, Vec3{hi.x, lo.y, hi.z}, Vec3{hi.x, hi.y, hi.z}, Vec3{hi.x, hi.y, lo.z}});
-  add({Vec3{lo.x, lo.y, lo.z}, Vec3{hi.x, lo.y, lo.z}, Vec3{hi.x, hi.y, lo.z}, Vec3{lo.x, hi.y, lo.z}});
-  add({Vec3{lo.x, lo.y, hi.z}, Vec3{lo.x, hi.y, hi.z}, Vec3{hi.x, hi.y, hi.z}, Vec3{hi.x, lo.y, hi.z}});
+  add({Vec3{lo.x, lo.y, lo.z}, Vec3{lo.x, lo.y, hi.z}, Vec3{hi.x, lo.y, hi.z},
+       Vec3{hi.x, lo.y, lo.z}});
+  add({Vec3{lo.x, hi.y, lo.z}, Vec3{hi.x, hi.y, lo.z}, Vec3{hi.x, hi.y, hi.z},
+       Vec3{lo.x, hi.y, hi.z}});
+  add({Vec3{lo.x, lo.y, lo.z}, Vec3{lo.x, hi.y, lo.z}, Vec3{lo.x, hi.y, hi.z},
+       Vec3{lo.x, lo.y, hi.z}});
+  add({Vec3{hi.x, lo.y, lo.z}, Vec3{hi.x, lo.y, hi.z}, Vec3{hi.x, hi.y, hi.z},
+       Vec3{hi.x, hi.y, lo.z}});
+  add({Vec3{lo.x, lo.y, lo.z}, Vec3{hi.x, lo.y, lo.z}, Vec3{hi.x, hi.y, lo.z},
+       Vec3{lo.x, hi.y, lo.z}});
+  add({Vec3{lo.x, lo.y, hi.z}, Vec3{lo.x, hi.y, hi.z}, Vec3{hi.x, hi.y, hi.z},
+       Vec3{hi.x, lo.y, hi.z}});
   return mesh;
 }
 
@@ -101,8 +113,9 @@ Packing insert(std::size_t n) {
   std::vector<double> d = dist.sample(n, rng);
   std::sort(d.begin(), d.end(), [](double a, double b) { return a > b; });
   double solid = 0.0;
-  for (const double x : d) solid += pi / 6.0 * x * x * x;
-  const double width = std::cbrt(solid / insertion_fraction), box_height = width; // a cube
+  for (const double x : d)
+    solid += pi / 6.0 * x * x * x;
+  const double width = std::sqrt(solid / insertion_fraction / box_height);
   Packing pk;
   pk.hi = {width, box_height, width};
 
@@ -110,7 +123,9 @@ Packing insert(std::size_t n) {
   const auto cells = [&](double len) { return static_cast<long>(std::ceil(len / cell)); };
   const long nx = cells(width), ny = cells(box_height), nz = cells(width);
   std::vector<std::vector<std::uint32_t>> grid(static_cast<std::size_t>(nx * ny * nz));
-  const auto index = [&](long i, long j, long k) { return static_cast<std::size_t>((i * ny + j) * nz + k); };
+  const auto index = [&](long i, long j, long k) {
+    return static_cast<std::size_t>((i * ny + j) * nz + k);
+  };
   const auto cell_of = [&](double v, long count) {
     return std::clamp(static_cast<long>(std::floor(v / cell)), 0L, count - 1);
   };
@@ -122,7 +137,8 @@ Packing insert(std::size_t n) {
     const double r = 0.5 * diameter;
     bool placed = false;
     for (int attempt = 0; attempt < 100'000 && !placed; ++attempt) {
-      const Vec3 c{rng.uniform(r, width - r), rng.uniform(r, box_height - r), rng.uniform(r, width - r)};
+      const Vec3 c{rng.uniform(r, width - r), rng.uniform(r, box_height - r),
+                   rng.uniform(r, width - r)};
       const long ci = cell_of(c.x, nx), cj = cell_of(c.y, ny), ck = cell_of(c.z, nz);
       bool free = true;
       for (long i = std::max(0L, ci - 1); i <= std::min(nx - 1, ci + 1) && free; ++i)
@@ -135,81 +151,126 @@ Packing insert(std::size_t n) {
                 break;
               }
             }
-      if (!free) continue;
+      if (!free)
+        continue;
       grid[index(ci, cj, ck)].push_back(static_cast<std::uint32_t>(pos.size()));
       pos.push_back(c);
       rad.push_back(r);
       pk.particles.add(c, r, density);
       placed = true;
     }
-    if (!placed) throw std::runtime_error(fmt::format("insertion failed at particle {} of {}", pos.size() + 1, n));
+    if (!placed)
+      throw std::runtime_error(
+          fmt::format("insertion failed at particle {} of {}", pos.size() + 1, n));
   }
   return pk;
 }
 
-double kinetic_per_particle(const ParticleStore& p) {
-  double e = 0.0;
-  for (std::size_t i = 0; i < p.size(); ++i) e += 0.5 * p.mass()[i] * norm2(p.velocity()[i]);
-  return e / static_cast<double>(p.size());
+constexpr std::size_t tile_size = 5'000;
+constexpr double loaded_gravity = 2e4;
+
+struct Tiles {
+  Packing loaded, rest;
+};
+
+// Zeroes the velocities of a copy of `p`.
+ParticleStore at_rest(const ParticleStore& p) {
+  ParticleStore out = p;
+  for (Vec3& v : out.velocity())
+    v = {};
+  for (Vec3& w : out.angular_velocity())
+    w = {};
+  return out;
 }
 
-// Scales the packing and its box about the origin corner by `c`.
-void scale(Packing& pk, double c) {
-  for (Vec3& x : pk.particles.position()) x = x * c;
-  pk.hi = pk.hi * c;
+const Tiles& tile() {
+  static const Tiles tiles = [] {
+    const auto start = std::chrono::steady_clock::now();
+    Tiles t;
+    Packing pk = insert(tile_size);
+    Simulation loaded(pk.particles, study_parameters(loaded_gravity, 1.0));
+    loaded.add_wall(box_wall(pk.hi));
+    loaded.run(2500);
+    t.loaded.particles = at_rest(loaded.particles());
+    t.loaded.hi = pk.hi;
+    ParticleStore current = loaded.particles();
+    std::size_t contacts = 0;
+    for (const double g : {2e3, 2e2, 9.81}) {
+      Simulation sim(current, study_parameters(g, 1.0));
+      sim.add_wall(box_wall(pk.hi));
+      sim.run(200);
+      current = sim.particles();
+      contacts = sim.pair_contacts();
+    }
+    t.rest.particles = at_rest(current);
+    t.rest.hi = pk.hi;
+    double solid = 0.0, top = 0.0;
+    for (std::size_t i = 0; i < t.loaded.particles.size(); ++i) {
+      solid += t.loaded.particles.mass()[i] / density;
+      top = std::max(top, t.loaded.particles.position()[i].y);
+    }
+    t.loaded.setup_s = t.rest.setup_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::fprintf(
+        stderr,
+        "tile of %zu particles: box %.3g x %.3g x %.3g mm; loaded bed: solid fraction %.2f below "
+        "its highest "
+        "centre, %.2f contacts per particle; rest bed: %.2f contacts per particle; set-up %.1f s\n",
+        tile_size, 1e3 * pk.hi.x, 1e3 * pk.hi.y, 1e3 * pk.hi.z, solid / (pk.hi.x * pk.hi.z * top),
+        2.0 * static_cast<double>(loaded.pair_contacts()) / static_cast<double>(tile_size),
+        2.0 * static_cast<double>(contacts) / static_cast<double>(tile_size), t.rest.setup_s);
+    return t;
+  }();
+  return tiles;
 }
 
-const Packing& packing(std::size_t n) {
-  static std::map<std::size_t, Packing> cache;
-  if (const auto it = cache.find(n); it != cache.end()) return it->second;
-  const auto start = std::chrono::steady_clock::now();
-  Packing pk = insert(n);
-  double solid = 0.0;
-  for (const double m : pk.particles.mass()) solid += m / density;
-  // Compress in steps of 1 % in length, frictionless and with 20x damping, relaxing 200 steps
-  // after each, until the packing is jammed: 5 contacts per particle (or a solid fraction of 0.74).
-  SimulationParameters prep = study_parameters(0.0, 20.0);
-  prep.particle.tangential.mu = 0.0;
-  prep.wall.tangential.mu = 0.0;
-  double contacts_per_particle = 0.0, phi = 0.0;
-  int stages = 0;
-  while (true) {
-    Simulation sim(pk.particles, prep);
-    sim.add_wall(box_wall(pk.hi));
-    sim.run(200);
-    pk.particles = sim.particles();
-    contacts_per_particle = 2.0 * static_cast<double>(sim.pair_contacts()) / static_cast<double>(n);
-    phi = solid / (pk.hi.x * pk.hi.y * pk.hi.z);
-    if (contacts_per_particle >= 5.0 || phi > 0.74) break;
-    scale(pk, 0.99);
-    ++stages;
+// n / tile_size copies of the tile, nx x nz side by side in the horizontal plane.
+Packing replicate(const Packing& one, std::size_t n) {
+  if (n % tile_size != 0)
+    throw std::runtime_error(fmt::format("{} is not a multiple of {}", n, tile_size));
+  const std::size_t copies = n / tile_size;
+  std::size_t nx = static_cast<std::size_t>(std::sqrt(static_cast<double>(copies)));
+  while (copies % nx != 0)
+    --nx;
+  const std::size_t nz = copies / nx;
+  Packing out;
+  out.particles.reserve(n);
+  out.hi = {one.hi.x * static_cast<double>(nz), one.hi.y, one.hi.z * static_cast<double>(nx)};
+  for (std::size_t a = 0; a < nz; ++a) {
+    for (std::size_t b = 0; b < nx; ++b) {
+      const Vec3 shift{one.hi.x * static_cast<double>(a), 0.0, one.hi.z * static_cast<double>(b)};
+      for (std::size_t i = 0; i < one.particles.size(); ++i) {
+        out.particles.add(one.particles.position()[i] + shift, one.particles.radius()[i], density);
+      }
+    }
   }
-  // At rest under gravity with the study's law (friction on), then zero velocities.
-  Simulation rest(pk.particles, study_parameters(9.81, 20.0));
-  rest.add_wall(box_wall(pk.hi));
-  rest.run(200);
-  pk.particles = rest.particles();
-  for (Vec3& v : pk.particles.velocity()) v = {};
-  for (Vec3& w : pk.particles.angular_velocity()) w = {};
-  pk.setup_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::fprintf(stderr,
-               "packing of %zu particles: box %.3g x %.3g x %.3g mm after %d compressions, solid fraction %.3f, "
-               "%.2f contacts per particle (%.2f after rest, kinetic energy %.2g J/particle), %zu wall contacts, "
-               "set-up %.1f s\n",
-               n, 1e3 * pk.hi.x, 1e3 * pk.hi.y, 1e3 * pk.hi.z, stages, phi, contacts_per_particle,
-               2.0 * static_cast<double>(rest.pair_contacts()) / static_cast<double>(n), kinetic_per_particle(rest.particles()),
-               rest.wall_contacts(), pk.setup_s);
-  return cache.emplace(n, std::move(pk)).first->second;
+  out.setup_s = one.setup_s;
+  return out;
 }
 
-void report(benchmark::State& state, const Simulation& sim, std::size_t n, std::size_t builds_before) {
-  const double steps = static_cast<double>(state.iterations());
-  // Rate of particle-steps per second, inverted: seconds per particle-step; x 1e9 by the scale.
-  state.counters["ns_per_particle_step"] =
-      benchmark::Counter(static_cast<double>(n) * steps * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+const Packing& packing(std::size_t n, bool loaded) {
+  static std::map<std::pair<std::size_t, bool>, Packing> cache;
+  const auto key = std::make_pair(n, loaded);
+  if (const auto it = cache.find(key); it != cache.end())
+    return it->second;
+  return cache.emplace(key, replicate(loaded ? tile().loaded : tile().rest, n)).first->second;
+}
+
+// Seconds per particle-step as an inverted rate: printed with its SI prefix (e.g. "55ns"), in
+// seconds in the JSON output.
+benchmark::Counter per_particle(std::size_t n, const benchmark::State& state) {
+  return benchmark::Counter(static_cast<double>(n) * static_cast<double>(state.iterations()),
+                            benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
+void report(benchmark::State& state, const Simulation& sim, std::size_t n,
+            std::size_t builds_before) {
+  state.counters["time_per_particle_step"] = per_particle(n, state);
   state.counters["particles"] = static_cast<double>(n);
-  state.counters["contacts_per_particle"] = 2.0 * static_cast<double>(sim.pair_contacts()) / static_cast<double>(n);
-  state.counters["neighbors_per_particle"] = static_cast<double>(sim.neighbor_list().size()) / static_cast<double>(n);
+  state.counters["contacts_per_particle"] =
+      2.0 * static_cast<double>(sim.pair_contacts()) / static_cast<double>(n);
+  state.counters["neighbors_per_particle"] =
+      static_cast<double>(sim.neighbor_list().size()) / static_cast<double>(n);
   state.counters["wall_contacts"] = static_cast<double>(sim.wall_contacts());
   state.counters["rebuilds"] = static_cast<double>(sim.neighbor_list().builds() - builds_before);
 #ifdef _OPENMP
@@ -219,10 +280,10 @@ void report(benchmark::State& state, const Simulation& sim, std::size_t n, std::
 #endif
 }
 
-void BM_Step(benchmark::State& state) {
+void run_steps(benchmark::State& state, bool loaded) {
   const auto n = static_cast<std::size_t>(state.range(0));
-  const Packing& pk = packing(n);
-  Simulation sim(pk.particles, study_parameters(9.81, 1.0));
+  const Packing& pk = packing(n, loaded);
+  Simulation sim(pk.particles, study_parameters(loaded ? loaded_gravity : 9.81, 1.0));
   sim.add_wall(box_wall(pk.hi));
   sim.prepare();
   sim.run(20); // warm caches and the contact history
@@ -234,9 +295,16 @@ void BM_Step(benchmark::State& state) {
   report(state, sim, n, builds);
 }
 
+void BM_Step(benchmark::State& state) {
+  run_steps(state, false);
+}
+void BM_StepLoaded(benchmark::State& state) {
+  run_steps(state, true);
+}
+
 void BM_NeighborBuild(benchmark::State& state) {
   const auto n = static_cast<std::size_t>(state.range(0));
-  const Packing& pk = packing(n);
+  const Packing& pk = packing(n, false);
   NeighborRange range;
   range.skin = 0.1 * d_min;
   VerletList list;
@@ -244,14 +312,29 @@ void BM_NeighborBuild(benchmark::State& state) {
     list.build(pk.particles, range);
     benchmark::DoNotOptimize(list.neighbors().data());
   }
-  state.counters["ns_per_particle_build"] =
-      benchmark::Counter(static_cast<double>(n) * static_cast<double>(state.iterations()) * 1e-9,
-                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
-  state.counters["neighbors_per_particle"] = static_cast<double>(list.size()) / static_cast<double>(n);
+  state.counters["time_per_particle"] = per_particle(n, state);
+  state.counters["neighbors_per_particle"] =
+      static_cast<double>(list.size()) / static_cast<double>(n);
 }
 
-BENCHMARK(BM_Step)->Arg(5'000)->Arg(100'000)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
-BENCHMARK(BM_NeighborBuild)->Arg(5'000)->Arg(100'000)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+BENCHMARK(BM_Step)
+    ->Arg(5'000)
+    ->Arg(100'000)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(1.0);
+BENCHMARK(BM_StepLoaded)
+    ->Arg(5'000)
+    ->Arg(100'000)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(1.0);
+BENCHMARK(BM_NeighborBuild)
+    ->Arg(5'000)
+    ->Arg(100'000)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(1.0);
 
 } // namespace
 

@@ -12,6 +12,9 @@ foreach(tier unit regression validation)
     target_compile_definitions(${tier}_${name} PRIVATE GRANUDRUM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                                       GRANUDRUM_BINARY_DIR="${PROJECT_BINARY_DIR}")
     granudrum_set_warnings(${tier}_${name})
-    gtest_discover_tests(${tier}_${name} PROPERTIES LABELS ${tier} DISCOVERY_TIMEOUT 60)
+    # One OpenMP thread per test: ctest runs tests side by side on the two cores; tests that
+    # check threading ask for their thread count explicitly.
+    gtest_discover_tests(${tier}_${name} PROPERTIES LABELS ${tier} ENVIRONMENT "OMP_NUM_THREADS=1"
+                         DISCOVERY_TIMEOUT 60)
   endforeach()
 endforeach()

@@ -76,7 +76,8 @@ private:
 
 // The quick example made small and fast: 300 particles, 0.3 rotations, a sample every 500 steps.
 Config quick_config(std::vector<std::string> extra = {}) {
-  std::vector<std::string> overrides = {"particles.count=300", "run.rotations=0.3", "run.sample_every_steps=500",
+  std::vector<std::string> overrides = {"particles.count=300", "run.rotations=0.3",
+                                        "run.sample_every_steps=500",
                                         "run.snapshot_every_rotations=0.1"};
   overrides.insert(overrides.end(), extra.begin(), extra.end());
   return parse_config(read_text(example), example.string(), overrides);
@@ -88,14 +89,17 @@ int shell(const std::string& command) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
-std::string quoted(const fs::path& p) { return "'" + p.string() + "'"; }
+std::string quoted(const fs::path& p) {
+  return "'" + p.string() + "'";
+}
 
 // Kinetic energy per particle, translation and rotation (I = 2/5 m r^2, SPEC 1).
 double kinetic_energy_per_particle(const ParticleStore& p) {
   double e = 0.0;
   for (std::size_t i = 0; i < p.size(); ++i) {
     const double inertia = 0.4 * p.mass()[i] * p.radius()[i] * p.radius()[i];
-    e += 0.5 * p.mass()[i] * norm2(p.velocity()[i]) + 0.5 * inertia * norm2(p.angular_velocity()[i]);
+    e +=
+        0.5 * p.mass()[i] * norm2(p.velocity()[i]) + 0.5 * inertia * norm2(p.angular_velocity()[i]);
   }
   return e / static_cast<double>(p.size());
 }
@@ -105,8 +109,8 @@ double kinetic_energy_per_particle(const ParticleStore& p) {
 // t_k = angle + 2 pi (k + 1/2)/n (make_drum_mesh: facet k spans 2 pi k/n .. 2 pi (k+1)/n), and
 // the caps are z = 0 and z = L. A sphere is inside when its centre is at least r - tol from every
 // plane. Returns the number of particles that are not, and reports the first one.
-std::size_t count_outside(std::span<const Vec3> x, std::span<const double> r, const DrumGeometry& drum, double angle,
-                          double tol_fraction) {
+std::size_t count_outside(std::span<const Vec3> x, std::span<const double> r,
+                          const DrumGeometry& drum, double angle, double tol_fraction) {
   const double R = 0.5 * drum.diameter_m;
   const double R_in = R * std::cos(pi / drum.n_facets);
   std::size_t outside = 0;
@@ -120,8 +124,8 @@ std::size_t count_outside(std::span<const Vec3> x, std::span<const double> r, co
     }
     if (!inside) {
       if (outside == 0) {
-        ADD_FAILURE() << "particle at index " << i << " outside the drum: (" << x[i].x << ", " << x[i].y << ", "
-                      << x[i].z << "), r = " << r[i];
+        ADD_FAILURE() << "particle at index " << i << " outside the drum: (" << x[i].x << ", "
+                      << x[i].y << ", " << x[i].z << "), r = " << r[i];
       }
       ++outside;
     }
@@ -134,7 +138,8 @@ DrumGeometry geometry_of(const Bed& bed, const Config& config) {
   d.diameter_m = bed.drum_diameter_m;
   d.length_m = bed.drum_length_m;
   d.n_facets = bed.drum_n_facets;
-  d.omega_rad_s = std::sqrt(2.0 * config.drum.gravity_m_s2 * config.drum.froude / d.diameter_m); // Fr = w^2 d/(2g)
+  d.omega_rad_s = std::sqrt(2.0 * config.drum.gravity_m_s2 * config.drum.froude /
+                            d.diameter_m); // Fr = w^2 d/(2g)
   return d;
 }
 
@@ -165,16 +170,20 @@ TEST_F(QuickDrum, MakeBedGivesSettledBedInsideTheDrum) {
   EXPECT_EQ(b.drum_n_facets, 48);
   EXPECT_EQ(b.drum_length_m, b.drum_diameter_m);
   double volume = 0.0;
-  for (const double r : p.radius()) volume += 4.0 / 3.0 * pi * r * r * r;
+  for (const double r : p.radius())
+    volume += 4.0 / 3.0 * pi * r * r * r;
   const double s = 0.56;
-  const double a = std::acos(1.0 - s) - (1.0 - s) * std::sqrt(s * (2.0 - s)); // segment area over R^2
-  EXPECT_NEAR(b.drum_diameter_m, 2.0 * std::cbrt(volume / (2.0 * a * 0.6)), 1e-12 * b.drum_diameter_m);
+  const double a =
+      std::acos(1.0 - s) - (1.0 - s) * std::sqrt(s * (2.0 - s)); // segment area over R^2
+  EXPECT_NEAR(b.drum_diameter_m, 2.0 * std::cbrt(volume / (2.0 * a * 0.6)),
+              1e-12 * b.drum_diameter_m);
   // Sizes within [d_min, d_max] = [40, 80] um, masses rho 4/3 pi r^3, ids 0..299 unique.
   std::set<ParticleId> ids;
   for (std::size_t i = 0; i < p.size(); ++i) {
     EXPECT_GE(p.radius()[i], 20e-6 * (1.0 - 1e-12));
     EXPECT_LE(p.radius()[i], 40e-6 * (1.0 + 1e-12));
-    EXPECT_NEAR(p.mass()[i], 3500.0 * 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3), 1e-12 * p.mass()[i]);
+    EXPECT_NEAR(p.mass()[i], 3500.0 * 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3),
+                1e-12 * p.mass()[i]);
     ids.insert(p.id()[i]);
   }
   EXPECT_EQ(ids.size(), 300u);
@@ -188,9 +197,11 @@ TEST_F(QuickDrum, MakeBedGivesSettledBedInsideTheDrum) {
   EXPECT_EQ(count_outside(p.position(), p.radius(), drum, 0.0, 0.02), 0u);
   // At rest under gravity -y: the bed lies in the lower half (its solid centroid below the axis).
   double yc = 0.0;
-  for (std::size_t i = 0; i < p.size(); ++i) yc += p.position()[i].y * p.mass()[i];
+  for (std::size_t i = 0; i < p.size(); ++i)
+    yc += p.position()[i].y * p.mass()[i];
   EXPECT_LT(yc / p.total_mass(), -0.2 * 0.5 * b.drum_diameter_m);
-  // No pair overlaps by more than 1 % of the smaller radius (k_n = 100 N/m against microgram weights).
+  // No pair overlaps by more than 1 % of the smaller radius (k_n = 100 N/m against microgram
+  // weights).
   for (std::size_t i = 0; i < p.size(); ++i) {
     for (std::size_t j = i + 1; j < p.size(); ++j) {
       const double gap = norm(p.position()[i] - p.position()[j]) - p.radius()[i] - p.radius()[j];
@@ -277,8 +288,9 @@ TEST_F(QuickDrum, RunDrumWritesEveryOutput) {
   std::vector<std::string> header;
   const auto rows = read_csv_numeric(out / "timeseries.csv", &header);
   // The dry-drum columns come first (later columns, e.g. of the liquid model, may follow).
-  const std::vector<std::string> columns = {"step",           "t_s",      "N_r",      "kinetic_energy_J",
-                                            "mean_speed_m_s", "beta_deg", "contacts", "wall_contacts"};
+  const std::vector<std::string> columns = {
+      "step",           "t_s",      "N_r",      "kinetic_energy_J",
+      "mean_speed_m_s", "beta_deg", "contacts", "wall_contacts"};
   ASSERT_GE(header.size(), columns.size());
   EXPECT_EQ(std::vector<std::string>(header.begin(), header.begin() + 8), columns);
   ASSERT_EQ(rows.size(), 1 + (total_steps + 499) / 500);
@@ -287,7 +299,8 @@ TEST_F(QuickDrum, RunDrumWritesEveryOutput) {
   for (std::size_t k = 0; k < rows.size(); ++k) {
     const auto& row = rows[k];
     ASSERT_EQ(row.size(), header.size());
-    const double step = k + 1 < rows.size() ? 500.0 * static_cast<double>(k) : static_cast<double>(total_steps);
+    const double step =
+        k + 1 < rows.size() ? 500.0 * static_cast<double>(k) : static_cast<double>(total_steps);
     EXPECT_EQ(row[0], step) << "row " << k;
     EXPECT_NEAR(row[1], step * dt, 1e-9 * step * dt + 1e-15) << "row " << k;
     EXPECT_NEAR(row[2], omega * row[1] / (2.0 * pi), 1e-12) << "row " << k;
@@ -310,7 +323,8 @@ TEST_F(QuickDrum, RunDrumWritesEveryOutput) {
 
   // summary.json
   const nlohmann::json summary = read_json(out / "summary.json");
-  for (const char* key : {"version", "config", "drum", "steps", "wall_time_s", "ns_per_particle_step", "stability"}) {
+  for (const char* key :
+       {"version", "config", "drum", "steps", "wall_time_s", "ns_per_particle_step", "stability"}) {
     EXPECT_TRUE(summary.contains(key)) << key;
   }
   EXPECT_EQ(summary["version"].get<std::string>(), GRANUDRUM_VERSION);
@@ -320,19 +334,23 @@ TEST_F(QuickDrum, RunDrumWritesEveryOutput) {
   EXPECT_NEAR(summary["drum"]["omega_rad_s"].get<double>(), omega, 1e-12 * omega);
   EXPECT_EQ(summary["drum"]["diameter_m"].get<double>(), bed().drum_diameter_m);
   EXPECT_EQ(summary["drum"]["n_facets"].get<int>(), 48);
-  EXPECT_NEAR(summary["drum"]["angle_rad"].get<double>(), std::remainder(omega * static_cast<double>(total_steps) * dt, 2.0 * pi), 1e-6);
+  EXPECT_NEAR(summary["drum"]["angle_rad"].get<double>(),
+              std::remainder(omega * static_cast<double>(total_steps) * dt, 2.0 * pi), 1e-6);
   const double wall_s = summary["wall_time_s"].get<double>();
   EXPECT_GT(wall_s, 0.0);
-  EXPECT_NEAR(summary["ns_per_particle_step"].get<double>(), wall_s * 1e9 / (static_cast<double>(total_steps) * 300.0),
+  EXPECT_NEAR(summary["ns_per_particle_step"].get<double>(),
+              wall_s * 1e9 / (static_cast<double>(total_steps) * 300.0),
               1e-9 * summary["ns_per_particle_step"].get<double>());
   // Stability figures: omega dt = sqrt(k_n / m_eff) dt with m_eff = m_min/2 for two of the lightest
   // particles and m_eff = m_min against a wall (k_n = 100 N/m, dt = 4e-7 s).
-  const double m_min = *std::min_element(bed().particles.mass().begin(), bed().particles.mass().end());
+  const double m_min =
+      *std::min_element(bed().particles.mass().begin(), bed().particles.mass().end());
   EXPECT_EQ(summary["stability"]["dt_s"].get<double>(), dt);
   int springs = 0;
   for (const auto& e : summary["stability"]["entries"]) {
     const std::string name = e["name"].get<std::string>();
-    if (name.find("normal spring") == std::string::npos) continue;
+    if (name.find("normal spring") == std::string::npos)
+      continue;
     const bool wall = name.find("particle-wall") != std::string::npos;
     const double expected = std::sqrt(100.0 / (wall ? m_min : 0.5 * m_min)) * dt;
     EXPECT_NEAR(e["value"].get<double>(), expected, 1e-9 * expected) << name;
@@ -347,8 +365,10 @@ TEST_F(QuickDrum, RunDrumWritesEveryOutput) {
   std::vector<fs::path> csv_frames, vtu_frames;
   for (const auto& entry : fs::directory_iterator(out / "snapshots")) {
     const std::string name = entry.path().filename().string();
-    if (name.starts_with("frame_") && name.ends_with(".csv")) csv_frames.push_back(entry.path());
-    if (name.starts_with("frame_") && name.ends_with(".vtu")) vtu_frames.push_back(entry.path());
+    if (name.starts_with("frame_") && name.ends_with(".csv"))
+      csv_frames.push_back(entry.path());
+    if (name.starts_with("frame_") && name.ends_with(".vtu"))
+      vtu_frames.push_back(entry.path());
   }
   std::sort(csv_frames.begin(), csv_frames.end());
   EXPECT_GE(csv_frames.size(), 4u);
@@ -375,7 +395,8 @@ TEST_F(QuickDrum, RunDrumWritesEveryOutput) {
     // The facets turn with the drum; the frame's angle is unknown here, so test against the
     // circumscribed cylinder (radius R, sphere wholly inside up to 2 % of r) and the caps.
     for (std::size_t i = 0; i < x.size(); ++i) {
-      EXPECT_LE(std::hypot(x[i].x, x[i].y) + r[i], 0.5 * drum.diameter_m + 0.02 * r[i]) << csv << " row " << i;
+      EXPECT_LE(std::hypot(x[i].x, x[i].y) + r[i], 0.5 * drum.diameter_m + 0.02 * r[i])
+          << csv << " row " << i;
       EXPECT_GE(x[i].z - r[i], -0.02 * r[i]) << csv << " row " << i;
       EXPECT_LE(x[i].z + r[i], drum.length_m + 0.02 * r[i]) << csv << " row " << i;
     }
@@ -387,13 +408,15 @@ TEST_F(QuickDrum, RunDrumWritesEveryOutput) {
   EXPECT_NEAR(std::stod(m[1].str()), rows.back()[1], 1e-9);
 
   // The picture (tools/plot_drum.py needs matplotlib).
-  const bool matplotlib = shell("/usr/bin/python3 -c 'import matplotlib, numpy' > /dev/null 2>&1") == 0 ||
-                          shell("python3 -c 'import matplotlib, numpy' > /dev/null 2>&1") == 0;
+  const bool matplotlib =
+      shell("/usr/bin/python3 -c 'import matplotlib, numpy' > /dev/null 2>&1") == 0 ||
+      shell("python3 -c 'import matplotlib, numpy' > /dev/null 2>&1") == 0;
   if (matplotlib) {
     EXPECT_TRUE(result.picture_written) << read_text(out / "plot.log");
     ASSERT_TRUE(fs::exists(out / "cross_section.png"));
     EXPECT_GT(fs::file_size(out / "cross_section.png"), 1000u);
-    EXPECT_EQ(read_text(out / "cross_section.png").substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
+    EXPECT_EQ(read_text(out / "cross_section.png").substr(0, 8),
+              std::string("\x89PNG\r\n\x1a\n", 8));
   } else {
     std::cout << "note: matplotlib is not installed; the picture is not checked\n";
   }
@@ -430,7 +453,8 @@ TEST_F(QuickDrum, NoParticleLeavesTheDrumInTwoRotations) {
   ASSERT_EQ(params.dt, 4e-7);
   Simulation sim(bed().particles, params);
   sim.add_wall(make_drum_wall(drum));
-  const auto total = static_cast<std::uint64_t>(std::llround(2.0 * 2.0 * pi / drum.omega_rad_s / params.dt));
+  const auto total =
+      static_cast<std::uint64_t>(std::llround(2.0 * 2.0 * pi / drum.omega_rad_s / params.dt));
   std::size_t samples = 0, outside = 0;
   double max_speed = 0.0;
   while (sim.step_count() < total) {
@@ -438,10 +462,13 @@ TEST_F(QuickDrum, NoParticleLeavesTheDrumInTwoRotations) {
     ++samples;
     const double angle = sim.walls()[0].motion.angle();
     EXPECT_NEAR(angle, std::remainder(drum.omega_rad_s * sim.time(), 2.0 * pi), 1e-9);
-    ASSERT_NO_THROW(check_particles_inside(sim.particles(), drum)) << "at step " << sim.step_count();
-    outside += count_outside(sim.particles().position(), sim.particles().radius(), drum, angle, 0.02);
+    ASSERT_NO_THROW(check_particles_inside(sim.particles(), drum))
+        << "at step " << sim.step_count();
+    outside +=
+        count_outside(sim.particles().position(), sim.particles().radius(), drum, angle, 0.02);
     ASSERT_EQ(outside, 0u) << "at step " << sim.step_count();
-    for (const Vec3& v : sim.particles().velocity()) max_speed = std::max(max_speed, norm(v));
+    for (const Vec3& v : sim.particles().velocity())
+      max_speed = std::max(max_speed, norm(v));
   }
   EXPECT_EQ(samples, (total + 499) / 500);
   EXPECT_NEAR(rotations(drum.omega_rad_s, sim.time()), 2.0, 1e-3);
@@ -453,14 +480,14 @@ TEST_F(QuickDrum, NoParticleLeavesTheDrumInTwoRotations) {
 }
 
 // The program itself.
-class Program : public ::testing::Test {
+class QuickDrumProgram : public ::testing::Test {
 protected:
-  Program() : dir_("program") {}
+  QuickDrumProgram() : dir_("program") {}
   const fs::path& dir() const { return dir_.path(); }
   // Runs granudrum with the arguments, stdout and stderr to files; returns the exit status.
   int run(const std::string& args) {
-    return shell(fmt::format("{} {} > {} 2> {}", quoted(program), args, quoted(dir() / "stdout.txt"),
-                             quoted(dir() / "stderr.txt")));
+    return shell(fmt::format("{} {} > {} 2> {}", quoted(program), args,
+                             quoted(dir() / "stdout.txt"), quoted(dir() / "stderr.txt")));
   }
   std::string out() const { return read_text(dir() / "stdout.txt"); }
   std::string err() const { return read_text(dir() / "stderr.txt"); }
@@ -469,13 +496,13 @@ private:
   TempDir dir_;
 };
 
-TEST_F(Program, Version) {
+TEST_F(QuickDrumProgram, Version) {
   ASSERT_TRUE(fs::exists(program)) << program;
   EXPECT_EQ(run("--version"), 0) << err();
   EXPECT_NE(out().find(std::string("granudrum ") + GRANUDRUM_VERSION), std::string::npos) << out();
 }
 
-TEST_F(Program, Help) {
+TEST_F(QuickDrumProgram, Help) {
   EXPECT_EQ(run("--help"), 0) << err();
   const std::string text = out();
   for (const char* part : {"fill", "run", "--set", "--version", "quick-drum.toml"}) {
@@ -487,7 +514,7 @@ TEST_F(Program, Help) {
   EXPECT_NE(run(""), 0);
 }
 
-TEST_F(Program, UnknownKeyIsRefused) {
+TEST_F(QuickDrumProgram, UnknownKeyIsRefused) {
   const fs::path cfg = dir() / "bad.toml";
   write_text(cfg, "[particles]\ncount = 10\nbogus_speed = 3\n");
   const fs::path bed_path = dir() / "bed.txt";
@@ -497,24 +524,29 @@ TEST_F(Program, UnknownKeyIsRefused) {
   EXPECT_NE(err().find("bad.toml"), std::string::npos) << err();
   EXPECT_FALSE(fs::exists(bed_path));
   // An unknown key given with --set is refused the same way.
-  EXPECT_NE(run(fmt::format("fill {} -o {} --set drum.no_such_key=1", quoted(example), quoted(bed_path))), 0);
+  EXPECT_NE(
+      run(fmt::format("fill {} -o {} --set drum.no_such_key=1", quoted(example), quoted(bed_path))),
+      0);
   EXPECT_NE(err().find("drum.no_such_key"), std::string::npos) << err();
   EXPECT_FALSE(fs::exists(bed_path));
 }
 
-TEST_F(Program, FillThenRunTinyDrum) {
+TEST_F(QuickDrumProgram, FillThenRunTinyDrum) {
   const fs::path bed_path = dir() / "bed.txt";
   const fs::path out = dir() / "out";
-  const std::string sets =
-      "--set particles.count=100 --set run.rotations=0.05 --set output.picture=false --set output.vtk=false";
-  ASSERT_EQ(run(fmt::format("fill {} -o {} {}", quoted(example), quoted(bed_path), sets)), 0) << err();
+  const std::string sets = "--set particles.count=100 --set run.rotations=0.05 --set "
+                           "output.picture=false --set output.vtk=false";
+  ASSERT_EQ(run(fmt::format("fill {} -o {} {}", quoted(example), quoted(bed_path), sets)), 0)
+      << err();
   const Bed bed = read_bed(bed_path);
   EXPECT_EQ(bed.particles.size(), 100u);
   // The same bed again without --force is refused.
   EXPECT_NE(run(fmt::format("fill {} -o {} {}", quoted(example), quoted(bed_path), sets)), 0);
   EXPECT_NE(err().find("already exists"), std::string::npos) << err();
 
-  ASSERT_EQ(run(fmt::format("run {} --bed {} -o {} {}", quoted(example), quoted(bed_path), quoted(out), sets)), 0)
+  ASSERT_EQ(run(fmt::format("run {} --bed {} -o {} {}", quoted(example), quoted(bed_path),
+                            quoted(out), sets)),
+            0)
       << err();
   const auto rows = read_csv_numeric(out / "timeseries.csv");
   ASSERT_GE(rows.size(), 2u);
@@ -524,7 +556,9 @@ TEST_F(Program, FillThenRunTinyDrum) {
   EXPECT_FALSE(fs::exists(out / "particles.pvd")); // output.vtk = false
   EXPECT_NE(err().find("done:"), std::string::npos) << err();
   // Into the same folder again: refused, naming it.
-  EXPECT_NE(run(fmt::format("run {} --bed {} -o {} {}", quoted(example), quoted(bed_path), quoted(out), sets)), 0);
+  EXPECT_NE(run(fmt::format("run {} --bed {} -o {} {}", quoted(example), quoted(bed_path),
+                            quoted(out), sets)),
+            0);
   EXPECT_NE(err().find(out.string()), std::string::npos) << err();
 }
 

@@ -70,13 +70,18 @@ Bed sample_bed(std::size_t n) {
     const double mass = std::abs(awkward(rng));
     bed.particles.add_with_id(id, {awkward(rng), rng.uniform(-1.0, 1.0), -0.0}, radius, mass);
     bed.particles.velocity()[k] = {awkward(rng), 0.0, std::numeric_limits<double>::denorm_min()};
-    bed.particles.angular_velocity()[k] = {awkward(rng), std::numeric_limits<double>::max(), -1e-310};
+    bed.particles.angular_velocity()[k] = {awkward(rng), std::numeric_limits<double>::max(),
+                                           -1e-310};
   }
   return bed;
 }
 
-bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
-bool same_bits(const Vec3& a, const Vec3& b) { return same_bits(a.x, b.x) && same_bits(a.y, b.y) && same_bits(a.z, b.z); }
+bool same_bits(double a, double b) {
+  return std::memcmp(&a, &b, sizeof a) == 0;
+}
+bool same_bits(const Vec3& a, const Vec3& b) {
+  return same_bits(a.x, b.x) && same_bits(a.y, b.y) && same_bits(a.z, b.z);
+}
 
 void expect_same(const Bed& a, const Bed& b) {
   EXPECT_EQ(a.drum_diameter_m, b.drum_diameter_m);
@@ -97,7 +102,8 @@ void expect_same(const Bed& a, const Bed& b) {
     // Bit for bit, so that -0.0 and denormals survive too.
     EXPECT_TRUE(same_bits(a.particles.position()[i], b.particles.position()[i])) << i;
     EXPECT_TRUE(same_bits(a.particles.velocity()[i], b.particles.velocity()[i])) << i;
-    EXPECT_TRUE(same_bits(a.particles.angular_velocity()[i], b.particles.angular_velocity()[i])) << i;
+    EXPECT_TRUE(same_bits(a.particles.angular_velocity()[i], b.particles.angular_velocity()[i]))
+        << i;
     // Derived fields and the id map are rebuilt.
     EXPECT_EQ(a.particles.inv_mass()[i], b.particles.inv_mass()[i]) << i;
     EXPECT_EQ(b.particles.index_of(b.particles.id()[i]), i);
@@ -114,7 +120,8 @@ std::string with_checksum(std::string text) {
 std::string replace_once(std::string text, std::string_view from, std::string_view to) {
   const std::size_t at = text.find(from);
   EXPECT_NE(at, std::string::npos) << from;
-  if (at != std::string::npos) text.replace(at, from.size(), to);
+  if (at != std::string::npos)
+    text.replace(at, from.size(), to);
   return text;
 }
 
@@ -131,7 +138,8 @@ std::string error_of(std::string_view text) {
 void expect_error(std::string_view text, std::initializer_list<std::string_view> parts) {
   const std::string message = error_of(text);
   for (const auto part : parts) {
-    EXPECT_NE(message.find(part), std::string::npos) << "message lacks '" << part << "':\n" << message;
+    EXPECT_NE(message.find(part), std::string::npos) << "message lacks '" << part << "':\n"
+                                                     << message;
   }
 }
 
@@ -181,7 +189,8 @@ TEST(BedFile, RefusesWrongMagic) {
   const std::string good = format_bed(sample_bed(2));
   expect_error(with_checksum(replace_once(good, "granudrum-bed 1", "granudrum-bad 1")),
                {"bed.txt", "line 1", "not a granudrum bed file"});
-  expect_error(with_checksum(replace_once(good, "granudrum-bed 1", "granudrum-bed")), {"line 1", "not a granudrum bed"});
+  expect_error(with_checksum(replace_once(good, "granudrum-bed 1", "granudrum-bed")),
+               {"line 1", "not a granudrum bed"});
   // Another file altogether (no checksum line).
   expect_error("solid drum\nfacet normal 0 0 1\n", {"bed.txt", "not a granudrum bed"});
   expect_error("", {"bed.txt", "truncated"});
@@ -191,16 +200,18 @@ TEST(BedFile, RefusesUnsupportedVersion) {
   const std::string good = format_bed(sample_bed(2));
   expect_error(with_checksum(replace_once(good, "granudrum-bed 1", "granudrum-bed 2")),
                {"bed.txt", "line 1", "format version 2 is not supported", "version 1"});
-  expect_error(with_checksum(replace_once(good, "granudrum-bed 1", "granudrum-bed 0")), {"format version 0"});
-  expect_error(with_checksum(replace_once(good, "granudrum-bed 1", "granudrum-bed one")), {"line 1", "'one'"});
+  expect_error(with_checksum(replace_once(good, "granudrum-bed 1", "granudrum-bed 0")),
+               {"format version 0"});
+  expect_error(with_checksum(replace_once(good, "granudrum-bed 1", "granudrum-bed one")),
+               {"line 1", "'one'"});
 }
 
 TEST(BedFile, RefusesTruncation) {
   const std::string good = format_bed(sample_bed(20));
   const std::size_t checksum_at = good.rfind("checksum ");
   // Cut anywhere before the checksum line: reported as truncated.
-  for (const std::size_t cut : {std::size_t{1}, std::size_t{15}, std::size_t{100}, good.size() / 3, good.size() / 2,
-                                checksum_at - 1, checksum_at}) {
+  for (const std::size_t cut : {std::size_t{1}, std::size_t{15}, std::size_t{100}, good.size() / 3,
+                                good.size() / 2, checksum_at - 1, checksum_at}) {
     expect_error(std::string_view(good).substr(0, cut), {"bed.txt", "truncated"});
   }
   // Cut inside the checksum line: a damaged checksum.
@@ -211,7 +222,8 @@ TEST(BedFile, RefusesTruncation) {
   expect_error(std::string_view(good).substr(0, good.size() - 1), {"bed.txt", "truncated"});
   // Whole particle lines missing (checksum recomputed): the count says more.
   const std::size_t last_particle = good.rfind('\n', checksum_at - 2);
-  expect_error(with_checksum(good.substr(0, last_particle + 1) + "checksum 0\n"), {"12 values", "found 2"});
+  expect_error(with_checksum(good.substr(0, last_particle + 1) + "checksum 0\n"),
+               {"12 values", "found 2"});
 }
 
 TEST(BedFile, RefusesEveryFlippedByte) {
@@ -223,7 +235,8 @@ TEST(BedFile, RefusesEveryFlippedByte) {
       std::string bad = good;
       bad[i] = static_cast<char>(static_cast<unsigned char>(bad[i]) ^ mask);
       // Upper case hex digits in the checksum read as the same number: nothing is damaged.
-      const bool same_hex = i >= checksum_at + 9 && mask == 0x20u && std::isxdigit(static_cast<unsigned char>(good[i])) &&
+      const bool same_hex = i >= checksum_at + 9 && mask == 0x20u &&
+                            std::isxdigit(static_cast<unsigned char>(good[i])) &&
                             std::isalpha(static_cast<unsigned char>(good[i]));
       if (same_hex) {
         EXPECT_NO_THROW(parse_bed(bad, "bed.txt")) << "byte " << i;
@@ -232,7 +245,8 @@ TEST(BedFile, RefusesEveryFlippedByte) {
       SCOPED_TRACE(fmt::format("byte {} ('{}') ^ {:#x}", i, good[i], mask));
       const std::string message = error_of(bad);
       if (i + 1 < checksum_at) { // (the newline before 'checksum' hides the checksum line itself)
-        EXPECT_NE(message.find("checksum mismatch"), std::string::npos) << "byte " << i << ": " << message;
+        EXPECT_NE(message.find("checksum mismatch"), std::string::npos)
+            << "byte " << i << ": " << message;
       }
     }
   }
@@ -248,15 +262,21 @@ TEST(BedFile, RefusesNonNumbers) {
   const std::string good = format_bed(bed);
   // The radius of the first particle (line 11) replaced by a word.
   const std::string radius = fmt::format(" {} ", bed.particles.radius()[0]);
-  expect_error(with_checksum(replace_once(good, radius, " abc ")), {"bed.txt", "line 11", "'abc'", "radius"});
+  expect_error(with_checksum(replace_once(good, radius, " abc ")),
+               {"bed.txt", "line 11", "'abc'", "radius"});
   expect_error(with_checksum(replace_once(good, radius, " 1.5e-5x ")), {"line 11", "'1.5e-5x'"});
-  expect_error(with_checksum(replace_once(good, "drum_n_facets 96", "drum_n_facets 9.6")), {"line 4", "'9.6'"});
-  expect_error(with_checksum(replace_once(good, "drum_n_facets 96", "drum_n_facet 96")), {"line 4", "drum_n_facets"});
-  expect_error(with_checksum(replace_once(good, "particles 3\n", "particles -3\n")), {"line 9", "'-3'"});
+  expect_error(with_checksum(replace_once(good, "drum_n_facets 96", "drum_n_facets 9.6")),
+               {"line 4", "'9.6'"});
+  expect_error(with_checksum(replace_once(good, "drum_n_facets 96", "drum_n_facet 96")),
+               {"line 4", "drum_n_facets"});
+  expect_error(with_checksum(replace_once(good, "particles 3\n", "particles -3\n")),
+               {"line 9", "'-3'"});
   // A missing value on a particle line.
-  expect_error(with_checksum(replace_once(good, radius, " ")), {"line 11", "12 values", "found 11"});
+  expect_error(with_checksum(replace_once(good, radius, " ")),
+               {"line 11", "12 values", "found 11"});
   // A negative radius is refused by the particle store.
-  expect_error(with_checksum(replace_once(good, radius, " -1e-5 ")), {"line 11", "must be positive"});
+  expect_error(with_checksum(replace_once(good, radius, " -1e-5 ")),
+               {"line 11", "must be positive"});
 }
 
 TEST(BedFile, RefusesNanAndInfinity) {
@@ -264,9 +284,11 @@ TEST(BedFile, RefusesNanAndInfinity) {
   const std::string good = format_bed(bed);
   const std::string x = fmt::format(" {} ", bed.particles.position()[1].x); // line 12
   for (const std::string_view word : {"nan", "NaN", "-nan", "inf", "-inf", "infinity", "1e999"}) {
-    const std::string message = error_of(with_checksum(replace_once(good, x, fmt::format(" {} ", word))));
+    const std::string message =
+        error_of(with_checksum(replace_once(good, x, fmt::format(" {} ", word))));
     EXPECT_NE(message.find("line 12"), std::string::npos) << word << ": " << message;
-    EXPECT_TRUE(message.find("not finite") != std::string::npos || message.find("not a valid") != std::string::npos)
+    EXPECT_TRUE(message.find("not finite") != std::string::npos ||
+                message.find("not a valid") != std::string::npos)
         << word << ": " << message;
   }
   expect_error(with_checksum(replace_once(good, "fill_level 0.5612345678901234", "fill_level nan")),
@@ -280,7 +302,8 @@ TEST(BedFile, RefusesDuplicateIdsAndExtraContent) {
   const std::string id2 = fmt::format("\n{} ", bed.particles.id()[2]);
   expect_error(with_checksum(replace_once(good, id2, id1)), {"line 13", "duplicate particle id"});
   // Fewer particles announced than present.
-  expect_error(with_checksum(replace_once(good, "particles 3\n", "particles 2\n")), {"unexpected content"});
+  expect_error(with_checksum(replace_once(good, "particles 3\n", "particles 2\n")),
+               {"unexpected content"});
 }
 
 TEST(BedFile, WritingIntoMissingFolderIsAnError) {
@@ -291,7 +314,8 @@ TEST(BedFile, WritingIntoMissingFolderIsAnError) {
     ADD_FAILURE() << "no error";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("cannot write bed file"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find((dir.path() / "no" / "such" / "folder").string()), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find((dir.path() / "no" / "such" / "folder").string()),
+              std::string::npos)
         << e.what();
   }
   EXPECT_FALSE(fs::exists(path));

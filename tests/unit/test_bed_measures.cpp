@@ -37,8 +37,10 @@ Packing lattice(double R, double d, int nz, const std::function<bool(double, dou
     for (int i = -n; i < n; ++i) {
       for (int j = 0; j < 2 * n; ++j) {
         const double x = (i + 0.5) * d, y = -R + (j + 0.5) * d, z = (k + 0.5) * d;
-        if (x * x + y * y > (R - 0.5 * d) * (R - 0.5 * d)) continue;
-        if (!keep(x, y)) continue;
+        if (x * x + y * y > (R - 0.5 * d) * (R - 0.5 * d))
+          continue;
+        if (!keep(x, y))
+          continue;
         p.position.push_back({x, y, z});
         p.radius.push_back(0.5 * d);
       }
@@ -56,7 +58,9 @@ Packing segment(double R, double d, int nz, double h) {
 std::vector<Vec3> rotated(const std::vector<Vec3>& in, double a) {
   std::vector<Vec3> out;
   out.reserve(in.size());
-  for (const Vec3& p : in) out.push_back({std::cos(a) * p.x - std::sin(a) * p.y, std::sin(a) * p.x + std::cos(a) * p.y, p.z});
+  for (const Vec3& p : in)
+    out.push_back(
+        {std::cos(a) * p.x - std::sin(a) * p.y, std::sin(a) * p.x + std::cos(a) * p.y, p.z});
   return out;
 }
 
@@ -100,8 +104,10 @@ TEST(BedMeasures, PackingFractionCountsEveryCentreInTheCore) {
 
 TEST(BedMeasures, PackingFractionRefusesTooLargeMargin) {
   const Packing p = segment(R, d, nz, 10 * d);
-  EXPECT_THROW(packing_fraction(p.position, p.radius, R, L, 10 * d, 5.0 * d), Error); // h - 2 margin = 0
-  EXPECT_THROW(packing_fraction(p.position, p.radius, R, L, 10 * d, 0.5 * L), Error);  // no length left
+  EXPECT_THROW(packing_fraction(p.position, p.radius, R, L, 10 * d, 5.0 * d),
+               Error); // h - 2 margin = 0
+  EXPECT_THROW(packing_fraction(p.position, p.radius, R, L, 10 * d, 0.5 * L),
+               Error); // no length left
 }
 
 TEST(BedMeasures, BedHeightOfLatticeSegment) {
@@ -129,7 +135,8 @@ TEST(BedMeasures, BedHeightIgnoresParticlesOutsideTheCentralColumn) {
   const double h = 30 * d;
   Packing p = segment(R, d, nz, h);
   const double bh = bed_height(p.position, p.radius, R);
-  const Packing heap = lattice(R, d, nz, [&](double x, double y) { return x > 0.5 * R + d && y >= -R + h; });
+  const Packing heap =
+      lattice(R, d, nz, [&](double x, double y) { return x > 0.5 * R + d && y >= -R + h; });
   ASSERT_GT(heap.position.size(), 100u);
   p.position.insert(p.position.end(), heap.position.begin(), heap.position.end());
   p.radius.insert(p.radius.end(), heap.radius.begin(), heap.radius.end());
@@ -166,12 +173,13 @@ TEST(BedMeasures, FreeSurfaceAngleOfTiltedChord) {
   for (const double beta_deg : {-40.0, -25.0, -10.0, 10.0, 25.0, 40.0}) {
     const double b = beta_deg * deg;
     // Chord: n . (x, y) = c with n = (-sin b, cos b), c = h - R (distance of the level chord).
-    const Packing p =
-        lattice(R, d, 4, [&](double x, double y) { return -std::sin(b) * x + std::cos(b) * y < h - R; });
+    const Packing p = lattice(
+        R, d, 4, [&](double x, double y) { return -std::sin(b) * x + std::cos(b) * y < h - R; });
     EXPECT_NEAR(free_surface_angle(p.position, p.radius), b, 0.25 * deg) << beta_deg;
     // Positive beta: more solid on the +x side.
     double x_sum = 0.0;
-    for (const Vec3& c : p.position) x_sum += c.x;
+    for (const Vec3& c : p.position)
+      x_sum += c.x;
     EXPECT_EQ(x_sum > 0.0, beta_deg > 0.0);
   }
 }
@@ -181,7 +189,8 @@ TEST(BedMeasures, FreeSurfaceAngleInAnotherGravityFrame) {
   const Packing p = segment(R, d, nz, 36 * d);
   for (const double beta_deg : {-30.0, 15.0}) {
     const auto pos = rotated(rotated(p.position, beta_deg * deg), 90.0 * deg);
-    EXPECT_NEAR(free_surface_angle(pos, p.radius, {1.0, 0.0, 0.0}), beta_deg * deg, 1e-9) << beta_deg;
+    EXPECT_NEAR(free_surface_angle(pos, p.radius, {1.0, 0.0, 0.0}), beta_deg * deg, 1e-9)
+        << beta_deg;
   }
 }
 
@@ -190,7 +199,9 @@ TEST(BedMeasures, FreeSurfaceAngleWeighsByVolume) {
   // distance 1 from the axis: the centroid is (8 e(60) + 8 e(-30))/16, at +15 deg.
   std::vector<Vec3> pos;
   std::vector<double> rad;
-  const auto at = [](double a) { return Vec3{std::sin(a), -std::cos(a), 0.0}; }; // a from the downward vertical
+  const auto at = [](double a) {
+    return Vec3{std::sin(a), -std::cos(a), 0.0};
+  }; // a from the downward vertical
   pos.push_back(at(-30.0 * deg));
   rad.push_back(2.0);
   for (int k = 0; k < 8; ++k) {
@@ -204,13 +215,15 @@ TEST(BedMeasures, FreeSurfaceAngleWeighsByVolume) {
 TEST(BedMeasures, CircularSegmentClosedForms) {
   const double r = 0.3;
   EXPECT_NEAR(circular_segment_area(r, 0.0), 0.0, 1e-15);
-  EXPECT_NEAR(circular_segment_area(r, r), 0.5 * pi * r * r, 1e-15);   // half circle
-  EXPECT_NEAR(circular_segment_area(r, 2 * r), pi * r * r, 1e-15);     // full circle
+  EXPECT_NEAR(circular_segment_area(r, r), 0.5 * pi * r * r, 1e-15); // half circle
+  EXPECT_NEAR(circular_segment_area(r, 2 * r), pi * r * r, 1e-15);   // full circle
   // h = R/2: R^2 (pi/3 - sqrt(3)/4); h = 3R/2 is its complement.
   EXPECT_NEAR(circular_segment_area(r, 0.5 * r), r * r * (pi / 3.0 - std::sqrt(3.0) / 4.0), 1e-15);
-  EXPECT_NEAR(circular_segment_area(r, 1.5 * r), pi * r * r - r * r * (pi / 3.0 - std::sqrt(3.0) / 4.0), 1e-15);
+  EXPECT_NEAR(circular_segment_area(r, 1.5 * r),
+              pi * r * r - r * r * (pi / 3.0 - std::sqrt(3.0) / 4.0), 1e-15);
   // Fill level 0.56 of the unit circle: acos(0.44) - 0.44 sqrt(1 - 0.44^2).
-  EXPECT_NEAR(circular_segment_area(1.0, 0.56), std::acos(0.44) - 0.44 * std::sqrt(1.0 - 0.44 * 0.44), 1e-15);
+  EXPECT_NEAR(circular_segment_area(1.0, 0.56),
+              std::acos(0.44) - 0.44 * std::sqrt(1.0 - 0.44 * 0.44), 1e-15);
   // Heights beyond [0, 2R] are clamped.
   EXPECT_NEAR(circular_segment_area(r, -0.1), 0.0, 1e-15);
   EXPECT_NEAR(circular_segment_area(r, 3 * r), pi * r * r, 1e-15);

@@ -28,16 +28,20 @@ struct Moments {
   double a, b, c;
   explicit Moments(double d_min, double alpha)
       : a(d_min), b(d_min * alpha), c(2.0 / (1.0 / (d_min * d_min) - 1.0 / (b * b))) {}
-  double mean_d() const { return c * (1.0 / a - 1.0 / b); }       // c int d^-2
-  double mean_d2() const { return c * std::log(b / a); }          // c int d^-1
-  double mean_d3() const { return c * (b - a); }                  // c int 1
+  double mean_d() const { return c * (1.0 / a - 1.0 / b); }                    // c int d^-2
+  double mean_d2() const { return c * std::log(b / a); }                       // c int d^-1
+  double mean_d3() const { return c * (b - a); }                               // c int 1
   double mean_d6() const { return c * (b * b * b * b - a * a * a * a) / 4.0; } // c int d^3
   // Number share of [lo, hi]: c/2 (lo^-2 - hi^-2).
-  double number_share(double lo, double hi) const { return 0.5 * c * (1.0 / (lo * lo) - 1.0 / (hi * hi)); }
+  double number_share(double lo, double hi) const {
+    return 0.5 * c * (1.0 / (lo * lo) - 1.0 / (hi * hi));
+  }
   // Volume share of [lo, hi]: (hi - lo)/(b - a).
   double volume_share(double lo, double hi) const { return (hi - lo) / (b - a); }
   // E[d^6 ; d in [lo, hi]] = c (hi^4 - lo^4)/4.
-  double partial_d6(double lo, double hi) const { return c * (hi * hi * hi * hi - lo * lo * lo * lo) / 4.0; }
+  double partial_d6(double lo, double hi) const {
+    return c * (hi * hi * hi * hi - lo * lo * lo * lo) / 4.0;
+  }
 };
 
 std::string error_of(auto&& make) {
@@ -127,14 +131,17 @@ TEST(SizeDistribution, EqualVolumeInThreeEqualWidthClasses) {
     const double lo = d_min + static_cast<double>(k) * w, hi = lo + w;
     const double s = m.volume_share(lo, hi);
     EXPECT_NEAR(s, 1.0 / 3.0, 1e-12);
-    const double var = (m.partial_d6(lo, hi) * (1.0 - 2.0 * s) + s * s * m.mean_d6()) / (n * m.mean_d3() * m.mean_d3());
+    const double var = (m.partial_d6(lo, hi) * (1.0 - 2.0 * s) + s * s * m.mean_d6()) /
+                       (n * m.mean_d3() * m.mean_d3());
     EXPECT_NEAR(volume[k] / total, 1.0 / 3.0, 5.0 * std::sqrt(var)) << "class " << k;
     const double p = m.number_share(lo, hi);
     EXPECT_NEAR(count[k] / n, p, 5.0 * std::sqrt(p * (1.0 - p) / n)) << "class " << k;
   }
-  // Hand values at alpha = 5: number shares 25/24 (1 - 9/49), 25/24 (9/49 - 9/121), 25/24 (9/121 - 1/25).
+  // Hand values at alpha = 5: number shares 25/24 (1 - 9/49), 25/24 (9/49 - 9/121), 25/24 (9/121 -
+  // 1/25).
   EXPECT_NEAR(m.number_share(d_min, d_min + w), 25.0 / 24.0 * (1.0 - 9.0 / 49.0), 1e-12);
-  EXPECT_NEAR(m.number_share(d_min + 2 * w, d_min + 3 * w), 25.0 / 24.0 * (9.0 / 121.0 - 1.0 / 25.0), 1e-12);
+  EXPECT_NEAR(m.number_share(d_min + 2 * w, d_min + 3 * w),
+              25.0 / 24.0 * (9.0 / 121.0 - 1.0 / 25.0), 1e-12);
 }
 
 TEST(SizeDistribution, SamplingIsReproducibleFromTheSeed) {
@@ -146,7 +153,8 @@ TEST(SizeDistribution, SamplingIsReproducibleFromTheSeed) {
 }
 
 TEST(SizeDistribution, FromMeanRoundTrip) {
-  for (const auto kind : {SizeDistributionKind::VolumeUniform, SizeDistributionKind::ThreeClasses}) {
+  for (const auto kind :
+       {SizeDistributionKind::VolumeUniform, SizeDistributionKind::ThreeClasses}) {
     for (const double alpha : {1.0, 2.0, 3.5, 5.0}) {
       for (const double mean : {16.6e-6, 1.7e-3}) {
         const SizeDistribution dist = SizeDistribution::from_mean(mean, alpha, kind);
@@ -176,7 +184,8 @@ TEST(SizeDistribution, ThreeClassesExactCounts) {
   EXPECT_DOUBLE_EQ(d30, 30e-6);
   EXPECT_DOUBLE_EQ(d50, 50e-6);
   // Every diameter is one of the three class values.
-  for (const double x : d) ASSERT_TRUE(x == d10 || x == d30 || x == d50) << x;
+  for (const double x : d)
+    ASSERT_TRUE(x == d10 || x == d30 || x == d50) << x;
   const auto n10 = std::count(d.begin(), d.end(), d10);
   const auto n30 = std::count(d.begin(), d.end(), d30);
   const auto n50 = std::count(d.begin(), d.end(), d50);
@@ -190,7 +199,8 @@ TEST(SizeDistribution, ThreeClassesExactCounts) {
   // Random order, not sorted by class: the 38 large ones are not all at one end.
   std::vector<std::size_t> large;
   for (std::size_t i = 0; i < d.size(); ++i)
-    if (d[i] == d50) large.push_back(i);
+    if (d[i] == d50)
+      large.push_back(i);
   ASSERT_EQ(large.size(), 38u);
   EXPECT_FALSE(large.front() == 0 && large.back() == 37);
   EXPECT_FALSE(large.front() == 5000 - 38 && large.back() == 4999);
@@ -203,8 +213,8 @@ TEST(SizeDistribution, ThreeClassesExactCounts) {
 
 TEST(SizeDistribution, ThreeClassesCountsAlwaysAddUp) {
   const SizeDistribution dist(10e-6, 5.0, SizeDistributionKind::ThreeClasses);
-  for (const std::size_t count : {std::size_t{0}, std::size_t{1}, std::size_t{2}, std::size_t{3}, std::size_t{37},
-                                  std::size_t{3527}, std::size_t{10001}}) {
+  for (const std::size_t count : {std::size_t{0}, std::size_t{1}, std::size_t{2}, std::size_t{3},
+                                  std::size_t{37}, std::size_t{3527}, std::size_t{10001}}) {
     Rng rng(1);
     const auto d = dist.sample(count, rng);
     EXPECT_EQ(d.size(), count);
@@ -218,12 +228,14 @@ TEST(SizeDistribution, ThreeClassesCountsAlwaysAddUp) {
 }
 
 TEST(SizeDistribution, AlphaOneIsMonodisperse) {
-  for (const auto kind : {SizeDistributionKind::VolumeUniform, SizeDistributionKind::ThreeClasses}) {
+  for (const auto kind :
+       {SizeDistributionKind::VolumeUniform, SizeDistributionKind::ThreeClasses}) {
     const SizeDistribution dist(20e-6, 1.0, kind);
     Rng rng(9);
     const auto d = dist.sample(1000, rng);
     ASSERT_EQ(d.size(), 1000u);
-    for (const double x : d) ASSERT_EQ(x, 20e-6);
+    for (const double x : d)
+      ASSERT_EQ(x, 20e-6);
     EXPECT_EQ(dist.d_max(), 20e-6);
     EXPECT_NEAR(dist.mean_diameter(), 20e-6, 1e-20);
     EXPECT_NEAR(dist.mean_volume(), pi / 6.0 * 8e-15, 1e-12 * pi / 6.0 * 8e-15);
@@ -237,24 +249,33 @@ TEST(SizeDistribution, BadInputIsAnError) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const double inf = std::numeric_limits<double>::infinity();
   for (const double d_min : {0.0, -1e-6, nan, inf}) {
-    EXPECT_NE(error_of([&] { (void)SizeDistribution(d_min, 2.0); }).find("d_min"), std::string::npos) << d_min;
+    EXPECT_NE(error_of([&] { (void)SizeDistribution(d_min, 2.0); }).find("d_min"),
+              std::string::npos)
+        << d_min;
   }
   for (const double alpha : {0.999, 0.0, -2.0, nan, inf}) {
-    EXPECT_NE(error_of([&] { (void)SizeDistribution(10e-6, alpha); }).find("alpha"), std::string::npos) << alpha;
-    EXPECT_NE(error_of([&] { (void)SizeDistribution(10e-6, alpha, SizeDistributionKind::ThreeClasses); }).find("alpha"),
+    EXPECT_NE(error_of([&] { (void)SizeDistribution(10e-6, alpha); }).find("alpha"),
+              std::string::npos)
+        << alpha;
+    EXPECT_NE(error_of([&] {
+                (void)SizeDistribution(10e-6, alpha, SizeDistributionKind::ThreeClasses);
+              }).find("alpha"),
               std::string::npos)
         << alpha;
   }
   for (const double alpha : {0.5, nan}) {
-    EXPECT_NE(error_of([&] { (void)SizeDistribution::from_mean(16e-6, alpha); }).find("alpha"), std::string::npos);
+    EXPECT_NE(error_of([&] { (void)SizeDistribution::from_mean(16e-6, alpha); }).find("alpha"),
+              std::string::npos);
     EXPECT_NE(error_of([&] {
                 (void)SizeDistribution::from_mean(16e-6, alpha, SizeDistributionKind::ThreeClasses);
               }).find("alpha"),
               std::string::npos);
   }
   for (const double mean : {0.0, -16e-6, nan}) {
-    for (const auto kind : {SizeDistributionKind::VolumeUniform, SizeDistributionKind::ThreeClasses}) {
-      EXPECT_NE(error_of([&] { (void)SizeDistribution::from_mean(mean, 5.0, kind); }).find("d_min"), std::string::npos)
+    for (const auto kind :
+         {SizeDistributionKind::VolumeUniform, SizeDistributionKind::ThreeClasses}) {
+      EXPECT_NE(error_of([&] { (void)SizeDistribution::from_mean(mean, 5.0, kind); }).find("d_min"),
+                std::string::npos)
           << mean;
     }
   }

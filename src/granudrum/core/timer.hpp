@@ -17,8 +17,12 @@ class PhaseTimers {
 public:
   class Scope {
   public:
-    Scope(PhaseTimers& t, Phase p) : timers_(t), phase_(p), start_(std::chrono::steady_clock::now()) {}
+    /// `active` = false makes a no-op scope (threads other than the one that keeps time).
+    Scope(PhaseTimers& t, Phase p, bool active = true)
+        : timers_(t), phase_(p), active_(active), start_(active ? std::chrono::steady_clock::now()
+                                                                 : std::chrono::steady_clock::time_point{}) {}
     ~Scope() {
+      if (!active_) return;
       timers_.seconds_[static_cast<std::size_t>(phase_)] +=
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
     }
@@ -28,10 +32,11 @@ public:
   private:
     PhaseTimers& timers_;
     Phase phase_;
+    bool active_;
     std::chrono::steady_clock::time_point start_;
   };
 
-  Scope scope(Phase p) { return Scope(*this, p); }
+  Scope scope(Phase p, bool active = true) { return Scope(*this, p, active); }
   double seconds(Phase p) const { return seconds_[static_cast<std::size_t>(p)]; }
   double total() const {
     double s = 0;

@@ -8,6 +8,9 @@
 #include <array>
 #include <cmath>
 #include <fmt/format.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 namespace granudrum {
 
@@ -129,7 +132,9 @@ void Simulation::kick(double half_dt) {
   const auto t = particles_.torque();
   const auto im = particles_.inv_mass();
   const auto ii = particles_.inv_inertia();
-  for (std::size_t i = 0; i < particles_.size(); ++i) {
+  const auto n = static_cast<std::ptrdiff_t>(particles_.size());
+#pragma omp parallel for num_threads(thread_count()) schedule(static)
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
     v[i] += f[i] * (half_dt * im[i]);
     w[i] += t[i] * (half_dt * ii[i]);
   }
@@ -143,7 +148,9 @@ void Simulation::step() {
     kick(0.5 * dt);
     auto x = particles_.position();
     const auto v = particles_.velocity();
-    for (std::size_t i = 0; i < particles_.size(); ++i) x[i] += v[i] * dt;
+    const auto n = static_cast<std::ptrdiff_t>(particles_.size());
+#pragma omp parallel for num_threads(thread_count()) schedule(static)
+    for (std::ptrdiff_t i = 0; i < n; ++i) x[i] += v[i] * dt;
     for (Wall& w : walls_) w.motion.advance(dt);
     time_ += dt;
     ++step_;
@@ -159,9 +166,7 @@ void Simulation::step() {
   }
   if (params_.scheme == DissipationScheme::Exact) {
     auto scope = timers_.scope(Phase::Dissipative);
-    const DissipativeState state{particles_.velocity(), particles_.angular_velocity(), particles_.force(),
-                                 particles_.torque(), particles_.inv_mass(), particles_.inv_inertia()};
-    apply_dissipation(dissipative_, state, dt);
+    dissipate();
   }
 }
 
@@ -201,6 +206,7 @@ void Simulation::rebuild_lists() {
   }
   rebuild_wet_slots();
   rebuild_wall_list();
+  split_rows();
   lists_valid_ = true;
 }
 
@@ -380,39 +386,139 @@ void Simulation::rebuild_wall_list() {
   wall_build_time_ = time_;
 }
 
+int Simulation::thread_count() const {
+#ifdef _OPENMP
+  return params_.threads > 0 ? params_.threads : omp_get_max_threads();
+#else
+  return 1;
+#endif
+}
+
+void Simulation::split_rows() {
+  // Contiguous owner rows with about the same number of list slots per thread.
+  const auto nt = static_cast<std::size_t>(thread_count());
+  work_.resize(nt);
+  const auto offsets = list_.offsets();
+  const std::size_t n = particles_.size();
+  const double total = offsets.empty() ? 0.0 : static_cast<double>(offsets.back()) + static_cast<double>(n);
+  std::size_t row = 0;
+  for (std::size_t k = 0; k < nt; ++k) {
+    work_[k].row_begin = row;
+    const double target = total * static_cast<double>(k + 1) / static_cast<double>(nt);
+    if (k + 1 == nt) {
+      row = n;
+    } else {
+      while (row < n && static_cast<double>(offsets[row + 1]) + static_cast<double>(row + 1) < target) ++row;
+    }
+    work_[k].row_end = row;
+  }
+}
+
+void Simulation::push_dissipative(ThreadWork& work, const DissipativePair& p) const {
+  const bool internal =
+      p.j == DissipativePair::wall_partner || (p.j >= work.row_begin && p.j < work.row_end);
+  (internal ? work.internal : work.boundary).push_back(p);
+}
+
 void Simulation::compute_forces(double spring_dt) {
   auto f = particles_.force();
   auto t = particles_.torque();
   const auto m = particles_.mass();
-  for (std::size_t i = 0; i < particles_.size(); ++i) {
-    f[i] = params_.gravity * m[i]; // m_i g
-    t[i] = {};
+  const std::size_t n = particles_.size();
+  if (work_.size() != static_cast<std::size_t>(thread_count()) || work_.back().row_end != n) split_rows();
+  const int nt = static_cast<int>(work_.size());
+  for (ThreadWork& w : work_) {
+    w.internal.clear();
+    w.boundary.clear();
+    w.contacts = w.wall_contacts = 0;
+    w.formed = w.ruptured = 0;
+    w.liquid_dirty = false;
   }
-  dissipative_.clear();
+#pragma omp parallel num_threads(nt)
   {
-    auto scope = timers_.scope(Phase::PairForces);
-    if (params_.liquid.enabled) {
-      std::visit([&](const auto& law) { pair_forces(spring_dt, &law); }, params_.liquid.capillary);
+#ifdef _OPENMP
+    const int tid = omp_get_thread_num();
+#else
+    const int tid = 0;
+#endif
+    ThreadWork& work = work_[static_cast<std::size_t>(tid)];
+    Vec3* tf = f.data();
+    Vec3* tt = t.data();
+    if (tid > 0) {
+      work.force.assign(n, Vec3{});
+      work.torque.assign(n, Vec3{});
+      tf = work.force.data();
+      tt = work.torque.data();
     } else {
-      pair_forces<RichefeuCapillary>(spring_dt, nullptr);
+      for (std::size_t i = 0; i < n; ++i) {
+        f[i] = params_.gravity * m[i]; // m_i g
+        t[i] = {};
+      }
+    }
+    {
+      auto scope = timers_.scope(Phase::PairForces, tid == 0);
+      if (params_.liquid.enabled) {
+        std::visit([&](const auto& law) { pair_forces(spring_dt, &law, work, tf, tt); }, params_.liquid.capillary);
+      } else {
+        pair_forces<RichefeuCapillary>(spring_dt, nullptr, work, tf, tt);
+      }
+    }
+#pragma omp barrier
+    if (nt > 1) {
+      // Reduce the other threads' buffers into the force arrays, in thread order.
+#pragma omp for schedule(static)
+      for (std::ptrdiff_t i = 0; i < static_cast<std::ptrdiff_t>(n); ++i) {
+        for (int k = 1; k < nt; ++k) {
+          f[i] += work_[static_cast<std::size_t>(k)].force[i];
+          t[i] += work_[static_cast<std::size_t>(k)].torque[i];
+        }
+      }
+    }
+#pragma omp single
+    {
+      std::size_t contacts = 0;
+      for (ThreadWork& w : work_) {
+        bridges_formed_ += w.formed;
+        bridges_ruptured_ += w.ruptured;
+        liquid_dirty_ = liquid_dirty_ || w.liquid_dirty;
+        contacts += w.contacts;
+      }
+      pair_contacts_ = contacts;
+      if (liquid_dirty_) {
+        auto scope = timers_.scope(Phase::Liquid);
+        redistribute_liquid(params_.liquid.mode, wet_slots_, pair_history_, particles_.liquid_volume(), bridge_count_);
+        liquid_dirty_ = false;
+      }
+    }
+    {
+      auto scope = timers_.scope(Phase::WallForces, tid == 0);
+      wall_forces(spring_dt, work);
     }
   }
-  if (liquid_dirty_) {
-    auto scope = timers_.scope(Phase::Liquid);
-    redistribute_liquid(params_.liquid.mode, wet_slots_, pair_history_, particles_.liquid_volume(), bridge_count_);
-    liquid_dirty_ = false;
-  }
-  {
-    auto scope = timers_.scope(Phase::WallForces);
-    wall_forces(spring_dt);
-  }
+  std::size_t wall_contacts = 0;
+  for (const ThreadWork& w : work_) wall_contacts += w.wall_contacts;
+  wall_contacts_ = wall_contacts;
   if (params_.scheme == DissipationScheme::Explicit) {
-    add_explicit_damping(dissipative_, particles_.velocity(), particles_.angular_velocity(), f, t);
+    for (const ThreadWork& w : work_) {
+      add_explicit_damping(w.internal, particles_.velocity(), particles_.angular_velocity(), f, t);
+      add_explicit_damping(w.boundary, particles_.velocity(), particles_.angular_velocity(), f, t);
+    }
   }
 }
 
+void Simulation::dissipate() {
+  const DissipativeState state{particles_.velocity(), particles_.angular_velocity(), particles_.force(),
+                               particles_.torque(), particles_.inv_mass(), particles_.inv_inertia()};
+  const int nt = static_cast<int>(work_.size());
+  // Each thread sweeps the pairs inside its own range (disjoint particles), then the pairs that
+  // straddle two ranges are swept in thread order: a Gauss-Seidel sweep in a fixed order.
+#pragma omp parallel for num_threads(nt) schedule(static, 1)
+  for (int k = 0; k < nt; ++k) apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, params_.dt);
+  for (const ThreadWork& w : work_) apply_dissipation(w.boundary, state, params_.dt);
+}
+
 template <class Capillary>
-void Simulation::pair_forces(double spring_dt, const Capillary* capillary) {
+void Simulation::pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work, Vec3* f, Vec3* t) {
   const auto x = particles_.position();
   const auto v = particles_.velocity();
   const auto w = particles_.angular_velocity();
@@ -420,15 +526,13 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary) {
   const auto wet = particles_.wet();
   const auto im = particles_.inv_mass();
   const auto ii = particles_.inv_inertia();
-  auto f = particles_.force();
-  auto t = particles_.torque();
   const auto offsets = list_.offsets();
   const auto nbr = list_.neighbors();
   const ContactLaw& law = params_.particle;
   const NormalLubrication& lub = params_.liquid.lubrication;
   const bool coulomb_capillary = params_.liquid.coulomb_includes_capillary;
   std::size_t contacts = 0;
-  for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
+  for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
     for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
       const std::uint32_t j = nbr[s];
       ContactState& h = pair_history_[s];
@@ -460,13 +564,13 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary) {
         if (touching && !h.bridged()) {
           h.flags |= ContactState::has_bridge;
           h.bridge_age = 0.0;
-          ++bridges_formed_;
-          liquid_dirty_ = true;
+          ++work.formed;
+          work.liquid_dirty = true;
         } else if (!touching && g.gap > capillary->rupture_distance(h.bridge_volume, r[i], r[j])) {
           h.flags &= static_cast<std::uint8_t>(~ContactState::has_bridge);
           h.bridge_volume = 0.0;
-          ++bridges_ruptured_;
-          liquid_dirty_ = true;
+          ++work.ruptured;
+          work.liquid_dirty = true;
           continue;
         }
         h.bridge_age += spring_dt;
@@ -480,7 +584,7 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary) {
         f[j] -= g.normal * capillary_force;
         p.branch_i = r[i] + 0.5 * g.gap;
         p.branch_j = r[j] + 0.5 * g.gap;
-        dissipative_.push_back(p);
+        push_dissipative(work, p);
         continue;
       }
       const double overlap = -g.gap;
@@ -517,14 +621,14 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary) {
       p.decay_t = h.decay_t;
       p.psi_t = h.psi_t;
       p.has_factors = true;
-      dissipative_.push_back(p);
+      push_dissipative(work, p);
       ++contacts;
     }
   }
-  pair_contacts_ = contacts;
+  work.contacts = contacts;
 }
 
-void Simulation::wall_forces(double spring_dt) {
+void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
   const auto x = particles_.position();
   const auto v = particles_.velocity();
   const auto w = particles_.angular_velocity();
@@ -536,7 +640,7 @@ void Simulation::wall_forces(double spring_dt) {
   // Per-particle scratch of the de-duplication below (body frame, normal toward the particle).
   std::array<Vec3, 16> taken_points, face_points, face_normals;
   std::array<std::uint32_t, 16> taken_walls, face_walls;
-  for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
+  for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
     const std::uint32_t begin = wall_offsets_[i], end = wall_offsets_[i + 1];
     if (begin == end) continue;
     // Each physical contact counts once: a face contact at the same point as one already taken
@@ -644,12 +748,12 @@ void Simulation::wall_forces(double spring_dt) {
         p.has_factors = true;
         p.wall_velocity = wall_v;
         p.wall_acceleration = wall.motion.acceleration_at(point);
-        dissipative_.push_back(p);
+        push_dissipative(work, p);
         ++contacts;
       }
     }
   }
-  wall_contacts_ = contacts;
+  work.wall_contacts = contacts;
 }
 
 Energies Simulation::energies() const {

@@ -38,6 +38,9 @@ struct SimulationParameters {
   /// Re-sort the particle storage spatially every this many neighbour rebuilds (0 = never).
   /// Ids are stable, so only storage indices change (ParticleStore::index_of).
   unsigned sort_every_rebuilds = 20;
+  /// OpenMP threads for the step (0 = the OpenMP default). Results are deterministic for a given
+  /// thread count; different counts sum forces in a different order (docs/ARCHITECTURE.md).
+  int threads = 1;
 };
 
 struct Energies {
@@ -115,9 +118,24 @@ private:
   void ensure_wall_grids();
   void rebuild_wet_slots();
   void compute_forces(double spring_dt);
+  /// Per-thread share of the step: a contiguous range of owner rows (spatially sorted storage
+  /// makes it a slab of the drum), its own force buffers and dissipative pairs.
+  struct ThreadWork {
+    std::size_t row_begin = 0, row_end = 0;
+    std::vector<Vec3> force, torque; ///< pair-force buffers of threads > 0
+    std::vector<DissipativePair> internal; ///< pairs whose particles are all in this range (or a wall)
+    std::vector<DissipativePair> boundary; ///< pairs reaching into another thread's range
+    std::size_t contacts = 0, wall_contacts = 0;
+    std::uint64_t formed = 0, ruptured = 0;
+    bool liquid_dirty = false;
+  };
   template <class Capillary>
-  void pair_forces(double spring_dt, const Capillary* capillary);
-  void wall_forces(double spring_dt);
+  void pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work, Vec3* f, Vec3* t);
+  void wall_forces(double spring_dt, ThreadWork& work);
+  void push_dissipative(ThreadWork& work, const DissipativePair& p) const;
+  int thread_count() const;
+  void split_rows();
+  void dissipate();
   void kick(double half_dt);
   double wall_displacement_since_build() const;
 
@@ -134,7 +152,7 @@ private:
   std::vector<SurfacePoint> wall_points_; ///< scratch: closest point of each wall slot this step
   std::vector<Vec3> wall_body_positions_at_build_;
   double wall_build_time_ = 0.0;
-  std::vector<DissipativePair> dissipative_;
+  std::vector<ThreadWork> work_;
   std::vector<std::uint32_t> facet_candidates_;
   std::size_t pair_contacts_ = 0, wall_contacts_ = 0;
   std::vector<WetSlot> wet_slots_;
