@@ -12,10 +12,11 @@
 // of the tile side by side in the horizontal plane (100,000 = 5 x 4 tiles), which keeps the
 // set-up under half a minute; velocities are zeroed before timing.
 //
-//   BM_Step/N           one step() of the rest bed under 9.81 m/s^2
-//   BM_StepLoaded/N     one step() of the loaded bed under 2e4 m/s^2 (contacts closed)
-//   BM_NeighborBuild/N  one VerletList::build of the rest bed (skin 0.1 d_min), the cost a flowing
-//                       bed adds every time a particle has moved by half the skin
+//   BM_Step/N/threads        one step() of the rest bed under 9.81 m/s^2
+//   BM_StepLoaded/N/threads  one step() of the loaded bed under 2e4 m/s^2 (contacts closed)
+//   BM_NeighborBuild/N       one VerletList::build of the rest bed (skin 0.1 d_min), the cost a
+//                            flowing bed adds every time a particle has moved by half the skin
+// threads: SimulationParameters::threads, 1 and every hardware thread (omp_get_max_threads).
 //
 // Counters: time_per_particle_step (wall-clock time / (particles x steps), an inverted rate
 // printed as e.g. "55ns"), contacts and list neighbours per particle (half list: each pair
@@ -90,8 +91,17 @@ Wall box_wall(const Vec3& hi) {
   return w;
 }
 
+int hardware_threads() {
+#ifdef _OPENMP
+  return omp_get_max_threads();
+#else
+  return 1;
+#endif
+}
+
 // The study's contact law (SPEC 9), with the dashpots scaled by `damping`.
-SimulationParameters study_parameters(double gravity, double damping) {
+SimulationParameters study_parameters(double gravity, double damping,
+                                      int threads = hardware_threads()) {
   SimulationParameters p;
   p.dt = dt;
   p.gravity = {0.0, -gravity, 0.0};
@@ -103,6 +113,7 @@ SimulationParameters study_parameters(double gravity, double damping) {
     law->gamma_t = 5e-5 * damping;
   }
   p.skin = 0.1 * d_min;
+  p.threads = threads;
   return p;
 }
 
@@ -273,23 +284,25 @@ void report(benchmark::State& state, const Simulation& sim, std::size_t n,
       static_cast<double>(sim.neighbor_list().size()) / static_cast<double>(n);
   state.counters["wall_contacts"] = static_cast<double>(sim.wall_contacts());
   state.counters["rebuilds"] = static_cast<double>(sim.neighbor_list().builds() - builds_before);
-#ifdef _OPENMP
-  state.counters["threads"] = omp_get_max_threads();
-#else
-  state.counters["threads"] = 1;
-#endif
+  state.counters["threads"] = sim.parameters().threads;
 }
 
 void run_steps(benchmark::State& state, bool loaded) {
   const auto n = static_cast<std::size_t>(state.range(0));
+  const auto threads = static_cast<int>(state.range(1));
   const Packing& pk = packing(n, loaded);
-  Simulation sim(pk.particles, study_parameters(loaded ? loaded_gravity : 9.81, 1.0));
+  Simulation sim(pk.particles, study_parameters(loaded ? loaded_gravity : 9.81, 1.0, threads));
   sim.add_wall(box_wall(pk.hi));
   sim.prepare();
   sim.run(20); // warm caches and the contact history
   const std::size_t builds = sim.neighbor_list().builds();
-  for (auto _ : state) {
-    sim.step();
+  try {
+    for (auto _ : state) {
+      sim.step();
+    }
+  } catch (const std::exception& e) {
+    state.SkipWithError(e.what());
+    return;
   }
   benchmark::DoNotOptimize(sim.particles().position().data());
   report(state, sim, n, builds);
@@ -317,24 +330,30 @@ void BM_NeighborBuild(benchmark::State& state) {
       static_cast<double>(list.size()) / static_cast<double>(n);
 }
 
-BENCHMARK(BM_Step)
-    ->Arg(5'000)
-    ->Arg(100'000)
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime()
-    ->MinTime(1.0);
-BENCHMARK(BM_StepLoaded)
-    ->Arg(5'000)
-    ->Arg(100'000)
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime()
-    ->MinTime(1.0);
-BENCHMARK(BM_NeighborBuild)
-    ->Arg(5'000)
-    ->Arg(100'000)
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime()
-    ->MinTime(1.0);
+// Wall-clock timing (OpenMP threads), at least a second per case.
+void timing(benchmark::internal::Benchmark* b) {
+  b->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+}
+
+// Sizes 5,000 and 100,000, on one thread and on every hardware thread.
+void sizes_and_threads(benchmark::internal::Benchmark* b) {
+  timing(b);
+  b->ArgNames({"N", "threads"});
+  for (const std::int64_t n : {5'000, 100'000}) {
+    b->Args({n, 1});
+    if (hardware_threads() > 1)
+      b->Args({n, hardware_threads()});
+  }
+}
+
+void sizes(benchmark::internal::Benchmark* b) {
+  timing(b);
+  b->ArgName("N")->Arg(5'000)->Arg(100'000);
+}
+
+BENCHMARK(BM_Step)->Apply(sizes_and_threads);
+BENCHMARK(BM_StepLoaded)->Apply(sizes_and_threads);
+BENCHMARK(BM_NeighborBuild)->Apply(sizes);
 
 } // namespace
 

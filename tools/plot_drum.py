@@ -200,9 +200,7 @@ class Run:
             path = self.path("velocity_profile.csv")
             _, self._profile = read_csv(
                 path, required=("distance_from_axis_m", "v_along_surface_m_s", "speed_m_s"))
-            if self._profile["distance_from_axis_m"].size == 0:
-                raise PlotError(f"'{path}' has no rows (the run sampled no profile)")
-        return self._profile
+        return self._profile  # may have no rows: no sample in the run's second half
 
     @property
     def granulation(self):
@@ -307,6 +305,13 @@ def sci(value, digits=3):
     return f"{mantissa:.{digits - 1}f}$\\times10^{{{exponent}}}$"
 
 
+def centre_note(ax, text):
+    """A message in the middle of an axes that has no data to show."""
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=9,
+            color="0.25", bbox=dict(boxstyle="round,pad=0.4", facecolor="white", edgecolor="0.6"),
+            zorder=10)
+
+
 def style(ax):
     ax.grid(True, linewidth=0.4, alpha=0.5)
     ax.tick_params(labelsize=8)
@@ -328,8 +333,7 @@ class Frame:
         self.angle = drum_angle(summary, self.n_r, entry)
         _, p = read_csv(self.path, required=("x", "y", "z", "radius", "speed"))
         self.p = p
-        n = len(p["x"])
-        self.n = n
+        self.n = n = len(p["x"])
         self.wet = p["wet"] > 0.5 if "wet" in p else np.zeros(n, dtype=bool)
         self.granule = p["label"] >= 0 if "label" in p else np.zeros(n, dtype=bool)
 
@@ -369,7 +373,8 @@ def add_discs(ax, frame, select, face, edge, width, zorder):
                               offsets=np.column_stack([p["x"][idx] * MICRO, p["y"][idx] * MICRO]),
                               offset_transform=ax.transData, facecolors=pick(face),
                               edgecolors=edge[idx] if np.ndim(edge) == 2 else edge,
-                              linewidths=width[idx] if np.ndim(width) == 1 else width, zorder=zorder)
+                              linewidths=width[idx] if np.ndim(width) == 1 else width,
+                              zorder=zorder)
     ax.add_collection(discs)
 
 
@@ -436,7 +441,7 @@ def nearest_sample(run, n_r):
 def plot_granule(run, snapshot_path, png_path):
     """Cross-section with the granule, the free wet and the dry particles in three colours."""
     frame = Frame(run, snapshot_path)
-    n, wet, granule = frame.n, frame.wet, frame.granule
+    wet, granule = frame.wet, frame.granule
     free_wet = wet & ~granule
     dry = ~wet & ~granule
     fig, ax = drum_axes(run, frame, figsize=(6.6, 6.4))
@@ -570,8 +575,8 @@ def plot_growth(run, png_path):
         bottom.plot(grid, minus, color=C_MINUS, linewidth=1.6,
                     label="model $N_g^- = k^- N_r$" + r2_text("r2_eroded"))
         verdict = "survives" if k_plus > k_minus else "dies ($k^- > k^+$)"
-        title = (f"$k^+$ = {fmt_value(k_plus, k_plus_err)},  $k^-$ = {fmt_value(k_minus, k_minus_err)}"
-                 f" per rotation;  granule {verdict}")
+        title = (f"$k^+$ = {fmt_value(k_plus, k_plus_err)},  "
+                 f"$k^-$ = {fmt_value(k_minus, k_minus_err)} per rotation;  granule {verdict}")
     else:
         title = f"data only, no fitted curve: {message}"
     top.set_ylabel("granule size $N_g$ (particles)")
@@ -617,7 +622,15 @@ def plot_volume(run, png_path):
     volume_um3 = s["granule_volume_m3"] * MICRO ** 3
     alive = size > 0
     if not alive.any():
-        raise PlotError("the granule is empty in every sample: no volume to plot")
+        fig, ax = plt.subplots(figsize=(6.6, 4.8), dpi=150, layout="constrained")
+        centre_note(ax, "the granule is empty in every sample after wetting: no volume to plot")
+        ax.set_xlabel("granule size $N_g$ (particles)")
+        ax.set_ylabel("ΔV, change of the granule's particle volume")
+        ax.set_title(f"{run.name}: granule volume against size", fontsize=9.5)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        save(fig, png_path)
+        return
     delta = volume_um3 - volume_um3[np.flatnonzero(alive)[0]]
     size0 = size[np.flatnonzero(alive)[0]]
     scale, unit = volume_unit(delta)
@@ -625,14 +638,15 @@ def plot_volume(run, png_path):
     fig, ax = plt.subplots(figsize=(6.6, 4.8), dpi=150, layout="constrained")
     ax.plot(size, delta / scale, color="0.75", linewidth=0.7, zorder=1)
     points = ax.scatter(size, delta / scale, c=n_r, cmap="viridis", s=12, zorder=3,
-                        edgecolors="none", label="simulation (colour: $N_r$)")
+                        edgecolors="none", label="simulation (colour: rotations)")
     bar = fig.colorbar(points, ax=ax, pad=0.02)
     bar.set_label(rotations_label(run))
     span = np.array([size.min(), size.max()], dtype=float)
     mean_v = mean_particle_volume_um3(run)
     if mean_v is not None:
         ax.plot(span, (span - size0) * mean_v / scale, color="0.2", linestyle="--", linewidth=1.0,
-                zorder=2, label=f"($N_g$ − {size0:g}) × mean particle volume ({sci(mean_v)} µm³)")
+                zorder=2,
+                label=f"($N_g$ − {size0:g}) × mean particle volume ({sci(mean_v)} µm³)")
     if np.unique(size).size >= 2:
         slope, intercept = np.polyfit(size, delta, 1)
         ax.plot(span, (slope * span + intercept) / scale, color=C_FIT, linewidth=1.2, zorder=2,
@@ -643,7 +657,8 @@ def plot_volume(run, png_path):
     ax.legend(fontsize=7.5, loc="upper left", framealpha=0.9)
     v0 = volume_um3[np.flatnonzero(alive)[0]]
     ax.set_title(f"{run.name}: granule volume against size\n"
-                 f"ΔV counted from V = {sci(v0)} µm³ at $N_g$ = {size0:g} (first sample after wetting)",
+                 f"ΔV counted from V = {sci(v0)} µm³ at $N_g$ = {size0:g} "
+                 "(first sample after wetting)",
                  fontsize=9.5)
     save(fig, png_path)
 
@@ -675,7 +690,8 @@ def flow_axes(run, speed_ax, beta_ax, colour=C_DATA, label=None, means=True):
         if window is not None and mean_speed is not None:
             speed_ax.hlines(mean_speed * MILLI, *window, colors="black", linestyles="--",
                             linewidth=1.1, zorder=4,
-                            label=f"run mean {mean_speed * MILLI:.3g} mm/s ($N_r$ ≥ {window[0]:g})")
+                            label=f"run mean {mean_speed * MILLI:.3g} mm/s "
+                                  f"($N_r$ ≥ {window[0]:g})")
         if window is not None and mean_beta is not None:
             beta_ax.hlines(mean_beta, *window, colors="black", linestyles="--", linewidth=1.1,
                            zorder=4, label=f"run mean {mean_beta:.1f}° ($N_r$ ≥ {window[0]:g})")
@@ -736,18 +752,25 @@ def plot_velocity_profile(run, png_path):
     fig, (ax, count_ax) = plt.subplots(2, 1, figsize=(7.0, 6.0), dpi=150, sharex=True,
                                        height_ratios=(3.2, 1.0), layout="constrained")
     dist = profile_curves(run, ax)
-    profile_references(run, ax, dist.min(), dist.max())
+    if dist.size:
+        profile_references(run, ax, dist.min(), dist.max())
+    else:
+        diameter = finite_number(get(run.summary, "drum", "diameter_m")) or 0.0
+        profile_references(run, ax, -0.5 * diameter * MICRO, 0.5 * diameter * MICRO)
+        centre_note(ax, "no profile: velocity_profile.csv has no rows\n"
+                        "(no sample in the second half of the run)")
     ax.set_ylabel("velocity (mm/s)")
     style(ax)
     ax.legend(fontsize=8, loc="best", framealpha=0.9)
-    if "samples" in prof:
+    if "samples" in prof and dist.size:
         width = np.min(np.diff(np.sort(dist))) if dist.size > 1 else 10.0
         count_ax.bar(dist, prof["samples"], width=0.85 * width, color="0.6")
         count_ax.set_ylabel("samples", fontsize=9)
     else:
-        count_ax.set_visible(False)
+        centre_note(count_ax, "no samples")
     style(count_ax)
-    count_ax.set_xlabel("distance $d$ from the drum axis, normal to the free surface (µm; > 0 into the bed)")
+    count_ax.set_xlabel("distance $d$ from the drum axis, normal to the free surface "
+                        "(µm; > 0 into the bed)")
     window = late_window(run)
     when = f", averaged over $N_r$ ≥ {window[0]:g}" if window else ""
     fig.suptitle(f"{run.name}: velocity profile across the bed{when}", fontsize=10.5)
@@ -778,7 +801,8 @@ def plot_compare(runs, png_path):
     for k, (run, label) in enumerate(zip(runs, labels)):
         colour = colours[k % len(colours)]
         dist = profile_curves(run, prof_ax, colour=colour, label=label)
-        lo, hi = min(lo, dist.min()), max(hi, dist.max())
+        if dist.size:
+            lo, hi = min(lo, dist.min()), max(hi, dist.max())
         flow_axes(run, speed_ax, beta_ax, colour=colour, label=label, means=False)
         mean_speed = finite_number(get(run.summary, "mean_speed_m_s"))
         mean_beta = finite_number(get(run.summary, "beta_deg"))
@@ -790,7 +814,8 @@ def plot_compare(runs, png_path):
             beta_ax.hlines(mean_beta, *window, colors=colour, linestyles="--", linewidth=1.0)
     omegas = {round(finite_number(get(r.summary, "drum", "omega_rad_s")) or 0.0, 6) for r in runs}
     rigid = "rigid rotation $\\omega d$" + ("" if len(omegas) == 1 else f" ({labels[0]})")
-    profile_references(runs[0], prof_ax, lo, hi, label=rigid)
+    if hi >= lo:
+        profile_references(runs[0], prof_ax, lo, hi, label=rigid)
     # Colour names the run (legend of the flow panels); line style names the quantity.
     run_handles, _ = prof_ax.get_legend_handles_labels()
     styles = [Line2D([], [], color="0.2", marker="o", markersize=2.5, linewidth=1.2,

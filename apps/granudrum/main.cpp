@@ -3,6 +3,8 @@
 #include "granudrum/core/error.hpp"
 #include "granudrum/io/bed_file.hpp"
 #include "granudrum/io/config.hpp"
+#include "granudrum/io/json_file.hpp"
+#include "granudrum/sim/bench.hpp"
 #include "granudrum/sim/drum_run.hpp"
 
 #include <CLI/CLI.hpp>
@@ -118,6 +120,29 @@ int main(int argc, char** argv) {
   auto* fit = app.add_subcommand("fit", "fit the kinetic model of granule growth to a run's time series");
   fit->add_option("outdir", fit_dir, "output folder of a granulation run")->required()->check(CLI::ExistingDirectory);
 
+  bench::BenchOptions bench_opts;
+  std::string bench_params = "study", bench_json, bench_beds = "bench-beds", bench_peer_bed;
+  auto* bench_cmd = app.add_subcommand("bench", "time fixed drum cases from prepared settled beds (docs/benchmarks.md)");
+  bench_cmd->add_option("--case", bench_opts.cases,
+                        "case to run (repeatable): drum5k-dry, drum5k-wet, drum50k-dry, drum500k-dry; default: all "
+                        "but drum500k-dry");
+  bench_cmd->add_option("--params", bench_params, "parameter set: study (gamma 5e-5, dt 1e-7) or peer (gamma 5e-6, dt 2e-8)")
+      ->check(CLI::IsMember({"study", "peer"}));
+  bench_cmd->add_option("--threads", bench_opts.threads, "OpenMP threads (0 = all)")->check(CLI::NonNegativeNumber);
+  bench_cmd->add_option("--steps", bench_opts.steps, "timed steps per case")->check(CLI::PositiveNumber);
+  bench_cmd->add_option("--warmup", bench_opts.warmup, "untimed steps before the timing");
+  bench_cmd->add_option("--repeat", bench_opts.repeats, "runs per case from its bed; the median is reported")
+      ->check(CLI::PositiveNumber);
+  bench_cmd->add_option("--sample-every", bench_opts.sample_every,
+                        "a run's per-sample analysis every N steps, timed as 'output' (0 = never)");
+  bench_cmd->add_option("--json", bench_json, "write the results as JSON to this file");
+  bench_cmd->add_option("--beds-dir", bench_beds, "folder where the prepared beds are cached");
+  bench_cmd->add_option("--peer-bed", bench_peer_bed,
+                        "LAMMPS data file of the peers' settled 5k bed (id type diameter density x y z, centred on z); "
+                        "type-2 particles are the wet ones")
+      ->check(CLI::ExistingFile);
+  bench_cmd->add_option("--set", bench_opts.overrides, "override a key of the case configuration (repeatable)");
+
   CLI11_PARSE(app, argc, argv);
 
   ProgressPrinter printer(quiet);
@@ -134,6 +159,20 @@ int main(int argc, char** argv) {
                   f.k_plus, f.k_plus_err, f.k_minus, f.k_minus_err, f.r2_size, f.r2_accreted, f.r2_eroded,
                   f.asymptote, f.granule_survives ? "grows (k+ > k-)" : "disappears (k- >= k+)",
                   f.converged ? "" : "\nnote: ", f.converged ? "" : f.message.c_str(), fit_dir.c_str());
+      return 0;
+    }
+    if (bench_cmd->parsed()) {
+      bench_opts.params = bench::parse_param_set(bench_params);
+      bench_opts.beds_dir = bench_beds;
+      bench_opts.peer_bed = bench_peer_bed;
+      bench_opts.log = log;
+      std::fflush(stdout);
+      const auto results = bench::run_bench(bench_opts, [](const bench::BenchResult& r) {
+        std::printf("%s\n", bench::format_result(r).c_str());
+        std::fflush(stdout);
+      });
+      std::printf("%s", bench::format_table(results).c_str());
+      if (!bench_json.empty()) write_json_atomic(bench_json, bench::results_json(results, bench_opts));
       return 0;
     }
     std::signal(SIGINT, request_stop);

@@ -161,7 +161,7 @@ private:
   static inline std::unique_ptr<Bed> bed_;
 };
 
-TEST_F(QuickDrum, MakeBedGivesSettledBedInsideTheDrum) {
+TEST_F(QuickDrum, MakeBedGivesSettledBedInsideTheDrumThatRoundTrips) {
   const Bed& b = bed();
   const ParticleStore& p = b.particles;
   ASSERT_EQ(p.size(), 300u);
@@ -215,6 +215,27 @@ TEST_F(QuickDrum, MakeBedGivesSettledBedInsideTheDrum) {
   EXPECT_LT(b.fill_level, 1.0);
   EXPECT_EQ(b.seed, 7u);
   EXPECT_EQ(b.density_kg_m3, 3500.0);
+
+  // The bed round-trips through its file bit for bit (one fill per test process, so here).
+  TempDir dir("bed");
+  const fs::path path = dir.path() / "bed.txt";
+  write_bed(path, bed());
+  const Bed back = read_bed(path);
+  EXPECT_EQ(back.drum_diameter_m, bed().drum_diameter_m);
+  EXPECT_EQ(back.drum_length_m, bed().drum_length_m);
+  EXPECT_EQ(back.drum_n_facets, bed().drum_n_facets);
+  EXPECT_EQ(back.fill_level, bed().fill_level);
+  EXPECT_EQ(back.packing_fraction, bed().packing_fraction);
+  EXPECT_EQ(back.seed, bed().seed);
+  ASSERT_EQ(back.particles.size(), bed().particles.size());
+  for (std::size_t i = 0; i < back.particles.size(); ++i) {
+    EXPECT_EQ(back.particles.id()[i], bed().particles.id()[i]);
+    EXPECT_EQ(back.particles.radius()[i], bed().particles.radius()[i]);
+    EXPECT_EQ(back.particles.mass()[i], bed().particles.mass()[i]);
+    EXPECT_EQ(back.particles.position()[i], bed().particles.position()[i]);
+    EXPECT_EQ(back.particles.velocity()[i], bed().particles.velocity()[i]);
+    EXPECT_EQ(back.particles.angular_velocity()[i], bed().particles.angular_velocity()[i]);
+  }
 }
 
 TEST(QuickDrumChecks, CheckParticlesInsideRefusesParticlesOutside) {
@@ -242,28 +263,6 @@ TEST(QuickDrumChecks, CheckParticlesInsideRefusesParticlesOutside) {
   EXPECT_NE(message().find("particle 1 left the drum"), std::string::npos) << message();
   p.position()[1] = {std::nan(""), 0.0, 1e-3};
   EXPECT_NE(message().find("particle 1 left the drum"), std::string::npos) << message();
-}
-
-TEST_F(QuickDrum, BedRoundTripsThroughItsFile) {
-  TempDir dir("bed");
-  const fs::path path = dir.path() / "bed.txt";
-  write_bed(path, bed());
-  const Bed back = read_bed(path);
-  EXPECT_EQ(back.drum_diameter_m, bed().drum_diameter_m);
-  EXPECT_EQ(back.drum_length_m, bed().drum_length_m);
-  EXPECT_EQ(back.drum_n_facets, bed().drum_n_facets);
-  EXPECT_EQ(back.fill_level, bed().fill_level);
-  EXPECT_EQ(back.packing_fraction, bed().packing_fraction);
-  EXPECT_EQ(back.seed, bed().seed);
-  ASSERT_EQ(back.particles.size(), bed().particles.size());
-  for (std::size_t i = 0; i < back.particles.size(); ++i) {
-    EXPECT_EQ(back.particles.id()[i], bed().particles.id()[i]);
-    EXPECT_EQ(back.particles.radius()[i], bed().particles.radius()[i]);
-    EXPECT_EQ(back.particles.mass()[i], bed().particles.mass()[i]);
-    EXPECT_EQ(back.particles.position()[i], bed().particles.position()[i]);
-    EXPECT_EQ(back.particles.velocity()[i], bed().particles.velocity()[i]);
-    EXPECT_EQ(back.particles.angular_velocity()[i], bed().particles.angular_velocity()[i]);
-  }
 }
 
 TEST_F(QuickDrum, RunDrumWritesEveryOutput) {

@@ -262,7 +262,8 @@ class DrumRun {
 public:
   DrumRun(const Config& config, const Bed& bed, const RunOptions& options)
       : config_(config), options_(options), drum_(run_drum_geometry(config, bed)),
-        params_(simulation_parameters(config, bed.particles)), sim_(bed.particles, params_), bed_(bed) {
+        params_(contained(simulation_parameters(config, bed.particles), drum_)), sim_(bed.particles, params_),
+        bed_(bed) {
     sim_.add_wall(make_drum_wall(drum_));
     period_s_ = 2.0 * pi / std::abs(drum_.omega_rad_s);
     total_steps_ = static_cast<std::uint64_t>(std::llround(config_.run.rotations * period_s_ / params_.dt));
@@ -289,25 +290,8 @@ public:
 
   void start_resumed() {
     const std::filesystem::path path = options_.outdir / "checkpoint.bin";
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw Error(fmt::format("cannot resume: no checkpoint '{}'", path.string()));
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    const std::string bytes = ss.str();
+    const std::string payload = read_checkpoint_payload(path);
     const std::string what = fmt::format("checkpoint '{}'", path.string());
-    if (!bytes.starts_with(checkpoint_magic)) throw Error(what + " is not a granudrum checkpoint");
-    BinaryReader header(std::string_view(bytes).substr(checkpoint_magic.size()), what);
-    const auto version = header.get<std::uint32_t>();
-    if (version != checkpoint_version) {
-      throw Error(fmt::format("{} has format version {}; this granudrum reads version {}", what, version,
-                              checkpoint_version));
-    }
-    const auto size = header.get<std::uint64_t>();
-    const auto sum = header.get<std::uint64_t>();
-    const std::size_t offset = checkpoint_magic.size() + 4 + 8 + 8;
-    if (bytes.size() != offset + size) throw Error(what + " is truncated or has trailing bytes");
-    const std::string_view payload = std::string_view(bytes).substr(offset);
-    if (fnv1a64(payload) != sum) throw Error(what + ": checksum mismatch; the file is corrupted");
     BinaryReader r(payload, what);
     sim_.load_state(r);
     state_.frame = r.get<int>();
@@ -345,7 +329,13 @@ public:
       }
       const std::uint64_t chunk =
           std::min(sample_every_ - sim_.step_count() % sample_every_, total_steps_ - sim_.step_count());
-      sim_.run(chunk);
+      try {
+        sim_.run(chunk);
+      } catch (const SimulationError& e) {
+        state_.wall_seconds += seconds_since(wall_start);
+        record_failure(e);
+        throw;
+      }
       if (config_.granulation.enabled && !state_.wetted &&
           rotations(drum_.omega_rad_s, sim_.time()) >= config_.granulation.wet_after_rotations) {
         wet_now();
@@ -393,6 +383,25 @@ public:
   }
 
 private:
+  static SimulationParameters contained(SimulationParameters p, const DrumGeometry& drum) {
+    p.container = SimulationParameters::Container{0.5 * drum.diameter_m, 0.0, drum.length_m};
+    return p;
+  }
+
+  // The run left its valid state: keep the last good checkpoint, add the failed state and the
+  // diagnostic next to it, and let the error (which says what to change) reach the user.
+  void record_failure(const SimulationError& e) {
+    const std::optional<Diagnostic>& d = sim_.diagnostic();
+    std::string text = d ? d->to_json_text() : fmt::format("{{\"detail\": \"{}\"}}\n", e.what());
+    write_file_atomic(options_.outdir / "diagnostic.json", text);
+    BinaryWriter w;
+    sim_.save_state(w);
+    write_file_atomic(options_.outdir / "failed_state.bin", w.bytes());
+    write_summary();
+    log(fmt::format("the run stopped: diagnostic in {}; the last good checkpoint is {}",
+                    (options_.outdir / "diagnostic.json").string(), (options_.outdir / "checkpoint.bin").string()));
+  }
+
   std::uint64_t steps_for(double rotations_count) const {
     if (!(rotations_count > 0.0)) return 0;
     return std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::llround(rotations_count * period_s_ / params_.dt)));
@@ -643,6 +652,29 @@ private:
 };
 
 } // namespace
+
+std::string read_checkpoint_payload(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(fmt::format("cannot resume: no checkpoint '{}'", path.string()));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  const std::string bytes = ss.str();
+  const std::string what = fmt::format("checkpoint '{}'", path.string());
+  if (!bytes.starts_with(checkpoint_magic)) throw Error(what + " is not a granudrum checkpoint");
+  BinaryReader header(std::string_view(bytes).substr(checkpoint_magic.size()), what);
+  const auto version = header.get<std::uint32_t>();
+  if (version != checkpoint_version) {
+    throw Error(fmt::format("{} has format version {}; this granudrum reads version {}", what, version,
+                            checkpoint_version));
+  }
+  const auto size = header.get<std::uint64_t>();
+  const auto sum = header.get<std::uint64_t>();
+  const std::size_t offset = checkpoint_magic.size() + 4 + 8 + 8;
+  if (bytes.size() != offset + size) throw Error(what + " is truncated or has trailing bytes");
+  std::string payload = bytes.substr(offset);
+  if (fnv1a64(payload) != sum) throw Error(what + ": checksum mismatch; the file is corrupted");
+  return payload;
+}
 
 RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& options) {
   DrumRun run(config, bed, options);

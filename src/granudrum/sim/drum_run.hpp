@@ -63,6 +63,10 @@ RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& optio
 /// to an uninterrupted run (same binary, same thread count).
 RunResult resume_drum(const RunOptions& options);
 
+/// Reads a checkpoint file and checks its framing (magic, version, size, checksum); returns the
+/// payload. Throws Error naming the file and the problem (missing, truncated, corrupted, version).
+std::string read_checkpoint_payload(const std::filesystem::path& path);
+
 /// Fits the kinetic model to OUTDIR/timeseries.csv, writes the fit into OUTDIR/summary.json and
 /// OUTDIR/fit.json, and returns it (granudrum fit).
 KineticFit fit_outdir(const std::filesystem::path& outdir);

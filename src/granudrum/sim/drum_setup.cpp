@@ -120,7 +120,9 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return diameters[a] > diameters[b]; });
 
   Rng rng(params.seed);
-  Simulation sim(ParticleStore{}, params.sim, /*allow_empty=*/true);
+  SimulationParameters sim_params = params.sim;
+  sim_params.container = SimulationParameters::Container{R, 0.0, still.length_m};
+  Simulation sim(ParticleStore{}, sim_params, /*allow_empty=*/true);
   sim.add_wall(make_drum_wall(still));
   FillResult result;
   std::size_t next = 0;

@@ -168,6 +168,101 @@ void Simulation::step() {
     auto scope = timers_.scope(Phase::Dissipative);
     dissipate();
   }
+  check_state();
+}
+
+void Simulation::check_state() {
+  // Cheap every-step guards: non-finite velocities, runaway overlaps, lost particles.
+  const auto x = particles_.position();
+  const auto v = particles_.velocity();
+  const auto r = particles_.radius();
+  const auto n = static_cast<std::ptrdiff_t>(particles_.size());
+  double sum = 0.0;
+  bool outside = false;
+  const SimulationParameters::Container* c = params_.container ? &*params_.container : nullptr;
+#pragma omp parallel for num_threads(thread_count()) schedule(static) reduction(+ : sum) reduction(|| : outside)
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    sum += v[i].x + v[i].y + v[i].z + x[i].x + x[i].y + x[i].z; // NaN and inf propagate
+    if (c) {
+      const double reach = c->radius + r[i];
+      outside = outside || x[i].x * x[i].x + x[i].y * x[i].y > reach * reach || x[i].z < c->z_min - r[i] ||
+                x[i].z > c->z_max + r[i];
+    }
+  }
+  const auto& stability_hint = [&] {
+    const StabilityReport rep = stability();
+    return fmt::format("stability: max omega dt = {:.3g}, max gamma dt/m_eff = {:.3g}. Reduce dt (run.dt_s), "
+                       "soften the springs (contact.k_n_N_m, k_t_N_m) or check the damping (gamma_n_Ns_m).",
+                       rep.max_omega_dt(), rep.max_damping_dt());
+  };
+  if (!std::isfinite(sum)) {
+    std::vector<std::size_t> bad;
+    for (std::size_t i = 0; i < particles_.size() && bad.size() < 10; ++i) {
+      if (!is_finite(x[i]) || !is_finite(v[i])) bad.push_back(i);
+    }
+    fail("non-finite", "positions or velocities became non-finite (NaN or infinite). " + stability_hint(), bad);
+  }
+  double worst = 0.0;
+  std::uint32_t wi = 0, wj = 0;
+  for (const ThreadWork& w : work_) {
+    if (w.worst_overlap > worst) {
+      worst = w.worst_overlap;
+      wi = w.worst_i;
+      wj = w.worst_j;
+    }
+  }
+  if (worst > params_.max_overlap_fraction) {
+    fail("overlap",
+         fmt::format("particles {} and {} overlap by {:.3g} of the smaller radius (the guard is {:.3g}). {}",
+                     particles_.id()[wi], particles_.id()[wj], worst, params_.max_overlap_fraction, stability_hint()),
+         {wi, wj});
+  }
+  if (outside) {
+    std::vector<std::size_t> lost;
+    for (std::size_t i = 0; i < particles_.size() && lost.size() < 10; ++i) {
+      const double reach = c->radius + r[i];
+      if (x[i].x * x[i].x + x[i].y * x[i].y > reach * reach || x[i].z < c->z_min - r[i] || x[i].z > c->z_max + r[i]) {
+        lost.push_back(i);
+      }
+    }
+    const std::size_t i = lost.front();
+    fail("lost particle",
+         fmt::format("particle {} left the drum at ({:.6g}, {:.6g}, {:.6g}) m, {:.6g} m from the axis (drum radius "
+                     "{:.6g} m, z in [{:.6g}, {:.6g}] m). {}",
+                     particles_.id()[i], x[i].x, x[i].y, x[i].z, std::hypot(x[i].x, x[i].y), c->radius, c->z_min,
+                     c->z_max, stability_hint()),
+         lost);
+  }
+}
+
+void Simulation::fail(std::string kind, std::string detail, std::vector<std::size_t> indices) {
+  Diagnostic d;
+  d.kind = std::move(kind);
+  d.step = step_;
+  d.time_s = time_;
+  d.detail = std::move(detail);
+  for (std::size_t i : indices) {
+    d.particles.push_back({particles_.id()[i], particles_.position()[i], particles_.velocity()[i],
+                           particles_.angular_velocity()[i], particles_.force()[i], particles_.radius()[i]});
+  }
+  diagnostic_ = d;
+  throw SimulationError(fmt::format("step {} (t = {:.6g} s): {}", d.step, d.time_s, d.detail));
+}
+
+std::string Diagnostic::to_json_text() const {
+  const auto vec = [](const Vec3& v) { return fmt::format("[{}, {}, {}]", v.x, v.y, v.z); };
+  std::string s = fmt::format("{{\n  \"kind\": \"{}\",\n  \"step\": {},\n  \"time_s\": {},\n  \"detail\": \"{}\",\n"
+                              "  \"particles\": [",
+                              kind, step, time_s, detail);
+  for (std::size_t k = 0; k < particles.size(); ++k) {
+    const Particle& p = particles[k];
+    s += fmt::format("{}\n    {{\"id\": {}, \"radius_m\": {}, \"position_m\": {}, \"velocity_m_s\": {}, "
+                     "\"angular_velocity_rad_s\": {}, \"force_N\": {}}}",
+                     k ? "," : "", p.id, p.radius, vec(p.position), vec(p.velocity), vec(p.angular_velocity),
+                     vec(p.force));
+  }
+  s += "\n  ]\n}\n";
+  return s;
 }
 
 void Simulation::rebuild_lists() {
@@ -433,6 +528,7 @@ void Simulation::compute_forces(double spring_dt) {
     w.contacts = w.wall_contacts = 0;
     w.formed = w.ruptured = 0;
     w.liquid_dirty = false;
+    w.worst_overlap = 0.0;
   }
 #pragma omp parallel num_threads(nt)
   {
@@ -588,6 +684,12 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
         continue;
       }
       const double overlap = -g.gap;
+      const double overlap_ratio = overlap / std::min(r[i], r[j]);
+      if (overlap_ratio > work.worst_overlap) {
+        work.worst_overlap = overlap_ratio;
+        work.worst_i = static_cast<std::uint32_t>(i);
+        work.worst_j = j;
+      }
       g.branch_i = r[i] - 0.5 * overlap; // contact point at the middle of the overlap
       g.branch_j = r[j] - 0.5 * overlap;
       const Vec3 ci = g.normal * (-g.branch_i);

@@ -15,6 +15,8 @@
 #include "granudrum/walls/wall.hpp"
 
 #include <cstdint>
+#include <optional>
+#include <string>
 #include <vector>
 
 namespace granudrum {
@@ -41,6 +43,29 @@ struct SimulationParameters {
   /// OpenMP threads for the step (0 = the OpenMP default). Results are deterministic for a given
   /// thread count; different counts sum forces in a different order (docs/ARCHITECTURE.md).
   int threads = 1;
+  /// Blow-up guard: the run stops when an overlap exceeds this fraction of the smaller radius.
+  double max_overlap_fraction = 0.05;
+  /// When set, a particle whose centre leaves the cylinder about the z axis of this radius and
+  /// z range (plus its own radius) stops the run at once (a lost particle).
+  struct Container {
+    double radius = 0.0, z_min = 0.0, z_max = 0.0;
+  };
+  std::optional<Container> container;
+};
+
+/// What the step found when it stopped a run that left its valid state.
+struct Diagnostic {
+  struct Particle {
+    ParticleId id = 0;
+    Vec3 position{}, velocity{}, angular_velocity{}, force{};
+    double radius = 0.0;
+  };
+  std::string kind;   ///< "non-finite", "overlap", "lost particle"
+  std::uint64_t step = 0;
+  double time_s = 0.0;
+  std::string detail; ///< the offending values and what to change
+  std::vector<Particle> particles;
+  std::string to_json_text() const;
 };
 
 struct Energies {
@@ -97,6 +122,9 @@ public:
   /// Computes the forces at the current positions without stepping (done before the first step).
   void prepare();
 
+  /// The diagnostic of the last SimulationError thrown by step(), if any.
+  const std::optional<Diagnostic>& diagnostic() const { return diagnostic_; }
+
   /// Exact state for checkpoints: particles, lists, histories, wall angles, time and counters.
   /// A simulation built with the same parameters and walls that loads this state continues
   /// bit for bit as the one that saved it.
@@ -127,6 +155,8 @@ private:
     std::vector<DissipativePair> boundary; ///< pairs reaching into another thread's range
     std::size_t contacts = 0, wall_contacts = 0;
     std::uint64_t formed = 0, ruptured = 0;
+    double worst_overlap = 0.0; ///< largest overlap / smaller radius of the pair contacts
+    std::uint32_t worst_i = 0, worst_j = 0;
     bool liquid_dirty = false;
   };
   template <class Capillary>
@@ -136,6 +166,8 @@ private:
   int thread_count() const;
   void split_rows();
   void dissipate();
+  void check_state();
+  [[noreturn]] void fail(std::string kind, std::string detail, std::vector<std::size_t> indices);
   void kick(double half_dt);
   double wall_displacement_since_build() const;
 
@@ -159,6 +191,7 @@ private:
   std::vector<std::uint32_t> bridge_count_;
   std::uint64_t bridges_formed_ = 0, bridges_ruptured_ = 0;
   std::uint64_t sorts_ = 0;
+  std::optional<Diagnostic> diagnostic_;
   bool liquid_dirty_ = false;
   double time_ = 0.0;
   std::uint64_t step_ = 0;

@@ -1,0 +1,87 @@
+// The four hostile-input readers as the fuzz targets and the regression test call them: each
+// function hands the bytes to one reader and returns normally when the reader accepts them or
+// throws granudrum::Error when it refuses them. Anything else (another exception, a crash, a
+// sanitizer report, a hang) is a bug in the reader. fuzz/fuzz_*.cpp and
+// tests/unit/test_fuzz_regressions.cpp both include this file, so a regression input replays
+// exactly what the fuzzer ran.
+#pragma once
+
+#include "granudrum/core/error.hpp"
+#include "granudrum/io/bed_file.hpp"
+#include "granudrum/io/binary_io.hpp"
+#include "granudrum/io/config.hpp"
+#include "granudrum/particles/particle_store.hpp"
+#include "granudrum/sim/drum_setup.hpp"
+#include "granudrum/sim/simulation.hpp"
+#include "granudrum/walls/stl_reader.hpp"
+
+#include <array>
+#include <cstddef>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+
+namespace granudrum::fuzzing {
+
+/// The fuzz target names, also the folder names under fuzz/corpus and fuzz/crashers.
+inline constexpr std::array<std::string_view, 4> target_names = {"config", "bed", "stl", "state"};
+
+inline void read_config(std::string_view bytes) { (void)parse_config(bytes, "fuzz.toml"); }
+
+inline void read_bed(std::string_view bytes) { (void)parse_bed(bytes, "fuzz-bed.txt"); }
+
+inline void read_stl(std::string_view bytes) {
+  (void)parse_stl(bytes, "fuzz.stl");
+  (void)parse_stl(bytes, "fuzz-mm.stl", 1e-3); // the scaled path of drum.stl_scale_to_m
+}
+
+/// The simulation that the state target loads into: four 10 um particles (two wet, with
+/// bridges enabled) in a small 16-facet turning drum, the study's contact law and dt. The seed
+/// fuzz/corpus/state/* is this simulation's own save_state after a few steps (fuzz_make_seeds).
+inline Simulation make_state_simulation() {
+  ParticleStore p;
+  const double r = 5e-6, rho = 3500.0;
+  p.add({0.0, -40e-6, 25e-6}, r, rho);
+  p.add({9.9e-6, -40e-6, 25e-6}, r, rho); // overlaps the first: a contact
+  p.add({0.0, -29e-6, 25e-6}, r, rho);
+  p.add({20e-6, -30e-6, 20e-6}, 1.5 * r, rho);
+  for (std::size_t k : {0u, 2u}) {
+    p.wet()[k] = 1;
+    p.liquid_volume()[k] = 0.09 * (4.0 / 3.0) * 3.141592653589793 * r * r * r;
+  }
+  SimulationParameters sp;
+  sp.dt = 1e-7;
+  sp.skin = 1e-6;
+  sp.liquid.enabled = true;
+  sp.threads = 1;
+  Simulation sim(std::move(p), sp);
+  DrumGeometry drum;
+  drum.diameter_m = 100e-6;
+  drum.length_m = 50e-6;
+  drum.n_facets = 16;
+  drum.omega_rad_s = 10.0;
+  sim.add_wall(make_drum_wall(drum));
+  return sim;
+}
+
+/// Loads the bytes as a simulation state (the payload of a checkpoint after its framing) and,
+/// when they are accepted, takes two steps: a state that load_state accepts must be one the
+/// run can continue from (a SimulationError, which is an Error, is an acceptable refusal).
+inline void read_state(std::string_view bytes) {
+  Simulation sim = make_state_simulation();
+  BinaryReader in(bytes, "fuzz checkpoint");
+  sim.load_state(in);
+  sim.step();
+  sim.step();
+}
+
+/// Calls the reader of the named target.
+inline void read(std::string_view target, std::string_view bytes) {
+  if (target == "config") return read_config(bytes);
+  if (target == "bed") return read_bed(bytes);
+  if (target == "stl") return read_stl(bytes);
+  if (target == "state") return read_state(bytes);
+  throw std::invalid_argument("unknown fuzz target '" + std::string(target) + "'");
+}
+
+} // namespace granudrum::fuzzing

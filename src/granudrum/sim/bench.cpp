@@ -1,0 +1,563 @@
+// The throughput benchmark: cases, bed preparation (fill once, cache, tile), the timed loop,
+// the per-phase breakdown and the result formats.
+#include "granudrum/sim/bench.hpp"
+
+#include "granudrum/analysis/bed_measures.hpp"
+#include "granudrum/core/constants.hpp"
+#include "granudrum/core/error.hpp"
+#include "granudrum/io/json_file.hpp"
+#include "granudrum/liquid/wetting.hpp"
+#include "granudrum/sim/drum_run.hpp"
+#include "granudrum/sim/drum_setup.hpp"
+#include "granudrum/sim/simulation.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <fmt/format.h>
+#include <fstream>
+#include <numeric>
+#include <sstream>
+#include <sys/resource.h>
+#include <thread>
+#include <unistd.h>
+
+namespace granudrum::bench {
+
+namespace {
+
+constexpr std::array<BenchCase, 4> all_cases = {{
+    {"drum5k-dry", "the peer drum (400 um x 400 um, 96 facets), 5000 dry particles 4785/177/38 of 10/30/50 um", 1,
+     false, true},
+    {"drum5k-wet", "drum5k-dry with a seed granule of 100 wet particles and 200 free wet ones (w = 0.09)", 1, true,
+     true},
+    {"drum50k-dry", "the 5k bed tiled 10 times along the axis: 50 000 dry particles in a 4 mm long drum", 10, false,
+     true},
+    {"drum500k-dry", "the 5k bed tiled 100 times: 500 000 dry particles in a 40 mm long drum", 100, false, false},
+}};
+
+double seconds_between(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+double cpu_seconds_now() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  const auto tv = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec); };
+  return tv(u.ru_utime) + tv(u.ru_stime);
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+void log_to(const BenchOptions& o, const std::string& s) {
+  if (o.log) o.log(s);
+}
+
+// The fill of the 5k bed always uses the study's parameter set (granudrum is stable there and
+// its dt is 5 times the peer one), so both parameter sets start from the same bed.
+std::string base_toml(const BenchCase& c, ParamSet params) {
+  const double gamma = param_gamma(params);
+  return fmt::format(
+      "[particles]\ncount = {}\nd_min_m = 10e-6\nalpha = 5.0\ndistribution = \"three_classes\"\n"
+      "density_kg_m3 = 3500.0\nseed = 1\n"
+      "[contact]\nk_n_N_m = 100.0\nk_t_N_m = 80.0\ngamma_n_Ns_m = {}\ngamma_t_Ns_m = {}\nfriction = 0.5\n"
+      "[drum]\ndiameter_m = {}\nlength_m = {}\nn_facets = {}\nomega_rad_s = {}\n"
+      "[granulation]\nenabled = {}\nn_granule = {}\nn_wet = {}\n"
+      "[run]\ndt_s = {}\nseed = 1\n",
+      tile_particles * c.tiles, gamma, gamma, drum_diameter_m, tile_length_m * static_cast<double>(c.tiles),
+      drum_facets, drum_omega_rad_s, c.wet ? "true" : "false", wet_granule * c.tiles, wet_total * c.tiles,
+      param_dt(params));
+}
+
+std::string hex8(std::uint64_t h) { return fmt::format("{:08x}", static_cast<std::uint32_t>(h ^ (h >> 32))); }
+
+// Wet the peer bed's marked particles (V_l = w V_g), as the peers' type 2.
+void wet_marked(ParticleStore& p, std::span<const ParticleId> marked, double liquid_content) {
+  auto wet = p.wet();
+  auto liquid = p.liquid_volume();
+  const auto r = p.radius();
+  for (ParticleId id : marked) {
+    const std::size_t i = p.index_of(id);
+    if (i >= p.size()) continue;
+    wet[i] = 1;
+    liquid[i] = liquid_content * 4.0 / 3.0 * pi * r[i] * r[i] * r[i];
+  }
+}
+
+struct Sampler {
+  double beta_sum = 0.0, speed_sum = 0.0;
+  std::uint64_t samples = 0;
+  void sample(const Simulation& sim) {
+    const ParticleStore& p = sim.particles();
+    const Energies e = sim.energies();
+    (void)e;
+    double speed = 0.0;
+    for (const Vec3& v : p.velocity()) speed += norm(v);
+    speed_sum += speed / static_cast<double>(std::max<std::size_t>(1, p.size()));
+    beta_sum += free_surface_angle(p.position(), p.radius());
+    (void)sim.liquid_balance();
+    ++samples;
+  }
+};
+
+struct OneRun {
+  double wall = 0.0, cpu = 0.0;
+  std::array<double, static_cast<std::size_t>(Phase::Count)> phases{};
+  std::uint64_t builds = 0;
+  std::size_t contacts = 0, wall_contacts = 0, bridges = 0;
+  double max_speed = 0.0;
+};
+
+} // namespace
+
+std::string_view to_string(ParamSet p) { return p == ParamSet::Study ? "study" : "peer"; }
+
+ParamSet parse_param_set(std::string_view name) {
+  if (name == "study") return ParamSet::Study;
+  if (name == "peer") return ParamSet::Peer;
+  throw Error(fmt::format("unknown parameter set '{}': use 'study' (gamma 5e-5 N s/m, dt 1e-7 s) or 'peer' "
+                          "(gamma 5e-6 N s/m, dt 2e-8 s)",
+                          name));
+}
+
+double param_gamma(ParamSet p) { return p == ParamSet::Study ? 5e-5 : 5e-6; }
+double param_dt(ParamSet p) { return p == ParamSet::Study ? 1e-7 : 2e-8; }
+
+std::span<const BenchCase> cases() { return all_cases; }
+
+const BenchCase& find_case(std::string_view name) {
+  for (const BenchCase& c : all_cases) {
+    if (c.name == name) return c;
+  }
+  std::string known;
+  for (const BenchCase& c : all_cases) known += fmt::format("{}{}", known.empty() ? "" : ", ", c.name);
+  throw Error(fmt::format("unknown bench case '{}'; the cases are: {}", name, known));
+}
+
+std::vector<const BenchCase*> selected_cases(const BenchOptions& options) {
+  std::vector<const BenchCase*> out;
+  for (const BenchCase& c : all_cases) {
+    const bool named = std::find(options.cases.begin(), options.cases.end(), c.name) != options.cases.end();
+    if (options.cases.empty() ? c.in_default : named) out.push_back(&c);
+  }
+  for (const std::string& n : options.cases) (void)find_case(n); // unknown names are errors
+  return out;
+}
+
+Config case_config(const BenchCase& c, ParamSet params, int threads, std::span<const std::string> overrides) {
+  const std::string toml = base_toml(c, params) + fmt::format("threads = {}\n", threads);
+  return parse_config(toml, fmt::format("bench case {}", c.name), overrides);
+}
+
+Bed read_lammps_data_bed(const std::filesystem::path& path, double diameter_m, double length_m, int n_facets,
+                         std::vector<ParticleId>* marked) {
+  std::ifstream in(path);
+  if (!in) throw Error(fmt::format("cannot read the peer bed '{}'", path.string()));
+  std::string line;
+  std::size_t line_no = 0, declared = 0;
+  bool in_atoms = false;
+  struct Row {
+    long id;
+    int type;
+    double d, rho, x, y, z;
+  };
+  std::vector<Row> rows;
+  const auto fail = [&](const std::string& what) {
+    throw Error(fmt::format("{}:{}: {}", path.string(), line_no, what));
+  };
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line_no == 1) continue; // the title line
+    const auto hash = line.find('#');
+    const std::string body = line.substr(0, hash);
+    std::istringstream ss(body);
+    std::vector<std::string> words;
+    for (std::string w; ss >> w;) words.push_back(w);
+    if (words.empty()) continue;
+    if (words.size() == 2 && words[1] == "atoms") {
+      declared = static_cast<std::size_t>(std::stoull(words[0]));
+      continue;
+    }
+    if (std::isalpha(static_cast<unsigned char>(words[0][0]))) { // a section header
+      in_atoms = words[0] == "Atoms";
+      continue;
+    }
+    if (!in_atoms) continue;
+    if (words.size() < 7) fail("an Atoms line needs 'id type diameter density x y z' (atom_style granular/sphere)");
+    Row r{};
+    try {
+      r.id = std::stol(words[0]);
+      r.type = std::stoi(words[1]);
+      r.d = std::stod(words[2]);
+      r.rho = std::stod(words[3]);
+      r.x = std::stod(words[4]);
+      r.y = std::stod(words[5]);
+      r.z = std::stod(words[6]);
+    } catch (const std::exception&) {
+      fail("malformed number in an Atoms line");
+    }
+    if (!(r.d > 0.0) || !(r.rho > 0.0)) fail("diameter and density must be positive");
+    rows.push_back(r);
+  }
+  if (rows.empty()) throw Error(fmt::format("'{}' holds no Atoms section", path.string()));
+  if (declared != 0 && declared != rows.size()) {
+    throw Error(fmt::format("'{}' declares {} atoms but lists {}", path.string(), declared, rows.size()));
+  }
+  std::sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.id < b.id; });
+  Bed bed;
+  bed.drum_diameter_m = diameter_m;
+  bed.drum_length_m = length_m;
+  bed.drum_n_facets = n_facets;
+  bed.density_kg_m3 = rows.front().rho;
+  bed.particles.reserve(rows.size());
+  for (const Row& r : rows) {
+    const ParticleId id = bed.particles.add({r.x, r.y, r.z + 0.5 * length_m}, 0.5 * r.d, r.rho);
+    if (marked && r.type == 2) marked->push_back(id);
+  }
+  const double R = 0.5 * diameter_m;
+  const auto x = bed.particles.position();
+  const auto rad = bed.particles.radius();
+  DrumGeometry g;
+  g.diameter_m = diameter_m;
+  g.length_m = length_m;
+  g.n_facets = n_facets;
+  check_particles_inside(bed.particles, g);
+  bed.fill_level = fill_level(bed_height(x, rad, R), diameter_m);
+  try {
+    bed.packing_fraction = packing_fraction(x, rad, R, length_m, 0.5 * bed.fill_level * diameter_m,
+                                            2.0 * bed.particles.max_radius());
+  } catch (const Error&) {
+    bed.packing_fraction = 0.0;
+  }
+  return bed;
+}
+
+Bed tile_bed(const Bed& bed, std::size_t copies) {
+  if (copies < 1) throw Error("tile_bed: at least one copy");
+  Bed out = bed;
+  out.drum_length_m = bed.drum_length_m * static_cast<double>(copies);
+  const ParticleStore& p = bed.particles;
+  const std::size_t n = p.size();
+  const std::size_t stride = p.max_id(); // copy k of particle id holds id k * stride + id
+  ParticleStore t;
+  t.reserve(n * copies);
+  for (std::size_t k = 0; k < copies; ++k) {
+    const Vec3 shift{0.0, 0.0, bed.drum_length_m * static_cast<double>(k)};
+    for (std::size_t i = 0; i < n; ++i) {
+      const auto id = static_cast<ParticleId>(k * stride + p.id()[i]);
+      t.add_with_id(id, p.position()[i] + shift, p.radius()[i], p.mass()[i]);
+      const std::size_t j = t.size() - 1;
+      t.velocity()[j] = p.velocity()[i];
+      t.angular_velocity()[j] = p.angular_velocity()[i];
+      t.wet()[j] = p.wet()[i];
+      t.liquid_volume()[j] = p.liquid_volume()[i];
+    }
+  }
+  out.particles = std::move(t);
+  return out;
+}
+
+PreparedBed prepare_bed(const BenchCase& c, const BenchOptions& options) {
+  namespace fs = std::filesystem;
+  const auto start = std::chrono::steady_clock::now();
+  PreparedBed out;
+  const BenchCase& base_case = all_cases[0]; // the 5k dry drum
+  if (!options.peer_bed.empty()) {
+    std::vector<ParticleId> marked;
+    out.bed = read_lammps_data_bed(options.peer_bed, drum_diameter_m, tile_length_m, drum_facets, &marked);
+    out.marked = marked;
+    out.source = "peer";
+    out.path = options.peer_bed;
+  } else {
+    // The cache name carries a hash of everything that makes the bed, so a changed fill makes a new one.
+    const std::string toml = base_toml(base_case, ParamSet::Study);
+    const fs::path path = options.beds_dir / fmt::format("drum5k-{}.bed", hex8(fnv1a64(toml)));
+    out.path = path;
+    if (fs::exists(path)) {
+      out.bed = read_bed(path);
+      out.source = "cache";
+    } else {
+      log_to(options, fmt::format("bench: filling the 5k bed (once; cached as {}) ...", path.string()));
+      const Config config = case_config(base_case, ParamSet::Study, options.threads);
+      auto last = std::chrono::steady_clock::now();
+      out.bed = make_bed(config, [&](const Progress& p) {
+        const auto now = std::chrono::steady_clock::now();
+        if (seconds_between(last, now) < 10.0) return;
+        last = now;
+        log_to(options, fmt::format("bench: fill t = {:.4g} s simulated, {:g} inserted, {:.3g} J/particle", p.done,
+                                    p.total, p.eta_s));
+      });
+      std::error_code ec;
+      fs::create_directories(options.beds_dir, ec);
+      if (ec) throw Error(fmt::format("cannot create the beds folder '{}': {}", options.beds_dir.string(), ec.message()));
+      write_bed(path, out.bed);
+      out.source = "filled";
+      log_to(options, fmt::format("bench: bed filled in {:.1f} s: s_f = {:.3f}, packing {:.3f}; written to {}",
+                                  seconds_between(start, std::chrono::steady_clock::now()), out.bed.fill_level,
+                                  out.bed.packing_fraction, path.string()));
+    }
+  }
+  if (c.tiles > 1) {
+    const std::size_t stride = out.bed.particles.max_id(); // as tile_bed numbers the copies
+    out.bed = tile_bed(out.bed, c.tiles);
+    std::vector<ParticleId> marked;
+    for (std::size_t k = 0; k < c.tiles; ++k) {
+      for (ParticleId id : out.marked) marked.push_back(static_cast<ParticleId>(k * stride + id));
+    }
+    out.marked = std::move(marked);
+    out.source += fmt::format(" x {} tiles", c.tiles);
+  }
+  out.prepare_seconds = seconds_between(start, std::chrono::steady_clock::now());
+  return out;
+}
+
+BenchResult run_case(const BenchCase& c, const PreparedBed& prepared, const BenchOptions& options) {
+  if (options.steps < 1) throw Error("bench: --steps must be at least 1");
+  if (options.repeats < 1) throw Error("bench: --repeat must be at least 1");
+  const Config config = case_config(c, options.params, options.threads, options.overrides);
+  DrumGeometry drum;
+  drum.diameter_m = prepared.bed.drum_diameter_m;
+  drum.length_m = prepared.bed.drum_length_m;
+  drum.n_facets = prepared.bed.drum_n_facets;
+  drum.omega_rad_s = config.drum.rotation_input == RotationInput::omega
+                         ? config.drum.omega_rad_s
+                         : omega_from_froude(config.drum.froude, drum.diameter_m, config.drum.gravity_m_s2);
+  ParticleStore particles = prepared.bed.particles;
+  if (c.wet) {
+    if (!prepared.marked.empty()) {
+      wet_marked(particles, prepared.marked, config.liquid.liquid_content);
+    } else {
+      (void)wet_particles(particles, config.granulation.n_granule, config.granulation.n_wet,
+                          config.liquid.liquid_content, config.run.seed);
+    }
+  }
+  const SimulationParameters params = simulation_parameters(config, particles);
+
+  BenchResult r;
+  r.case_name = std::string(c.name);
+  r.params = std::string(to_string(options.params));
+  r.threads = options.threads;
+  r.particles = particles.size();
+  r.wet_particles = static_cast<std::size_t>(std::count(particles.wet().begin(), particles.wet().end(), 1));
+  r.drum_length_m = drum.length_m;
+  r.dt_s = params.dt;
+  r.gamma_Ns_m = params.particle.gamma_n;
+  r.omega_rad_s = drum.omega_rad_s;
+  r.steps = options.steps;
+  r.warmup = options.warmup;
+  r.bed_source = prepared.source;
+  r.bed_prepare_seconds = prepared.prepare_seconds;
+
+  std::vector<OneRun> runs;
+  for (int rep = 0; rep < options.repeats; ++rep) {
+    Simulation sim(particles, params);
+    sim.add_wall(make_drum_wall(drum));
+    sim.prepare();
+    sim.run(options.warmup);
+    const PhaseTimers before = sim.timers();
+    const std::uint64_t builds_before = sim.neighbor_list().builds();
+    Sampler sampler;
+    double output_seconds = 0.0;
+    const double cpu0 = cpu_seconds_now();
+    const auto t0 = std::chrono::steady_clock::now();
+    std::uint64_t done = 0;
+    while (done < options.steps) {
+      const std::uint64_t chunk =
+          options.sample_every > 0 ? std::min(options.sample_every, options.steps - done) : options.steps - done;
+      sim.run(chunk);
+      done += chunk;
+      if (options.sample_every > 0 && done % options.sample_every == 0) {
+        const auto s0 = std::chrono::steady_clock::now();
+        sampler.sample(sim);
+        output_seconds += seconds_between(s0, std::chrono::steady_clock::now());
+      }
+    }
+    const auto t1 = std::chrono::steady_clock::now();
+    OneRun one;
+    one.cpu = cpu_seconds_now() - cpu0;
+    one.wall = seconds_between(t0, t1);
+    for (std::size_t k = 0; k < one.phases.size(); ++k) {
+      const auto ph = static_cast<Phase>(k);
+      one.phases[k] = sim.timers().seconds(ph) - before.seconds(ph);
+    }
+    one.phases[static_cast<std::size_t>(Phase::Output)] += output_seconds;
+    one.builds = sim.neighbor_list().builds() - builds_before;
+    one.contacts = sim.pair_contacts();
+    one.wall_contacts = sim.wall_contacts();
+    one.bridges = sim.liquid_balance().bridges;
+    for (const Vec3& v : sim.particles().velocity()) one.max_speed = std::max(one.max_speed, norm(v));
+    check_particles_inside(sim.particles(), drum);
+    runs.push_back(one);
+    log_to(options, fmt::format("bench: {} repeat {}/{}: {:.1f} ns/particle-step", c.name, rep + 1, options.repeats,
+                                one.wall * 1e9 / (static_cast<double>(options.steps) * static_cast<double>(r.particles))));
+  }
+  for (const OneRun& one : runs) r.wall_seconds_samples.push_back(one.wall);
+  // The median repeat (the lower middle one for an even count) gives the phases and counters.
+  std::vector<std::size_t> order(runs.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return runs[a].wall < runs[b].wall; });
+  const OneRun& mid = runs[order[(runs.size() - 1) / 2]];
+  r.wall_seconds = median(r.wall_seconds_samples);
+  r.cpu_seconds = mid.cpu;
+  r.phase_seconds = mid.phases;
+  double in_phases = 0.0;
+  for (double s : mid.phases) in_phases += s;
+  r.other_seconds = std::max(0.0, mid.wall - in_phases);
+  r.neighbor_builds = mid.builds;
+  r.contacts = mid.contacts;
+  r.wall_contacts = mid.wall_contacts;
+  r.bridges = mid.bridges;
+  r.max_speed_m_s = mid.max_speed;
+  const double particle_steps = static_cast<double>(options.steps) * static_cast<double>(r.particles);
+  r.particle_steps_per_second = particle_steps / r.wall_seconds;
+  r.ns_per_particle_step = r.wall_seconds * 1e9 / particle_steps;
+  const double simulated_rotations = rotations(drum.omega_rad_s, static_cast<double>(options.steps) * params.dt);
+  r.rotations_per_hour = simulated_rotations / r.wall_seconds * 3600.0;
+  r.peak_rss_mib = peak_rss_mib();
+  return r;
+}
+
+std::vector<BenchResult> run_bench(const BenchOptions& options,
+                                   const std::function<void(const BenchResult&)>& on_result) {
+  std::vector<BenchResult> results;
+  for (const BenchCase* c : selected_cases(options)) {
+    const PreparedBed bed = prepare_bed(*c, options);
+    results.push_back(run_case(*c, bed, options));
+    if (on_result) on_result(results.back());
+  }
+  return results;
+}
+
+double peak_rss_mib() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_maxrss) / 1024.0; // KiB on Linux
+}
+
+namespace {
+constexpr std::array<Phase, 8> shown_phases = {Phase::Neighbor,    Phase::PairForces, Phase::WallForces,
+                                               Phase::Dissipative, Phase::Integrate,  Phase::Liquid,
+                                               Phase::Analysis,    Phase::Output};
+} // namespace
+
+std::string format_result(const BenchResult& r) {
+  std::string s = fmt::format("{}  params={} (gamma {:g} N s/m, dt {:g} s)  threads={}  {} particles ({} wet), "
+                              "drum {:g} mm long, {} steps after {} warm-up, bed: {}\n",
+                              r.case_name, r.params, r.gamma_Ns_m, r.dt_s, r.threads, r.particles, r.wet_particles,
+                              r.drum_length_m * 1e3, r.steps, r.warmup, r.bed_source);
+  std::string samples;
+  for (double w : r.wall_seconds_samples) {
+    samples += fmt::format("{}{:.1f}", samples.empty() ? "" : " ",
+                           w * 1e9 / (static_cast<double>(r.steps) * static_cast<double>(r.particles)));
+  }
+  s += fmt::format("  {:.4g} particle-steps/s   {:.1f} ns/particle-step{}   {:.3g} rotations/hour   peak RSS {:.1f} MiB\n",
+                   r.particle_steps_per_second, r.ns_per_particle_step,
+                   r.wall_seconds_samples.size() > 1 ? fmt::format(" (median of {}: {})", r.wall_seconds_samples.size(), samples)
+                                                     : "",
+                   r.rotations_per_hour, r.peak_rss_mib);
+  s += "  phases, ns/particle-step (% of the timed loop):";
+  const double per = 1e9 / (static_cast<double>(r.steps) * static_cast<double>(r.particles));
+  for (Phase p : shown_phases) {
+    const double sec = r.phase_seconds[static_cast<std::size_t>(p)];
+    s += fmt::format(" {} {:.1f} ({:.0f}%)", phase_names[static_cast<std::size_t>(p)], sec * per,
+                     100.0 * sec / r.wall_seconds);
+  }
+  s += fmt::format(" other {:.1f} ({:.0f}%)\n", r.other_seconds * per, 100.0 * r.other_seconds / r.wall_seconds);
+  s += fmt::format("  neighbour builds {} (every {:.0f} steps), contacts {}, wall contacts {}, bridges {}, "
+                   "max speed {:.3g} m/s, CPU/wall {:.2f}\n",
+                   r.neighbor_builds,
+                   r.neighbor_builds ? static_cast<double>(r.steps) / static_cast<double>(r.neighbor_builds) : 0.0,
+                   r.contacts, r.wall_contacts, r.bridges, r.max_speed_m_s, r.cpu_seconds / r.wall_seconds);
+  return s;
+}
+
+std::string format_table(std::span<const BenchResult> results) {
+  std::string s = fmt::format("{:<14} {:<6} {:>3} {:>8} {:>9} {:>11} {:>8} {:>8}", "case", "params", "thr", "particles",
+                              "ns/p-step", "p-steps/s", "rot/h", "RSS MiB");
+  for (Phase p : shown_phases) {
+    if (p == Phase::Analysis) continue;
+    s += fmt::format(" {:>7.7}", phase_names[static_cast<std::size_t>(p)]);
+  }
+  s += fmt::format(" {:>7}\n", "other");
+  for (const BenchResult& r : results) {
+    s += fmt::format("{:<14} {:<6} {:>3} {:>8} {:>9.1f} {:>11.4g} {:>8.3g} {:>8.1f}", r.case_name, r.params, r.threads,
+                     r.particles, r.ns_per_particle_step, r.particle_steps_per_second, r.rotations_per_hour,
+                     r.peak_rss_mib);
+    const double per = 1e9 / (static_cast<double>(r.steps) * static_cast<double>(r.particles));
+    for (Phase p : shown_phases) {
+      if (p == Phase::Analysis) continue;
+      s += fmt::format(" {:>7.1f}", r.phase_seconds[static_cast<std::size_t>(p)] * per);
+    }
+    s += fmt::format(" {:>7.1f}\n", r.other_seconds * per);
+  }
+  s += "(phase columns in ns per particle-step; 'output' is the per-sample analysis of a run)\n";
+  return s;
+}
+
+nlohmann::json to_json(const BenchResult& r) {
+  nlohmann::json phases;
+  for (std::size_t k = 0; k < phase_names.size(); ++k) phases[std::string(phase_names[k])] = r.phase_seconds[k];
+  phases["other"] = r.other_seconds;
+  return {{"case", r.case_name},
+          {"params", r.params},
+          {"threads", r.threads},
+          {"particles", r.particles},
+          {"wet_particles", r.wet_particles},
+          {"drum_length_m", r.drum_length_m},
+          {"dt_s", r.dt_s},
+          {"gamma_Ns_m", r.gamma_Ns_m},
+          {"omega_rad_s", r.omega_rad_s},
+          {"steps", r.steps},
+          {"warmup", r.warmup},
+          {"bed_source", r.bed_source},
+          {"bed_prepare_seconds", r.bed_prepare_seconds},
+          {"wall_seconds_samples", r.wall_seconds_samples},
+          {"wall_seconds", r.wall_seconds},
+          {"cpu_seconds", r.cpu_seconds},
+          {"particle_steps_per_second", r.particle_steps_per_second},
+          {"ns_per_particle_step", r.ns_per_particle_step},
+          {"rotations_per_hour", r.rotations_per_hour},
+          {"phase_seconds", phases},
+          {"neighbor_builds", r.neighbor_builds},
+          {"contacts", r.contacts},
+          {"wall_contacts", r.wall_contacts},
+          {"bridges", r.bridges},
+          {"max_speed_m_s", r.max_speed_m_s},
+          {"peak_rss_mib", r.peak_rss_mib}};
+}
+
+nlohmann::json results_json(std::span<const BenchResult> results, const BenchOptions& options) {
+  char host[256] = {};
+  gethostname(host, sizeof(host) - 1);
+  double load[3] = {0, 0, 0};
+  getloadavg(load, 3);
+  nlohmann::json list = nlohmann::json::array();
+  for (const BenchResult& r : results) list.push_back(to_json(r));
+  std::vector<std::string> names;
+  for (const BenchCase* c : selected_cases(options)) names.emplace_back(c->name);
+  return {{"version", GRANUDRUM_VERSION},
+          {"machine",
+           {{"host", host},
+            {"hardware_threads", std::thread::hardware_concurrency()},
+            {"load_average", {load[0], load[1], load[2]}}}},
+          {"options",
+           {{"cases", names},
+            {"params", std::string(to_string(options.params))},
+            {"threads", options.threads},
+            {"steps", options.steps},
+            {"warmup", options.warmup},
+            {"repeats", options.repeats},
+            {"sample_every", options.sample_every},
+            {"beds_dir", options.beds_dir.string()},
+            {"peer_bed", options.peer_bed.string()},
+            {"overrides", options.overrides}}},
+          {"results", list}};
+}
+
+} // namespace granudrum::bench

@@ -1,0 +1,152 @@
+// The throughput benchmark behind `granudrum bench` (docs/benchmarks.md): fixed drum cases run
+// from prepared, settled beds for a fixed number of steps, timed per phase of the step.
+//
+// The beds are made once (make_bed / fill_drum, or read from a peer's LAMMPS data file) and
+// cached; nothing of the filling is timed. The long drums of the scaling series are the 5k bed
+// tiled along the axis.
+#pragma once
+
+#include "granudrum/core/timer.hpp"
+#include "granudrum/io/bed_file.hpp"
+#include "granudrum/io/config.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace granudrum::bench {
+
+/// The contact damping and time step of a run (the rest of the case is the same):
+/// Study = the study's gamma 5e-5 N s/m at dt 1e-7 s (where the peer codes blow up),
+/// Peer = gamma 5e-6 N s/m at dt 2e-8 s (where every code is stable: the comparison set).
+enum class ParamSet { Study, Peer };
+std::string_view to_string(ParamSet p);
+/// "study" or "peer"; throws Error otherwise.
+ParamSet parse_param_set(std::string_view name);
+double param_gamma(ParamSet p); ///< N s/m, normal and tangential, particles and walls
+double param_dt(ParamSet p);    ///< s
+
+/// The peer drum of /work/shared/PEERS.md: 400 um across, 400 um long per tile, 96 facets,
+/// 156.6 rad/s about +z (Fr = 0.5); 5000 particles 4785/177/38 of 10/30/50 um, density 3500.
+inline constexpr double drum_diameter_m = 400e-6;
+inline constexpr double tile_length_m = 400e-6;
+inline constexpr int drum_facets = 96;
+inline constexpr double drum_omega_rad_s = 156.6;
+inline constexpr std::size_t tile_particles = 5000;
+/// The wet case: a seed granule of 100 particles and 200 free wet ones (SPEC 7 baseline).
+inline constexpr std::size_t wet_granule = 100;
+inline constexpr std::size_t wet_total = 300;
+
+struct BenchCase {
+  std::string_view name;
+  std::string_view summary;
+  std::size_t tiles = 1; ///< drum length = tiles x 400 um; the bed is `tiles` copies of the 5k bed
+  bool wet = false;
+  bool in_default = true; ///< run when no --case is given
+};
+
+/// Every case, smallest first.
+std::span<const BenchCase> cases();
+/// The case of that name; throws Error listing the known names otherwise.
+const BenchCase& find_case(std::string_view name);
+
+struct BenchOptions {
+  std::vector<std::string> cases; ///< empty: every case with in_default
+  ParamSet params = ParamSet::Study;
+  int threads = 1;
+  std::uint64_t steps = 5000;
+  std::uint64_t warmup = 500;
+  int repeats = 1;                ///< each case is run this many times from its bed; medians are reported
+  std::uint64_t sample_every = 2000; ///< a run's per-sample analysis (energies, speed, beta) every N steps; 0 = never
+  std::filesystem::path beds_dir = "bench-beds";
+  /// A LAMMPS data file (id type diameter density x y z, drum centred on z) used as the 5k bed
+  /// instead of granudrum's own fill; type-2 particles are the ones the wet case wets.
+  std::filesystem::path peer_bed;
+  std::vector<std::string> overrides; ///< --set section.key=value on the case configuration
+  std::function<void(const std::string&)> log; ///< bed preparation and progress notices
+};
+
+/// The bench configuration of a case (the drum, particles and contact law of the peer case,
+/// the parameter set and thread count), with `overrides` applied.
+Config case_config(const BenchCase& c, ParamSet params, int threads, std::span<const std::string> overrides = {});
+
+/// A bed read from a LAMMPS data file (atom_style granular/sphere: id type diameter density x y z)
+/// of a drum centred on z, shifted by +length/2 into granudrum's drum (z from 0 to length).
+/// `marked` receives the ids (granudrum's, 0-based in file order) of the type-2 particles.
+Bed read_lammps_data_bed(const std::filesystem::path& path, double diameter_m, double length_m, int n_facets,
+                         std::vector<ParticleId>* marked = nullptr);
+
+/// `copies` copies of the bed shifted by k x its length along z, with fresh ids (copy k of id i
+/// gets k x max_id + i), in a drum
+/// `copies` times longer.
+Bed tile_bed(const Bed& bed, std::size_t copies);
+
+struct PreparedBed {
+  Bed bed;
+  std::vector<ParticleId> marked; ///< the peer bed's type-2 particles (tiled), if any
+  std::string source;             ///< "filled", "cache", "peer" (+ " x N tiles")
+  std::filesystem::path path;     ///< the cached or peer file the 5k bed came from
+  double prepare_seconds = 0.0;   ///< filling or reading (never part of the timing)
+};
+
+/// The case's bed: the 5k bed (peer file, cache, or filled now and cached in beds_dir), tiled
+/// for the long drums.
+PreparedBed prepare_bed(const BenchCase& c, const BenchOptions& options);
+
+struct BenchResult {
+  std::string case_name;
+  std::string params;
+  int threads = 1;
+  std::size_t particles = 0, wet_particles = 0;
+  double drum_length_m = 0.0;
+  double dt_s = 0.0, gamma_Ns_m = 0.0, omega_rad_s = 0.0;
+  std::uint64_t steps = 0, warmup = 0;
+  std::string bed_source;
+  double bed_prepare_seconds = 0.0;
+  // Medians over the repeats; the phases and counters are those of the median repeat.
+  std::vector<double> wall_seconds_samples;
+  double wall_seconds = 0.0;
+  double cpu_seconds = 0.0;              ///< process user+system CPU time of the timed steps
+  double particle_steps_per_second = 0.0;
+  double ns_per_particle_step = 0.0;
+  double rotations_per_hour = 0.0;       ///< simulated drum rotations per wall-clock hour
+  std::array<double, static_cast<std::size_t>(Phase::Count)> phase_seconds{}; ///< Output = the sampling
+  double other_seconds = 0.0;            ///< wall time in no phase (force reduction, barriers, set-up)
+  std::uint64_t neighbor_builds = 0;     ///< during the timed steps
+  std::size_t contacts = 0, wall_contacts = 0, bridges = 0; ///< at the end
+  double max_speed_m_s = 0.0;            ///< at the end: a blow-up shows here
+  double peak_rss_mib = 0.0;             ///< getrusage ru_maxrss of the process after the case
+};
+
+/// Runs one case `options.repeats` times from its bed.
+BenchResult run_case(const BenchCase& c, const PreparedBed& bed, const BenchOptions& options);
+
+/// Prepares and runs every selected case, in the order of cases(); `on_result` sees each result
+/// as soon as its case is done.
+std::vector<BenchResult> run_bench(const BenchOptions& options,
+                                   const std::function<void(const BenchResult&)>& on_result = {});
+
+/// The cases selected by the options (every in_default case when none is named).
+std::vector<const BenchCase*> selected_cases(const BenchOptions& options);
+
+/// A few human-readable lines for one result.
+std::string format_result(const BenchResult& r);
+/// One table over all results.
+std::string format_table(std::span<const BenchResult> results);
+
+nlohmann::json to_json(const BenchResult& r);
+/// The whole run: machine (host, cores, load average), options and results.
+nlohmann::json results_json(std::span<const BenchResult> results, const BenchOptions& options);
+
+/// Peak resident set of the process (MiB), from getrusage ru_maxrss.
+double peak_rss_mib();
+
+} // namespace granudrum::bench
