@@ -11,7 +11,12 @@ endif()
 # The library is built with coverage instrumentation (fuzzer-no-link) and the sanitizers, so
 # that coverage guides the fuzzer through the readers and ASan/UBSan see inside them. UBSan
 # does not recover: every report stops the run as a crash the fuzzer keeps.
-set(GRANUDRUM_FUZZ_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+# GRANUDRUM_FUZZ_EXTRA_FLAGS (e.g. -fno-sanitize=nonnull-attribute) lets one look past a known,
+# not yet fixed report while triaging; CI leaves it empty.
+set(GRANUDRUM_FUZZ_EXTRA_FLAGS "" CACHE STRING "Extra compile flags of the fuzz build (triage only)")
+separate_arguments(fuzz_extra UNIX_COMMAND "${GRANUDRUM_FUZZ_EXTRA_FLAGS}")
+set(GRANUDRUM_FUZZ_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+                              ${fuzz_extra})
 target_compile_options(granudrum_lib PRIVATE -fsanitize=fuzzer-no-link ${GRANUDRUM_FUZZ_SANITIZERS})
 # Whatever else links the library in this folder (apps, tests if enabled) gets the runtimes.
 target_link_options(granudrum_lib INTERFACE -fsanitize=address,undefined)

@@ -30,6 +30,7 @@ void write(const fs::path& path, const std::string& bytes) {
   out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   if (!out) throw Error("cannot write " + path.string());
   std::printf("%s (%zu bytes)\n", path.string().c_str(), bytes.size());
+  std::fflush(stdout);
 }
 
 // The sample bed: three particles, one of them with a large id, a non-default seed.
@@ -128,7 +129,7 @@ std::string config_dictionary() {
     for (char ch : w) {
       if (ch == '"' || ch == '\\') escaped += '\\';
       if (ch == '\n') {
-        escaped += "\\n";
+        escaped += "\\x0A"; // libFuzzer dictionaries know \\, \" and \xAB only
         continue;
       }
       escaped += ch;
@@ -163,6 +164,8 @@ int main(int argc, char** argv) {
         std::ifstream in(entry.path(), std::ios::binary);
         std::ostringstream ss;
         ss << in.rdbuf();
+        std::printf("checking that %s accepts %s\n", std::string(target).c_str(), entry.path().string().c_str());
+        std::fflush(stdout);
         fuzzing::read(target, ss.str());
       }
     }

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# Installs every build, test and plotting dependency of granudrum from Debian 12 packages.
+# Installs every build, test and plotting dependency of granudrum from Debian 12 packages
+# (clang and libclang-rt-14-dev: libFuzzer for scripts/fuzz.sh).
 # Idempotent: packages already present are left as they are; apt is only asked when needed.
 set -euo pipefail
 packages=(build-essential cmake ninja-build pkg-config git
           libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
           libgtest-dev libgmock-dev libbenchmark-dev
+          clang libclang-rt-14-dev
           python3 python3-matplotlib python3-numpy)
 missing=()
 for p in "${packages[@]}"; do

@@ -560,8 +560,15 @@ def plot_growth(run, png_path):
         size, plus, minus = kinetic_model(grid, k_plus, k_minus, n_wet, n_g0)
         r2 = {k: finite_number(fit.get(k)) for k in ("r2_size", "r2_accreted", "r2_eroded")}
 
+        constant = {key: np.ptp(s[col]) == 0 if s[col].size else True for key, col in
+                    (("r2_size", "N_g"), ("r2_accreted", "N_g_plus"), ("r2_eroded", "N_g_minus"))}
+
         def r2_text(key):
-            return f", $R^2$ = {r2[key]:.3f}" if r2[key] is not None else ""
+            if r2[key] is None:
+                return ""
+            if constant[key]:  # R^2 of a constant series is 0/0: the fit reports 1 or 0
+                return ", $R^2$ n/a (constant data)"
+            return f", $R^2$ = {r2[key]:.3f}"
 
         top.plot(grid, size, color=C_FIT, linewidth=1.6, label="kinetic model" + r2_text("r2_size"))
         asymptote = finite_number(fit.get("asymptote"))

@@ -8,6 +8,7 @@
 #include "granudrum/sim/drum_run.hpp"
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -173,7 +174,9 @@ int main(int argc, char** argv) {
       });
       std::printf("%s", bench::format_table(results).c_str());
       if (!bench_json.empty()) write_json_atomic(bench_json, bench::results_json(results, bench_opts));
-      return 0;
+      const bool failed = std::any_of(results.begin(), results.end(), [](const auto& r) { return !r.error.empty(); });
+      if (failed) std::fprintf(stderr, "granudrum: error: a bench case was stopped by the engine (see FAILED above)\n");
+      return failed ? 1 : 0;
     }
     std::signal(SIGINT, request_stop);
     std::signal(SIGTERM, request_stop);

@@ -74,11 +74,13 @@ private:
   fs::path path_;
 };
 
-// The quick example made small and fast: 300 particles, 0.3 rotations, a sample every 500 steps.
+// The quick example made small and fast: 300 particles, 0.3 rotations, a sample every 500 steps,
+// one thread (a bed this small gains nothing from more, and OpenMP barriers on a busy machine can
+// make it many times slower).
 Config quick_config(std::vector<std::string> extra = {}) {
   std::vector<std::string> overrides = {"particles.count=300", "run.rotations=0.3",
                                         "run.sample_every_steps=500",
-                                        "run.snapshot_every_rotations=0.1"};
+                                        "run.snapshot_every_rotations=0.1", "run.threads=1"};
   overrides.insert(overrides.end(), extra.begin(), extra.end());
   return parse_config(read_text(example), example.string(), overrides);
 }
@@ -534,7 +536,7 @@ TEST_F(QuickDrumProgram, FillThenRunTinyDrum) {
   const fs::path bed_path = dir() / "bed.txt";
   const fs::path out = dir() / "out";
   const std::string sets = "--set particles.count=100 --set run.rotations=0.05 --set "
-                           "output.picture=false --set output.vtk=false";
+                           "output.picture=false --set output.vtk=false --set run.threads=1";
   ASSERT_EQ(run(fmt::format("fill {} -o {} {}", quoted(example), quoted(bed_path), sets)), 0)
       << err();
   const Bed bed = read_bed(bed_path);

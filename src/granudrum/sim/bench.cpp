@@ -48,13 +48,6 @@ double cpu_seconds_now() {
   return tv(u.ru_utime) + tv(u.ru_stime);
 }
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 void log_to(const BenchOptions& o, const std::string& s) {
   if (o.log) o.log(s);
 }
@@ -113,6 +106,49 @@ struct OneRun {
   std::size_t contacts = 0, wall_contacts = 0, bridges = 0;
   double max_speed = 0.0;
 };
+
+// One timed run from the bed: prepare, warm up, then the timed steps with the run's sampling.
+OneRun run_once(const ParticleStore& particles, const SimulationParameters& params, const DrumGeometry& drum,
+                const BenchOptions& options) {
+  Simulation sim(particles, params);
+  sim.add_wall(make_drum_wall(drum));
+  sim.prepare();
+  sim.run(options.warmup);
+  const PhaseTimers before = sim.timers();
+  const std::uint64_t builds_before = sim.neighbor_list().builds();
+  Sampler sampler;
+  double output_seconds = 0.0;
+  const double cpu0 = cpu_seconds_now();
+  const auto t0 = std::chrono::steady_clock::now();
+  std::uint64_t done = 0;
+  while (done < options.steps) {
+    const std::uint64_t chunk =
+        options.sample_every > 0 ? std::min(options.sample_every, options.steps - done) : options.steps - done;
+    sim.run(chunk);
+    done += chunk;
+    if (options.sample_every > 0 && done % options.sample_every == 0) {
+      const auto s0 = std::chrono::steady_clock::now();
+      sampler.sample(sim);
+      output_seconds += seconds_between(s0, std::chrono::steady_clock::now());
+    }
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  OneRun one;
+  one.cpu = cpu_seconds_now() - cpu0;
+  one.wall = seconds_between(t0, t1);
+  for (std::size_t k = 0; k < one.phases.size(); ++k) {
+    const auto ph = static_cast<Phase>(k);
+    one.phases[k] = sim.timers().seconds(ph) - before.seconds(ph);
+  }
+  one.phases[static_cast<std::size_t>(Phase::Output)] += output_seconds;
+  one.builds = sim.neighbor_list().builds() - builds_before;
+  one.contacts = sim.pair_contacts();
+  one.wall_contacts = sim.wall_contacts();
+  one.bridges = sim.liquid_balance().bridges;
+  for (const Vec3& v : sim.particles().velocity()) one.max_speed = std::max(one.max_speed, norm(v));
+  check_particles_inside(sim.particles(), drum);
+  return one;
+}
 
 } // namespace
 
@@ -355,47 +391,18 @@ BenchResult run_case(const BenchCase& c, const PreparedBed& prepared, const Benc
   r.bed_prepare_seconds = prepared.prepare_seconds;
 
   std::vector<OneRun> runs;
-  for (int rep = 0; rep < options.repeats; ++rep) {
-    Simulation sim(particles, params);
-    sim.add_wall(make_drum_wall(drum));
-    sim.prepare();
-    sim.run(options.warmup);
-    const PhaseTimers before = sim.timers();
-    const std::uint64_t builds_before = sim.neighbor_list().builds();
-    Sampler sampler;
-    double output_seconds = 0.0;
-    const double cpu0 = cpu_seconds_now();
-    const auto t0 = std::chrono::steady_clock::now();
-    std::uint64_t done = 0;
-    while (done < options.steps) {
-      const std::uint64_t chunk =
-          options.sample_every > 0 ? std::min(options.sample_every, options.steps - done) : options.steps - done;
-      sim.run(chunk);
-      done += chunk;
-      if (options.sample_every > 0 && done % options.sample_every == 0) {
-        const auto s0 = std::chrono::steady_clock::now();
-        sampler.sample(sim);
-        output_seconds += seconds_between(s0, std::chrono::steady_clock::now());
-      }
+  try {
+    for (int rep = 0; rep < options.repeats; ++rep) {
+      runs.push_back(run_once(particles, params, drum, options));
+      log_to(options, fmt::format("bench: {} repeat {}/{}: {:.1f} ns/particle-step", c.name, rep + 1, options.repeats,
+                                  runs.back().wall * 1e9 /
+                                      (static_cast<double>(options.steps) * static_cast<double>(r.particles))));
     }
-    const auto t1 = std::chrono::steady_clock::now();
-    OneRun one;
-    one.cpu = cpu_seconds_now() - cpu0;
-    one.wall = seconds_between(t0, t1);
-    for (std::size_t k = 0; k < one.phases.size(); ++k) {
-      const auto ph = static_cast<Phase>(k);
-      one.phases[k] = sim.timers().seconds(ph) - before.seconds(ph);
-    }
-    one.phases[static_cast<std::size_t>(Phase::Output)] += output_seconds;
-    one.builds = sim.neighbor_list().builds() - builds_before;
-    one.contacts = sim.pair_contacts();
-    one.wall_contacts = sim.wall_contacts();
-    one.bridges = sim.liquid_balance().bridges;
-    for (const Vec3& v : sim.particles().velocity()) one.max_speed = std::max(one.max_speed, norm(v));
-    check_particles_inside(sim.particles(), drum);
-    runs.push_back(one);
-    log_to(options, fmt::format("bench: {} repeat {}/{}: {:.1f} ns/particle-step", c.name, rep + 1, options.repeats,
-                                one.wall * 1e9 / (static_cast<double>(options.steps) * static_cast<double>(r.particles))));
+  } catch (const SimulationError& e) {
+    r.error = e.what();
+    r.peak_rss_mib = peak_rss_mib();
+    log_to(options, fmt::format("bench: {} stopped: {}", c.name, r.error));
+    return r;
   }
   for (const OneRun& one : runs) r.wall_seconds_samples.push_back(one.wall);
   // The median repeat (the lower middle one for an even count) gives the phases and counters.
@@ -403,7 +410,7 @@ BenchResult run_case(const BenchCase& c, const PreparedBed& prepared, const Benc
   std::iota(order.begin(), order.end(), std::size_t{0});
   std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return runs[a].wall < runs[b].wall; });
   const OneRun& mid = runs[order[(runs.size() - 1) / 2]];
-  r.wall_seconds = median(r.wall_seconds_samples);
+  r.wall_seconds = mid.wall; // the median run itself, so that its phases add up to it
   r.cpu_seconds = mid.cpu;
   r.phase_seconds = mid.phases;
   double in_phases = 0.0;
@@ -447,6 +454,10 @@ constexpr std::array<Phase, 8> shown_phases = {Phase::Neighbor,    Phase::PairFo
 } // namespace
 
 std::string format_result(const BenchResult& r) {
+  if (!r.error.empty()) {
+    return fmt::format("{}  params={}  threads={}  {} particles ({} wet): FAILED: {}\n", r.case_name, r.params,
+                       r.threads, r.particles, r.wet_particles, r.error);
+  }
   std::string s = fmt::format("{}  params={} (gamma {:g} N s/m, dt {:g} s)  threads={}  {} particles ({} wet), "
                               "drum {:g} mm long, {} steps after {} warm-up, bed: {}\n",
                               r.case_name, r.params, r.gamma_Ns_m, r.dt_s, r.threads, r.particles, r.wet_particles,
@@ -486,6 +497,10 @@ std::string format_table(std::span<const BenchResult> results) {
   }
   s += fmt::format(" {:>7}\n", "other");
   for (const BenchResult& r : results) {
+    if (!r.error.empty()) {
+      s += fmt::format("{:<14} {:<6} {:>3} {:>8} FAILED (see above)\n", r.case_name, r.params, r.threads, r.particles);
+      continue;
+    }
     s += fmt::format("{:<14} {:<6} {:>3} {:>8} {:>9.1f} {:>11.4g} {:>8.3g} {:>8.1f}", r.case_name, r.params, r.threads,
                      r.particles, r.ns_per_particle_step, r.particle_steps_per_second, r.rotations_per_hour,
                      r.peak_rss_mib);
@@ -529,7 +544,8 @@ nlohmann::json to_json(const BenchResult& r) {
           {"wall_contacts", r.wall_contacts},
           {"bridges", r.bridges},
           {"max_speed_m_s", r.max_speed_m_s},
-          {"peak_rss_mib", r.peak_rss_mib}};
+          {"peak_rss_mib", r.peak_rss_mib},
+          {"error", r.error}};
 }
 
 nlohmann::json results_json(std::span<const BenchResult> results, const BenchOptions& options) {

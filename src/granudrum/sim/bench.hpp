@@ -111,7 +111,8 @@ struct BenchResult {
   std::uint64_t steps = 0, warmup = 0;
   std::string bed_source;
   double bed_prepare_seconds = 0.0;
-  // Medians over the repeats; the phases and counters are those of the median repeat.
+  // The median repeat (the lower of the two middle ones for an even count): its wall time,
+  // phases and counters; every repeat's wall time is in wall_seconds_samples.
   std::vector<double> wall_seconds_samples;
   double wall_seconds = 0.0;
   double cpu_seconds = 0.0;              ///< process user+system CPU time of the timed steps
@@ -124,13 +125,17 @@ struct BenchResult {
   std::size_t contacts = 0, wall_contacts = 0, bridges = 0; ///< at the end
   double max_speed_m_s = 0.0;            ///< at the end: a blow-up shows here
   double peak_rss_mib = 0.0;             ///< getrusage ru_maxrss of the process after the case
+  /// Empty on success; else why the case stopped (a SimulationError of the engine's guards):
+  /// the other fields then hold only the set-up.
+  std::string error;
 };
 
 /// Runs one case `options.repeats` times from its bed.
 BenchResult run_case(const BenchCase& c, const PreparedBed& bed, const BenchOptions& options);
 
 /// Prepares and runs every selected case, in the order of cases(); `on_result` sees each result
-/// as soon as its case is done.
+/// as soon as its case is done. A case that the engine stops (SimulationError) is reported in
+/// its result's `error` and the others still run.
 std::vector<BenchResult> run_bench(const BenchOptions& options,
                                    const std::function<void(const BenchResult&)>& on_result = {});
 

@@ -509,6 +509,23 @@ void Simulation::split_rows() {
   }
 }
 
+void Simulation::set_contact_damping(DissipativePair& p, ContactState& h, const ContactLaw& law, double inv_mass,
+                                     double inv_rotation) const {
+  p.gamma_n = law.gamma_n;
+  p.gamma_t = law.gamma_t;
+  p.mu = law.tangential.mu;
+  if (!(h.flags & ContactState::has_factors)) {
+    dashpot_factors(law.gamma_n, law.gamma_t, inv_mass, inv_rotation, params_.dt, h.decay_n, h.psi_n, h.decay_t,
+                    h.psi_t);
+    h.flags |= ContactState::has_factors;
+  }
+  p.decay_n = h.decay_n;
+  p.psi_n = h.psi_n;
+  p.decay_t = h.decay_t;
+  p.psi_t = h.psi_t;
+  p.has_factors = true;
+}
+
 void Simulation::push_dissipative(ThreadWork& work, const DissipativePair& p) const {
   const bool internal =
       p.j == DissipativePair::wall_partner || (p.j >= work.row_begin && p.j < work.row_end);
@@ -709,20 +726,8 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
       p.elastic_normal = fn;
       p.coulomb_extra = coulomb_extra;
       p.spring_force = ft;
-      p.gamma_n = law.gamma_n;
-      p.gamma_t = law.gamma_t;
-      p.mu = law.tangential.mu;
-      if (!(h.flags & ContactState::has_factors)) {
-        // Branch lengths at zero overlap: the tangential inertia changes by O(overlap/R) only.
-        dashpot_factors(law.gamma_n, law.gamma_t, im[i] + im[j], r[i] * r[i] * ii[i] + r[j] * r[j] * ii[j],
-                        params_.dt, h.decay_n, h.psi_n, h.decay_t, h.psi_t);
-        h.flags |= ContactState::has_factors;
-      }
-      p.decay_n = h.decay_n;
-      p.psi_n = h.psi_n;
-      p.decay_t = h.decay_t;
-      p.psi_t = h.psi_t;
-      p.has_factors = true;
+      // Branch lengths at zero overlap: the tangential inertia changes by O(overlap/R) only.
+      set_contact_damping(p, h, law, im[i] + im[j], r[i] * r[i] * ii[i] + r[j] * r[j] * ii[j]);
       push_dissipative(work, p);
       ++contacts;
     }
@@ -834,20 +839,7 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
         p.branch_i = g.branch_i;
         p.elastic_normal = fn;
         p.spring_force = ft;
-        p.gamma_n = law.gamma_n;
-        p.gamma_t = law.gamma_t;
-        p.mu = law.tangential.mu;
-        if (!(h.flags & ContactState::has_factors)) {
-          dashpot_factors(law.gamma_n, law.gamma_t, particles_.inv_mass()[i],
-                          r[i] * r[i] * particles_.inv_inertia()[i], params_.dt, h.decay_n, h.psi_n, h.decay_t,
-                          h.psi_t);
-          h.flags |= ContactState::has_factors;
-        }
-        p.decay_n = h.decay_n;
-        p.psi_n = h.psi_n;
-        p.decay_t = h.decay_t;
-        p.psi_t = h.psi_t;
-        p.has_factors = true;
+        set_contact_damping(p, h, law, particles_.inv_mass()[i], r[i] * r[i] * particles_.inv_inertia()[i]);
         p.wall_velocity = wall_v;
         p.wall_acceleration = wall.motion.acceleration_at(point);
         push_dissipative(work, p);

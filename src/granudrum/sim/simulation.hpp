@@ -163,6 +163,9 @@ private:
   void pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work, Vec3* f, Vec3* t);
   void wall_forces(double spring_dt, ThreadWork& work);
   void push_dissipative(ThreadWork& work, const DissipativePair& p) const;
+  /// The contact dashpots of a touching pair, with the exact-update factors cached in its history.
+  void set_contact_damping(DissipativePair& p, ContactState& h, const ContactLaw& law, double inv_mass,
+                           double inv_rotation) const;
   int thread_count() const;
   void split_rows();
   void dissipate();
