@@ -4,16 +4,16 @@
 //
 // Packing (made once per size, outside the timed loops): a tile of 5,000 particles is inserted
 // at random without overlap (largest first, solid fraction 0.45) into a box 0.3 mm high, then
-// compacted under a strong gravity (2e4 m/s^2, 2,500 steps, study parameters) to a solid fraction
+// compacted under a strong gravity (2e3 m/s^2, 8,000 steps, study parameters) to a solid fraction
 // of about 0.6 with about 4 contacts per particle: the "loaded" bed. Lowering gravity to
-// 9.81 m/s^2 (2e3, 2e2, 9.81 m/s^2, 200 steps each) lets the elastic energy out; at 9.81 m/s^2
+// 9.81 m/s^2 (2e2, 2e1, 9.81 m/s^2, 200 steps each) lets the elastic energy out; at 9.81 m/s^2
 // the equilibrium overlaps (~1e-10 m) are below the residual motion, so most contacts open
 // (0.1-0.4 per particle, as in the flowing drum): the "rest" bed. A larger bed is made of copies
 // of the tile side by side in the horizontal plane (100,000 = 5 x 4 tiles), which keeps the
 // set-up under half a minute; velocities are zeroed before timing.
 //
 //   BM_Step/N/threads        one step() of the rest bed under 9.81 m/s^2
-//   BM_StepLoaded/N/threads  one step() of the loaded bed under 2e4 m/s^2 (contacts closed)
+//   BM_StepLoaded/N/threads  one step() of the loaded bed under 2e3 m/s^2 (contacts closed)
 //   BM_NeighborBuild/N       one VerletList::build of the rest bed (skin 0.1 d_min), the cost a
 //                            flowing bed adds every time a particle has moved by half the skin
 // threads: SimulationParameters::threads, 1 and every hardware thread (omp_get_max_threads).
@@ -178,7 +178,7 @@ Packing insert(std::size_t n) {
 }
 
 constexpr std::size_t tile_size = 5'000;
-constexpr double loaded_gravity = 2e4;
+constexpr double loaded_gravity = 2e3; // impacts stay below the 5 % overlap guard
 
 struct Tiles {
   Packing loaded, rest;
@@ -201,12 +201,12 @@ const Tiles& tile() {
     Packing pk = insert(tile_size);
     Simulation loaded(pk.particles, study_parameters(loaded_gravity, 1.0));
     loaded.add_wall(box_wall(pk.hi));
-    loaded.run(2500);
+    loaded.run(8000);
     t.loaded.particles = at_rest(loaded.particles());
     t.loaded.hi = pk.hi;
     ParticleStore current = loaded.particles();
     std::size_t contacts = 0;
-    for (const double g : {2e3, 2e2, 9.81}) {
+    for (const double g : {2e2, 2e1, 9.81}) {
       Simulation sim(current, study_parameters(g, 1.0));
       sim.add_wall(box_wall(pk.hi));
       sim.run(200);

@@ -52,8 +52,23 @@ WettingResult wet_particles(ParticleStore& particles, std::size_t n_granule, std
     const double inside = norm(x[order[n_granule - 1]] - com);
     result.probe_radius_m = n_granule < n ? 0.5 * (inside + norm(x[order[n_granule]] - com)) : inside;
   }
-  // Random draw among the rest (partial Fisher-Yates in id order).
-  std::vector<std::size_t> rest(order.begin() + static_cast<std::ptrdiff_t>(n_granule), order.end());
+  // Random draw among the rest that do not touch the granule (partial Fisher-Yates in id
+  // order): a free wet particle is free, not accreted before the drum turns.
+  std::vector<std::size_t> rest;
+  for (auto it = order.begin() + static_cast<std::ptrdiff_t>(n_granule); it != order.end(); ++it) {
+    bool touches = false;
+    for (std::size_t q = 0; q < n_granule && !touches; ++q) {
+      const std::size_t g = order[q];
+      const double reach = r[*it] + r[g];
+      touches = norm2(x[*it] - x[g]) <= reach * reach;
+    }
+    if (!touches) rest.push_back(*it);
+  }
+  if (rest.size() < n_wet - n_granule) {
+    throw Error(fmt::format("granulation.n_wet = {}: only {} particles outside the granule do not touch it; use a "
+                            "smaller n_wet or a larger bed",
+                            n_wet, rest.size() + n_granule));
+  }
   std::sort(rest.begin(), rest.end(), [&](std::size_t a, std::size_t b) { return ids[a] < ids[b]; });
   Rng rng(seed);
   for (std::size_t q = 0; q < n_wet - n_granule; ++q) {

@@ -424,6 +424,7 @@ BenchResult run_case(const BenchCase& c, const PreparedBed& prepared, const Benc
   const double particle_steps = static_cast<double>(options.steps) * static_cast<double>(r.particles);
   r.particle_steps_per_second = particle_steps / r.wall_seconds;
   r.ns_per_particle_step = r.wall_seconds * 1e9 / particle_steps;
+  r.cpu_ns_per_particle_step = r.cpu_seconds * 1e9 / particle_steps;
   const double simulated_rotations = rotations(drum.omega_rad_s, static_cast<double>(options.steps) * params.dt);
   r.rotations_per_hour = simulated_rotations / r.wall_seconds * 3600.0;
   r.peak_rss_mib = peak_rss_mib();
@@ -481,16 +482,17 @@ std::string format_result(const BenchResult& r) {
   }
   s += fmt::format(" other {:.1f} ({:.0f}%)\n", r.other_seconds * per, 100.0 * r.other_seconds / r.wall_seconds);
   s += fmt::format("  neighbour builds {} (every {:.0f} steps), contacts {}, wall contacts {}, bridges {}, "
-                   "max speed {:.3g} m/s, CPU/wall {:.2f}\n",
+                   "max speed {:.3g} m/s, CPU/wall {:.2f} (CPU time {:.1f} ns/particle-step)\n",
                    r.neighbor_builds,
                    r.neighbor_builds ? static_cast<double>(r.steps) / static_cast<double>(r.neighbor_builds) : 0.0,
-                   r.contacts, r.wall_contacts, r.bridges, r.max_speed_m_s, r.cpu_seconds / r.wall_seconds);
+                   r.contacts, r.wall_contacts, r.bridges, r.max_speed_m_s, r.cpu_seconds / r.wall_seconds,
+                   r.cpu_ns_per_particle_step);
   return s;
 }
 
 std::string format_table(std::span<const BenchResult> results) {
-  std::string s = fmt::format("{:<14} {:<6} {:>3} {:>8} {:>9} {:>11} {:>8} {:>8}", "case", "params", "thr", "particles",
-                              "ns/p-step", "p-steps/s", "rot/h", "RSS MiB");
+  std::string s = fmt::format("{:<14} {:<6} {:>3} {:>9} {:>9} {:>7} {:>11} {:>8} {:>8}", "case", "params", "thr",
+                              "particles", "ns/p-step", "CPU ns", "p-steps/s", "rot/h", "RSS MiB");
   for (Phase p : shown_phases) {
     if (p == Phase::Analysis) continue;
     s += fmt::format(" {:>7.7}", phase_names[static_cast<std::size_t>(p)]);
@@ -498,12 +500,12 @@ std::string format_table(std::span<const BenchResult> results) {
   s += fmt::format(" {:>7}\n", "other");
   for (const BenchResult& r : results) {
     if (!r.error.empty()) {
-      s += fmt::format("{:<14} {:<6} {:>3} {:>8} FAILED (see above)\n", r.case_name, r.params, r.threads, r.particles);
+      s += fmt::format("{:<14} {:<6} {:>3} {:>9} FAILED (see above)\n", r.case_name, r.params, r.threads, r.particles);
       continue;
     }
-    s += fmt::format("{:<14} {:<6} {:>3} {:>8} {:>9.1f} {:>11.4g} {:>8.3g} {:>8.1f}", r.case_name, r.params, r.threads,
-                     r.particles, r.ns_per_particle_step, r.particle_steps_per_second, r.rotations_per_hour,
-                     r.peak_rss_mib);
+    s += fmt::format("{:<14} {:<6} {:>3} {:>9} {:>9.1f} {:>7.1f} {:>11.4g} {:>8.3g} {:>8.1f}", r.case_name, r.params,
+                     r.threads, r.particles, r.ns_per_particle_step, r.cpu_ns_per_particle_step,
+                     r.particle_steps_per_second, r.rotations_per_hour, r.peak_rss_mib);
     const double per = 1e9 / (static_cast<double>(r.steps) * static_cast<double>(r.particles));
     for (Phase p : shown_phases) {
       if (p == Phase::Analysis) continue;
@@ -511,7 +513,8 @@ std::string format_table(std::span<const BenchResult> results) {
     }
     s += fmt::format(" {:>7.1f}\n", r.other_seconds * per);
   }
-  s += "(phase columns in ns per particle-step; 'output' is the per-sample analysis of a run)\n";
+  s += "(phase columns: wall-clock ns per particle-step; 'CPU ns': CPU time of all threads per particle-step; "
+       "'output' is the per-sample analysis of a run)\n";
   return s;
 }
 
@@ -537,6 +540,7 @@ nlohmann::json to_json(const BenchResult& r) {
           {"cpu_seconds", r.cpu_seconds},
           {"particle_steps_per_second", r.particle_steps_per_second},
           {"ns_per_particle_step", r.ns_per_particle_step},
+          {"cpu_ns_per_particle_step", r.cpu_ns_per_particle_step},
           {"rotations_per_hour", r.rotations_per_hour},
           {"phase_seconds", phases},
           {"neighbor_builds", r.neighbor_builds},

@@ -118,6 +118,8 @@ struct BenchResult {
   double cpu_seconds = 0.0;              ///< process user+system CPU time of the timed steps
   double particle_steps_per_second = 0.0;
   double ns_per_particle_step = 0.0;
+  /// CPU time (all threads) per particle-step: on a loaded machine much steadier than the wall clock.
+  double cpu_ns_per_particle_step = 0.0;
   double rotations_per_hour = 0.0;       ///< simulated drum rotations per wall-clock hour
   std::array<double, static_cast<std::size_t>(Phase::Count)> phase_seconds{}; ///< Output = the sampling
   double other_seconds = 0.0;            ///< wall time in no phase (force reduction, barriers, set-up)

@@ -435,6 +435,7 @@ private:
     const WettingResult w =
         wet_particles(sim_.particles(), gc.n_granule, gc.n_wet, config_.liquid.liquid_content, config_.run.seed);
     sim_.invalidate_lists();
+    sim_.prepare(); // the bridges of the wet particles in contact form now, before any sample
     state_.wetted = true;
     tracker_ = GranuleTracker(w.granule, gc.disappear_threshold);
     log(fmt::format("wetting: {} granule particles (probe radius {:.4g} m) and {} free wet particles, "
@@ -712,19 +713,27 @@ KineticFit fit_outdir(const std::filesystem::path& outdir) {
   if (!config.granulation.enabled) {
     fit.message = "granulation is disabled in this run: nothing to fit";
   } else {
-    // The model holds while the granule exists: the series is cut where it disappears.
+    // The model starts at the first sample after wetting: its N_g0 is the granule there (the
+    // probe's particles that the bridge graph connects; a probe particle touching no other one
+    // leaves at that first sample), and N_g+ and N_g- count from there. The model holds while
+    // the granule exists: the series is cut where it disappears.
     KineticData data;
     data.n_wet = static_cast<double>(config.granulation.n_wet);
-    data.n_granule0 = static_cast<double>(config.granulation.n_granule);
     const double wet_after = config.granulation.wet_after_rotations;
+    const std::vector<double>* first = nullptr;
     for (const auto& row : rows) {
-      if (row[c_nr] < wet_after) continue;
-      data.rotations.push_back(row[c_nr] - wet_after);
+      if (row[c_nr] < wet_after || (first == nullptr && row[c_ng] == 0.0 && row[c_plus] == 0.0 && row[c_minus] == 0.0 &&
+                                    wet_after > 0.0)) {
+        continue;
+      }
+      if (first == nullptr) first = &row;
+      data.rotations.push_back(row[c_nr] - (*first)[c_nr]);
       data.granule_size.push_back(row[c_ng]);
-      data.accreted.push_back(row[c_plus]);
-      data.eroded.push_back(row[c_minus]);
+      data.accreted.push_back(row[c_plus] - (*first)[c_plus]);
+      data.eroded.push_back(row[c_minus] - (*first)[c_minus]);
       if (row[c_ng] <= static_cast<double>(config.granulation.disappear_threshold)) break;
     }
+    data.n_granule0 = first ? (*first)[c_ng] : static_cast<double>(config.granulation.n_granule);
     fit = fit_kinetic_model(data);
   }
   const double final_size = rows.empty() ? 0.0 : rows.back()[c_ng];
