@@ -171,6 +171,11 @@ Bed parse_bed(std::string_view text, std::string_view name) {
     const auto t = split(r.require(fmt::format("particle {} of {}", k + 1, count)));
     if (t.size() != 12) r.fail(fmt::format("expected 12 values for a particle, found {}", t.size()));
     const auto id = parse_number<ParticleId>(t[0], r, "particle id");
+    // Ids index a table: a bed's ids stay within a bounded multiple of its particle count (a
+    // hostile id of 4e9 would make that table absurdly large).
+    if (static_cast<std::uint64_t>(id) >= std::max<std::uint64_t>(16 * static_cast<std::uint64_t>(count), 1u << 24)) {
+      r.fail(fmt::format("particle id {} is out of range for a bed of {} particles", id, count));
+    }
     const double radius = parse_number<double>(t[1], r, "radius");
     const double mass = parse_number<double>(t[2], r, "mass");
     double v[9];
