@@ -10,7 +10,7 @@
 // the equilibrium overlaps (~1e-10 m) are below the residual motion, so most contacts open
 // (0.1-0.4 per particle, as in the flowing drum): the "rest" bed. A larger bed is made of copies
 // of the tile side by side in the horizontal plane (100,000 = 5 x 4 tiles), which keeps the
-// set-up under half a minute; velocities are zeroed before timing.
+// set-up under half a minute (one thread; the tile is small); velocities are zeroed before timing.
 //
 //   BM_Step/N/threads        one step() of the rest bed under 9.81 m/s^2
 //   BM_StepLoaded/N/threads  one step() of the loaded bed under 2e3 m/s^2 (contacts closed)
@@ -99,9 +99,8 @@ int hardware_threads() {
 #endif
 }
 
-// The study's contact law (SPEC 9), with the dashpots scaled by `damping`.
-SimulationParameters study_parameters(double gravity, double damping,
-                                      int threads = hardware_threads()) {
+// The study's contact law (SPEC 9) under the given gravity, on `threads` OpenMP threads.
+SimulationParameters study_parameters(double gravity, int threads) {
   SimulationParameters p;
   p.dt = dt;
   p.gravity = {0.0, -gravity, 0.0};
@@ -109,8 +108,8 @@ SimulationParameters study_parameters(double gravity, double damping,
     law->normal.k_n = 100.0;
     law->tangential.k_t = 80.0;
     law->tangential.mu = 0.5;
-    law->gamma_n = 5e-5 * damping;
-    law->gamma_t = 5e-5 * damping;
+    law->gamma_n = 5e-5;
+    law->gamma_t = 5e-5;
   }
   p.skin = 0.1 * d_min;
   p.threads = threads;
@@ -199,7 +198,7 @@ const Tiles& tile() {
     const auto start = std::chrono::steady_clock::now();
     Tiles t;
     Packing pk = insert(tile_size);
-    Simulation loaded(pk.particles, study_parameters(loaded_gravity, 1.0));
+    Simulation loaded(pk.particles, study_parameters(loaded_gravity, 1));
     loaded.add_wall(box_wall(pk.hi));
     loaded.run(8000);
     t.loaded.particles = at_rest(loaded.particles());
@@ -207,7 +206,7 @@ const Tiles& tile() {
     ParticleStore current = loaded.particles();
     std::size_t contacts = 0;
     for (const double g : {2e2, 2e1, 9.81}) {
-      Simulation sim(current, study_parameters(g, 1.0));
+      Simulation sim(current, study_parameters(g, 1));
       sim.add_wall(box_wall(pk.hi));
       sim.run(200);
       current = sim.particles();
@@ -225,8 +224,8 @@ const Tiles& tile() {
     std::fprintf(
         stderr,
         "tile of %zu particles: box %.3g x %.3g x %.3g mm; loaded bed: solid fraction %.2f below "
-        "its highest "
-        "centre, %.2f contacts per particle; rest bed: %.2f contacts per particle; set-up %.1f s\n",
+        "its highest centre, %.2f contacts per particle; rest bed: %.2f contacts per particle; "
+        "set-up %.1f s\n",
         tile_size, 1e3 * pk.hi.x, 1e3 * pk.hi.y, 1e3 * pk.hi.z, solid / (pk.hi.x * pk.hi.z * top),
         2.0 * static_cast<double>(loaded.pair_contacts()) / static_cast<double>(tile_size),
         2.0 * static_cast<double>(contacts) / static_cast<double>(tile_size), t.rest.setup_s);
@@ -291,7 +290,7 @@ void run_steps(benchmark::State& state, bool loaded) {
   const auto n = static_cast<std::size_t>(state.range(0));
   const auto threads = static_cast<int>(state.range(1));
   const Packing& pk = packing(n, loaded);
-  Simulation sim(pk.particles, study_parameters(loaded ? loaded_gravity : 9.81, 1.0, threads));
+  Simulation sim(pk.particles, study_parameters(loaded ? loaded_gravity : 9.81, threads));
   sim.add_wall(box_wall(pk.hi));
   sim.prepare();
   sim.run(20); // warm caches and the contact history

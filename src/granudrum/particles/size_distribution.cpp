@@ -47,7 +47,7 @@ SizeDistribution::SizeDistribution(double d_min_m, double alpha, SizeDistributio
 }
 
 SizeDistribution SizeDistribution::from_mean(double mean_diameter_m, double alpha, SizeDistributionKind kind) {
-  if (!(alpha >= 1.0)) throw Error(fmt::format("size ratio alpha = {} must be >= 1", alpha));
+  if (!(alpha >= 1.0) || !std::isfinite(alpha)) throw Error(fmt::format("size ratio alpha = {} must be >= 1", alpha));
   if (kind == SizeDistributionKind::ThreeClasses) {
     // The mean of the three classes is linear in d_min: evaluate it at d_min = 1 and scale.
     return SizeDistribution(mean_diameter_m / SizeDistribution(1.0, alpha, kind).mean_diameter(), alpha, kind);
