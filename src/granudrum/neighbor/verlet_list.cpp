@@ -39,25 +39,22 @@ void VerletList::build(const ParticleStore& particles, const NeighborRange& rang
   }
   // Cells sized for the smallest pair: a small particle then scans only its 27 neighbours.
   double cell = 2.0 * particles.min_radius() + range.skin;
-  const auto cells_along = [&](double extent, double h) {
-    return static_cast<std::size_t>(std::floor(extent / h)) + 1;
-  };
+  // Counted in double so that a stray particle far away cannot overflow the conversion.
+  const auto cells_along = [&](double extent, double h) { return std::floor(extent / h) + 1.0; };
   // Never more than a few cells per particle (a stray particle must not blow up the grid).
   const double max_cells = 8.0 * static_cast<double>(n) + 1000.0;
-  while (static_cast<double>(cells_along(hi.x - lo.x, cell)) *
-             static_cast<double>(cells_along(hi.y - lo.y, cell)) *
-             static_cast<double>(cells_along(hi.z - lo.z, cell)) >
+  while (cells_along(hi.x - lo.x, cell) * cells_along(hi.y - lo.y, cell) * cells_along(hi.z - lo.z, cell) >
          max_cells) {
     cell *= 1.5;
   }
-  const std::size_t nx = cells_along(hi.x - lo.x, cell);
-  const std::size_t ny = cells_along(hi.y - lo.y, cell);
-  const std::size_t nz = cells_along(hi.z - lo.z, cell);
+  const auto nx = static_cast<std::size_t>(cells_along(hi.x - lo.x, cell));
+  const auto ny = static_cast<std::size_t>(cells_along(hi.y - lo.y, cell));
+  const auto nz = static_cast<std::size_t>(cells_along(hi.z - lo.z, cell));
   const std::size_t ncells = nx * ny * nz;
   const double inv_cell = 1.0 / cell;
   const auto coord = [&](double v, double origin, std::size_t count) {
-    const auto c = static_cast<std::ptrdiff_t>((v - origin) * inv_cell);
-    return static_cast<std::size_t>(std::clamp<std::ptrdiff_t>(c, 0, static_cast<std::ptrdiff_t>(count) - 1));
+    const double c = std::clamp((v - origin) * inv_cell, 0.0, static_cast<double>(count - 1));
+    return static_cast<std::size_t>(c);
   };
 
   cell_of_.resize(n);
@@ -78,7 +75,7 @@ void VerletList::build(const ParticleStore& particles, const NeighborRange& rang
   for (std::size_t i = 0; i < n; ++i) {
     const bool wet_i = wet[i] != 0;
     const double reach = 2.0 * rad[i] + range.skin + (wet_i ? range.wet_range : 0.0);
-    const auto span = static_cast<std::ptrdiff_t>(std::ceil(reach * inv_cell));
+    const auto span = static_cast<std::ptrdiff_t>(std::min(std::ceil(reach * inv_cell), static_cast<double>(nx + ny + nz)));
     const auto cx = static_cast<std::ptrdiff_t>(coord(pos[i].x, lo.x, nx));
     const auto cy = static_cast<std::ptrdiff_t>(coord(pos[i].y, lo.y, ny));
     const auto cz = static_cast<std::ptrdiff_t>(coord(pos[i].z, lo.z, nz));

@@ -105,6 +105,11 @@ void ParticleStore::load(BinaryReader& in) {
     if (v->size() != n) in.fail("particle fields of different lengths");
   }
   if (s.wet_.size() != n) in.fail("particle fields of different lengths");
+  // The next id sizes the id table: bound it by the particle count (a hostile value would
+  // otherwise ask for gigabytes).
+  if (static_cast<std::uint64_t>(s.next_id_) > std::max<std::uint64_t>(16 * static_cast<std::uint64_t>(n), 1u << 24)) {
+    in.fail("the next particle id is out of range for the particle count");
+  }
   for (ParticleId id : s.id_) {
     if (id >= s.next_id_) in.fail("a particle id is not below the next id");
   }
