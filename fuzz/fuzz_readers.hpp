@@ -15,6 +15,8 @@
 #include "granudrum/sim/simulation.hpp"
 #include "granudrum/walls/stl_reader.hpp"
 
+#include <fmt/format.h>
+
 #include <array>
 #include <cstddef>
 #include <stdexcept>
@@ -29,7 +31,24 @@ inline constexpr std::array<std::string_view, 4> target_names = {"config", "bed"
 
 inline void read_config(std::string_view bytes) { (void)parse_config(bytes, "fuzz.toml"); }
 
-inline void read_bed(std::string_view bytes) { (void)parse_bed(bytes, "fuzz-bed.txt"); }
+/// Bed files end with a checksum line that parse_bed checks before anything else, so a mutated
+/// bed would almost never get past it: when the input has a checksum line ("checksum " after a
+/// newline, the last one, as parse_bed finds it), its value is replaced by the true checksum of
+/// the bytes before it, and the parser behind the checksum is what gets fuzzed. Inputs without
+/// such a line go in unchanged.
+inline std::string with_true_bed_checksum(std::string_view bytes) {
+  std::string text(bytes);
+  const std::size_t last = text.rfind("checksum ");
+  if (last == std::string::npos || (last > 0 && text[last - 1] != '\n')) return text;
+  const std::string_view signed_part = std::string_view(text).substr(0, last);
+  // Keep what follows the value on the checksum line (line ends, stray bytes).
+  std::size_t value_end = last + 9;
+  while (value_end < text.size() && text[value_end] != '\n' && text[value_end] != '\r') ++value_end;
+  return std::string(signed_part) + fmt::format("checksum {:016x}", fnv1a64(signed_part)) +
+         text.substr(value_end);
+}
+
+inline void read_bed(std::string_view bytes) { (void)parse_bed(with_true_bed_checksum(bytes), "fuzz-bed.txt"); }
 
 inline void read_stl(std::string_view bytes) {
   (void)parse_stl(bytes, "fuzz.stl");

@@ -8,14 +8,41 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstddef>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <new>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <vector>
+
+// A reader given a few kilobytes has no business allocating a gigabyte: a damaged count or id
+// that sizes a table is a bug (fuzz/crashers/bed/huge-particle-id.txt once asked for 32 GiB).
+// This test executable's operator new refuses such requests with std::bad_alloc, which the
+// test reports as a failure, instead of letting one input exhaust the machine's memory.
+namespace {
+constexpr std::size_t allocation_limit = std::size_t{1} << 30;
+}
+
+// GCC cannot see that these replacements pair malloc with free on purpose.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void* operator new(std::size_t n) {
+  if (n > allocation_limit) throw std::bad_alloc();
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return ::operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
 
 namespace granudrum {
 namespace {
@@ -54,6 +81,8 @@ std::string feed(std::string_view target, const fs::path& path) {
     return "accepted";
   } catch (const Error& e) {
     return std::string("refused: ") + e.what();
+  } catch (const std::bad_alloc&) {
+    return "FAIL: std::bad_alloc (an allocation of more than 1 GiB, or out of memory)";
   } catch (const std::exception& e) {
     return std::string("FAIL: an exception other than granudrum::Error: ") + e.what();
   } catch (...) {
@@ -82,8 +111,8 @@ TEST_P(FuzzRegression, CrashersReturnOrThrowError) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Readers, FuzzRegression, ::testing::ValuesIn(fuzzing::target_names),
-                         [](const ::testing::TestParamInfo<std::string_view>& info) {
-                           return std::string(info.param);
+                         [](const ::testing::TestParamInfo<std::string_view>& param) {
+                           return std::string(param.param);
                          });
 
 // Every folder under fuzz/corpus and fuzz/crashers names a target, so that no input is skipped.
