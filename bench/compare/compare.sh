@@ -119,7 +119,7 @@ peer_ns() { # LOG
   awk '/^Loop time of/ {t=$4; n=$9; m=$12} END {if (n > 0) printf "%.1f", t*1e9/(n*m); else print "nan"}' "$1"
 }
 peer_atoms_left() { # LOG: atoms at the end of the timed run (a blow-up loses atoms)
-  awk '/^Step/ {h=1; next} h && NF > 1 && $1 ~ /^[0-9]+$/ {a=$2} /^Loop time/ {h=0} END {print a}' "$1"
+  awk '/^ *Step/ {h=1; next} h && NF > 1 && $1 ~ /^[0-9]+$/ {a=$2} /^Loop time/ {h=0} END {print a}' "$1"
 }
 gd_ns() { # JSON
   python3 -c "import json,sys; print('%.1f' % json.load(open(sys.argv[1]))['results'][0]['ns_per_particle_step'])" "$1"
