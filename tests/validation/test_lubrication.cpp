@@ -30,6 +30,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -183,6 +185,9 @@ ContactRun run_in_contact(double eta, DissipationScheme scheme, double u0, int s
   sp.particle.gamma_n = 1e-6;
   sp.particle.gamma_t = 1e-6;
   sp.scheme = scheme;
+  // The test watches the explicit scheme diverge itself: the engine's blow-up guard would stop
+  // that run at the first runaway overlap, so it is off here.
+  sp.max_overlap_fraction = std::numeric_limits<double>::infinity();
   const RichefeuCapillary law = std::get<RichefeuCapillary>(sp.liquid.capillary);
   const double overlap_eq = law.kappa() * r10 / sp.particle.normal.k_n;
   const double v_l = 0.09 * 4.0 / 3.0 * pi * r10 * r10 * r10;

@@ -44,7 +44,7 @@ struct SimulationParameters {
   /// thread count; different counts sum forces in a different order (docs/ARCHITECTURE.md).
   int threads = 1;
   /// Blow-up guard: the run stops when an overlap exceeds this fraction of the smaller radius.
-  double max_overlap_fraction = 0.05;
+  double max_overlap_fraction = 0.25; // far beyond any stable linear-spring contact
   /// When set, a particle whose centre leaves the cylinder about the z axis of this radius and
   /// z range (plus its own radius) stops the run at once (a lost particle).
   struct Container {
