@@ -20,6 +20,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -43,6 +45,9 @@ double step_for(double omega_dt) {
 
 SimulationParameters conservative(double dt, const Vec3& gravity) {
   SimulationParameters sp;
+  // Soft springs and no damping: deep overlaps are part of this conservative test, so the
+  // engine's blow-up guard (a runaway-overlap check for real DEM runs) is off.
+  sp.max_overlap_fraction = std::numeric_limits<double>::infinity();
   sp.dt = dt;
   sp.gravity = gravity;
   sp.particle.normal.k_n = kn;
