@@ -39,7 +39,7 @@ while [[ $# -gt 0 ]]; do
     --no-wet) wet=0; shift ;;
     --work) work="$2"; shift 2 ;;
     --gd-set) gd_set+=(--set "$2"); shift 2 ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    -h|--help) awk 'NR > 1 && /^#/ {sub(/^# ?/, ""); print; next} NR > 1 {exit}' "$0"; exit 0 ;;
     *) echo "compare.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
 done

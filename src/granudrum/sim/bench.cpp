@@ -103,14 +103,14 @@ struct OneRun {
   double wall = 0.0, cpu = 0.0;
   std::array<double, static_cast<std::size_t>(Phase::Count)> phases{};
   std::uint64_t builds = 0;
-  std::size_t contacts = 0, wall_contacts = 0, bridges = 0;
+  std::size_t contacts = 0, wall_contacts = 0, bridges = 0, list_slots = 0, wall_slots = 0;
   double max_speed = 0.0;
 };
 
 // One timed run from the bed: prepare, warm up, then the timed steps with the run's sampling.
-OneRun run_once(const ParticleStore& particles, const SimulationParameters& params, const DrumGeometry& drum,
+OneRun run_once(ParticleStore particles, const SimulationParameters& params, const DrumGeometry& drum,
                 const BenchOptions& options) {
-  Simulation sim(particles, params);
+  Simulation sim(std::move(particles), params);
   sim.add_wall(make_drum_wall(drum));
   sim.prepare();
   sim.run(options.warmup);
@@ -145,6 +145,8 @@ OneRun run_once(const ParticleStore& particles, const SimulationParameters& para
   one.contacts = sim.pair_contacts();
   one.wall_contacts = sim.wall_contacts();
   one.bridges = sim.liquid_balance().bridges;
+  one.list_slots = sim.neighbor_list().size();
+  one.wall_slots = sim.wall_slots().size();
   for (const Vec3& v : sim.particles().velocity()) one.max_speed = std::max(one.max_speed, norm(v));
   check_particles_inside(sim.particles(), drum);
   return one;
@@ -353,7 +355,7 @@ PreparedBed prepare_bed(const BenchCase& c, const BenchOptions& options) {
   return out;
 }
 
-BenchResult run_case(const BenchCase& c, const PreparedBed& prepared, const BenchOptions& options) {
+BenchResult run_case(const BenchCase& c, PreparedBed prepared, const BenchOptions& options) {
   if (options.steps < 1) throw Error("bench: --steps must be at least 1");
   if (options.repeats < 1) throw Error("bench: --repeat must be at least 1");
   const Config config = case_config(c, options.params, options.threads, options.overrides);
@@ -364,7 +366,7 @@ BenchResult run_case(const BenchCase& c, const PreparedBed& prepared, const Benc
   drum.omega_rad_s = config.drum.rotation_input == RotationInput::omega
                          ? config.drum.omega_rad_s
                          : omega_from_froude(config.drum.froude, drum.diameter_m, config.drum.gravity_m_s2);
-  ParticleStore particles = prepared.bed.particles;
+  ParticleStore particles = std::move(prepared.bed.particles); // one copy less in the peak memory
   if (c.wet) {
     if (!prepared.marked.empty()) {
       wet_marked(particles, prepared.marked, config.liquid.liquid_content);
@@ -393,7 +395,9 @@ BenchResult run_case(const BenchCase& c, const PreparedBed& prepared, const Benc
   std::vector<OneRun> runs;
   try {
     for (int rep = 0; rep < options.repeats; ++rep) {
-      runs.push_back(run_once(particles, params, drum, options));
+      // The last repeat takes the particles themselves: with --repeat 1 the process holds one copy.
+      runs.push_back(rep + 1 < options.repeats ? run_once(particles, params, drum, options)
+                                               : run_once(std::move(particles), params, drum, options));
       log_to(options, fmt::format("bench: {} repeat {}/{}: {:.1f} ns/particle-step", c.name, rep + 1, options.repeats,
                                   runs.back().wall * 1e9 /
                                       (static_cast<double>(options.steps) * static_cast<double>(r.particles))));
@@ -420,6 +424,8 @@ BenchResult run_case(const BenchCase& c, const PreparedBed& prepared, const Benc
   r.contacts = mid.contacts;
   r.wall_contacts = mid.wall_contacts;
   r.bridges = mid.bridges;
+  r.neighbor_slots = mid.list_slots;
+  r.wall_slots = mid.wall_slots;
   r.max_speed_m_s = mid.max_speed;
   const double particle_steps = static_cast<double>(options.steps) * static_cast<double>(r.particles);
   r.particle_steps_per_second = particle_steps / r.wall_seconds;
@@ -435,8 +441,7 @@ std::vector<BenchResult> run_bench(const BenchOptions& options,
                                    const std::function<void(const BenchResult&)>& on_result) {
   std::vector<BenchResult> results;
   for (const BenchCase* c : selected_cases(options)) {
-    const PreparedBed bed = prepare_bed(*c, options);
-    results.push_back(run_case(*c, bed, options));
+    results.push_back(run_case(*c, prepare_bed(*c, options), options));
     if (on_result) on_result(results.back());
   }
   return results;
@@ -481,11 +486,13 @@ std::string format_result(const BenchResult& r) {
                      100.0 * sec / r.wall_seconds);
   }
   s += fmt::format(" other {:.1f} ({:.0f}%)\n", r.other_seconds * per, 100.0 * r.other_seconds / r.wall_seconds);
-  s += fmt::format("  neighbour builds {} (every {:.0f} steps), contacts {}, wall contacts {}, bridges {}, "
+  s += fmt::format("  neighbour builds {} (every {:.0f} steps), list slots {} ({:.1f} per particle), wall slots {}, "
+                   "contacts {}, wall contacts {}, bridges {}, "
                    "max speed {:.3g} m/s, CPU/wall {:.2f} (CPU time {:.1f} ns/particle-step)\n",
                    r.neighbor_builds,
                    r.neighbor_builds ? static_cast<double>(r.steps) / static_cast<double>(r.neighbor_builds) : 0.0,
-                   r.contacts, r.wall_contacts, r.bridges, r.max_speed_m_s, r.cpu_seconds / r.wall_seconds,
+                   r.neighbor_slots, static_cast<double>(r.neighbor_slots) / static_cast<double>(std::max<std::size_t>(1, r.particles)),
+                   r.wall_slots, r.contacts, r.wall_contacts, r.bridges, r.max_speed_m_s, r.cpu_seconds / r.wall_seconds,
                    r.cpu_ns_per_particle_step);
   return s;
 }
@@ -547,6 +554,8 @@ nlohmann::json to_json(const BenchResult& r) {
           {"contacts", r.contacts},
           {"wall_contacts", r.wall_contacts},
           {"bridges", r.bridges},
+          {"neighbor_slots", r.neighbor_slots},
+          {"wall_slots", r.wall_slots},
           {"max_speed_m_s", r.max_speed_m_s},
           {"peak_rss_mib", r.peak_rss_mib},
           {"error", r.error}};

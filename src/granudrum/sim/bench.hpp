@@ -125,6 +125,7 @@ struct BenchResult {
   double other_seconds = 0.0;            ///< wall time in no phase (force reduction, barriers, set-up)
   std::uint64_t neighbor_builds = 0;     ///< during the timed steps
   std::size_t contacts = 0, wall_contacts = 0, bridges = 0; ///< at the end
+  std::size_t neighbor_slots = 0, wall_slots = 0;           ///< list sizes at the end (pairs, particle-facet)
   double max_speed_m_s = 0.0;            ///< at the end: a blow-up shows here
   double peak_rss_mib = 0.0;             ///< getrusage ru_maxrss of the process after the case
   /// Empty on success; else why the case stopped (a SimulationError of the engine's guards):
@@ -132,8 +133,9 @@ struct BenchResult {
   std::string error;
 };
 
-/// Runs one case `options.repeats` times from its bed.
-BenchResult run_case(const BenchCase& c, const PreparedBed& bed, const BenchOptions& options);
+/// Runs one case `options.repeats` times from its bed (taken by value: the last repeat runs on
+/// the bed's own particles, so that the peak memory holds no spare copy with --repeat 1).
+BenchResult run_case(const BenchCase& c, PreparedBed bed, const BenchOptions& options);
 
 /// Prepares and runs every selected case, in the order of cases(); `on_result` sees each result
 /// as soon as its case is done. A case that the engine stops (SimulationError) is reported in
