@@ -65,7 +65,7 @@ TEST(BinaryCollision, UnderDampedMatchesClosedForm) {
   const double k = 100.0, gamma = 2e-6; // damping ratio about 0.1
   const auto ref = testing::linear_dashpot_collision(m_eff, k, gamma, 0.1);
   const double dt = ref.overlap_duration / 2000.0;
-  const auto got = collide(d10, k, gamma, 0.1, dt, DissipationScheme::Exact);
+  const auto got = collide(d10, k, gamma, 0.1, dt, DissipationScheme::Implicit);
   EXPECT_NEAR(got.restitution, ref.restitution, 0.01 * ref.restitution);
   EXPECT_NEAR(got.overlap_duration, ref.overlap_duration, 0.01 * ref.overlap_duration);
 }
@@ -77,7 +77,7 @@ TEST(BinaryCollision, OverDampedStudyPairMatchesClosedForm) {
   EXPECT_NEAR(gamma / (2.0 * std::sqrt(k * m_eff)), 2.61, 0.01);
   const auto ref = testing::linear_dashpot_collision(m_eff, k, gamma, 0.1);
   const double dt = ref.force_zero_time / 2000.0;
-  const auto got = collide(d10, k, gamma, 0.1, dt, DissipationScheme::Exact);
+  const auto got = collide(d10, k, gamma, 0.1, dt, DissipationScheme::Implicit);
   EXPECT_NEAR(got.restitution, ref.restitution, 0.01 * ref.restitution);
   EXPECT_NEAR(got.overlap_duration, ref.overlap_duration, 0.01 * ref.overlap_duration);
 }
@@ -87,7 +87,7 @@ TEST(BinaryCollision, StudyTimeStepStableWhereExplicitDashpotDiverges) {
   const double k = 100.0, gamma = 5e-5, dt = 1e-7;
   EXPECT_NEAR(gamma * dt / m_eff, 5.46, 0.01); // gamma dt / m_eff of SPEC 4
   const auto ref = testing::linear_dashpot_collision(m_eff, k, gamma, 0.1);
-  const auto exact = collide(d10, k, gamma, 0.1, dt, DissipationScheme::Exact);
+  const auto exact = collide(d10, k, gamma, 0.1, dt, DissipationScheme::Implicit);
   const auto explicit_ = collide(d10, k, gamma, 0.1, dt, DissipationScheme::Explicit);
   // The explicit dashpot reverses and amplifies the approach velocity: energy is created.
   EXPECT_GT(explicit_.restitution, 1.5);

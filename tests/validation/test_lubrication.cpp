@@ -219,31 +219,33 @@ ContactRun run_in_contact(double eta, DissipationScheme scheme, double u0, int s
   return out;
 }
 
-TEST(LubricationInContact, ExactStepStaysBoundedWhereExplicitDiverges) {
+TEST(LubricationInContact, ImplicitStepStaysBoundedWhereExplicitDiverges) {
   const double m_eff = 0.5 * sphere_mass(r10, rho);
   const double c0 = 1.5 * pi * r10 * r10 * 0.1 / d0;
   EXPECT_NEAR(c0 * dt / m_eff, 257.2, 0.1);
   const double u0 = 1e-3;
 
-  const ContactRun exact = run_in_contact(0.1, DissipationScheme::Exact, u0, 1000);
+  const ContactRun exact = run_in_contact(0.1, DissipationScheme::Implicit, u0, 1000);
   ASSERT_TRUE(exact.finite);
-  EXPECT_LE(exact.max_speed, u0 * (1.0 + 1e-9)) << "the exact step never amplifies";
+  EXPECT_LE(exact.max_speed, u0 * (1.0 + 1e-9)) << "the dissipative step never amplifies";
   EXPECT_EQ(exact.ruptured, 0u);
-  // The first drift closes the pair by u0 dt; the overlap then creeps back at the slow root
-  // of m_eff s^2 + c s + k_n = 0 (c = c0 + gamma_n; the capillary force is constant in
-  // contact, so k_n is the whole stiffness): s = (-c + sqrt(c^2 - 4 m_eff k_n)) / (2 m_eff).
-  // Tolerance 1% of the rate: the scheme is exact for a constant load, and the load changes
-  // by only 0.4% per step here.
+  // The first drift closes the pair by u0 dt and the dissipative step stops it; the spring
+  // then brings it back to the capillary equilibrium k_n overlap = kappa R, which the scheme
+  // keeps exactly (the damping acts on velocities only). The closed-form creep back, at the
+  // slow root of m_eff s^2 + c s + k_n = 0, takes 1/|s| = 24 us = 240 steps; the scheme relaxes
+  // within a few steps instead (a contact with gamma dt / m_eff >> 1 creeps by at least half
+  // a kick per step, docs/models.md), so only the bound and the statics are asserted here.
   ASSERT_EQ(exact.overlap_dev.size(), 1000u);
   EXPECT_GT(exact.overlap_dev[0], 0.0);
   EXPECT_LE(exact.overlap_dev[0], u0 * dt * (1.0 + 1e-6));
   for (const double dev : exact.overlap_dev)
-    EXPECT_GE(dev, 0.0) << "over-damped: no overshoot";
-  const double c = c0 + 1e-6, k = 100.0;
-  const double s_slow = (-c + std::sqrt(c * c - 4.0 * m_eff * k)) / (2.0 * m_eff);
-  const double rate = std::log(exact.overlap_dev[900] / exact.overlap_dev[100]) / (800.0 * dt);
-  EXPECT_NEAR(rate, s_slow, 0.01 * std::abs(s_slow));
-  RecordProperty("creep_rate_over_closed_form", sci(rate / s_slow));
+    EXPECT_LE(std::abs(dev), u0 * dt * (1.0 + 1e-6)) << "never beyond the first closing";
+  const double overlap_eq =
+      std::get<RichefeuCapillary>(wet_parameters(0.1, 0.072).liquid.capillary).kappa() * r10 /
+      100.0;
+  EXPECT_LT(std::abs(exact.overlap_dev.back()), 1e-9 * overlap_eq) << "statics are exact";
+  RecordProperty("final_overlap_error_over_equilibrium",
+                 sci(exact.overlap_dev.back() / overlap_eq));
 
   // Control: without lubrication the explicit scheme is stable for this pair (z = 0.11).
   const ContactRun explicit_dry = run_in_contact(0.0, DissipationScheme::Explicit, u0, 1000);

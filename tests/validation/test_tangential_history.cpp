@@ -134,17 +134,17 @@ TEST(TangentialHistory, SlidingOrbitKeepsTheSpringAtTheCoulombCap) {
 
 TEST(TangentialHistory, RollingOrbitKeepsTheSpringLengthAndTurnsIt) {
   Orbit o;
-  // Two sliding steps load the spring to 2 |v| dt = 4.7 um, 75 % of the cap mu f_n / k_t =
-  // 6.25 um, along -t; then B rolls without slip for 20 turns.
+  // One sliding step loads the spring to |v| dt = 2.35 um, 38 % of the cap mu f_n / k_t =
+  // 6.25 um, along -t (the implicit spring sees the next step's growth too, 75 % of the cap,
+  // so it does not slide); then B rolls without slip for 20 turns.
   o.step_to(o.omega_orbit * Orbit::dt, 0.0);
-  o.step_to(2.0 * o.omega_orbit * Orbit::dt, 0.0);
   const double len0 = norm(o.history().tangential_spring);
-  ASSERT_GT(kt * len0, 0.5 * mu * kn * Orbit::overlap);
-  ASSERT_LT(kt * len0, 0.9 * mu * kn * Orbit::overlap);
+  ASSERT_GT(kt * len0, 0.3 * mu * kn * Orbit::overlap);
+  ASSERT_LT(kt * len0, 0.5 * mu * kn * Orbit::overlap);
   const int turns = 20, steps = turns * Orbit::steps_per_turn;
   double max_len_error = 0.0, max_normal_part = 0.0, min_alignment = 1.0, max_force_error = 0.0;
   Rng rng(7);
-  for (int s = 3; s <= steps; ++s) {
+  for (int s = 2; s <= steps; ++s) {
     const double phi = o.omega_orbit * s * Orbit::dt;
     o.step_to(phi, o.rolling_spin());
     if (s % 1000 == 0) {
@@ -161,12 +161,11 @@ TEST(TangentialHistory, RollingOrbitKeepsTheSpringLengthAndTurnsIt) {
     max_len_error = std::max(max_len_error, std::abs(norm(d) - len0) / len0);
     max_normal_part = std::max(max_normal_part, std::abs(dot(d, o.current_normal())) / norm(d));
     min_alignment = std::min(min_alignment, -dot(d, o.tangent(phi)) / norm(d));
-    // The force on B is -f_n n + k_t delta_t (the force on the owner A is -k_t delta_t).
-    const ParticleStore& p = o.sim.particles();
-    const Vec3 f = p.force()[p.index_of(o.b)];
+    // The contact force on the owner A has the tangential part -k_t delta_t (no slip, so the
+    // dissipative step adds nothing to the spring).
     const Vec3 n = o.current_normal();
-    const Vec3 ft = f - n * dot(f, n);
-    max_force_error = std::max(max_force_error, norm(ft - d * kt) / (kt * len0));
+    const Vec3 ft = h.contact_force - n * dot(h.contact_force, n);
+    max_force_error = std::max(max_force_error, norm(ft + d * kt) / (kt * len0));
   }
   // Rolling: the contact point does not slip, so the spring must keep its length (1e-9: the
   // slip left by the prescribed kinematics is ~1e-15 m a step) and turn with the normal,
@@ -215,7 +214,13 @@ TEST(TangentialHistory, OffCentreCollisionErasesItsHistoryWhenItEnds) {
       touched = true;
       ++contact_steps;
       ASSERT_TRUE(h.touching());
-      max_ratio = std::max(max_ratio, kt * norm(h.tangential_spring) / (mu * kn * overlap));
+      // Coulomb on the contact force the step applied: |f_t| <= mu f_n (spring + dashpot).
+      const Vec3 n = (x[sim.particles().index_of(a)] - x[sim.particles().index_of(b)]) /
+                     norm(x[sim.particles().index_of(a)] - x[sim.particles().index_of(b)]);
+      const double fn = dot(h.contact_force, n);
+      const double ft = norm(h.contact_force - n * fn);
+      if (fn > 0.0)
+        max_ratio = std::max(max_ratio, ft / (mu * fn));
     } else if (touched) {
       parted = true;
       EXPECT_FALSE(h.touching());

@@ -408,7 +408,7 @@ TEST(Drum, LockedSphereSlipsWhereTheFacetSlopeReachesTheFrictionAngle) {
   // until the static friction needed, m g sin(a), reaches mu times the normal force
   // m g cos(a) + m omega^2 r (weight plus centrifugal load, r = distance of its centre from the
   // axis): sin(a) = mu (cos(a) + omega^2 r / g). The slip is read off the facet contact's
-  // tangential spring, which saturates at mu f_n there.
+  // force, whose tangential part saturates at mu f_n there.
   const double D = 2e-3, length = 1e-3, omega = 10.0, dt = 5e-7;
   const int n = 24;
   const double m = sphere_mass(rs, rho);
@@ -441,10 +441,11 @@ TEST(Drum, LockedSphereSlipsWhereTheFacetSlopeReachesTheFrictionAngle) {
     const ContactState& h = sim.wall_history()[*slot];
     ASSERT_TRUE(h.touching());
     const Wall& wall = sim.walls()[w];
-    const Vec3 x = sim.particles().position()[0];
-    const double overlap = rs - wall.mesh.closest_point(facet, wall.motion.to_body(x)).distance;
-    const double ft = sp.wall.tangential.k_t * norm(h.tangential_spring);
-    if (ft >= 0.999 * mu * kn * overlap) {
+    // Slip: the contact force the step applied reaches the Coulomb cap, |f_t| = mu f_n.
+    const Vec3 normal = wall.motion.direction_to_world(wall.mesh.normal(facet));
+    const double fn = dot(h.contact_force, normal);
+    const double ft = norm(h.contact_force - normal * fn);
+    if (fn > 0.0 && ft >= 0.999 * mu * fn) {
       a_found = std::acos(wall.motion.direction_to_world(wall.mesh.normal(facet)).y);
     }
   }

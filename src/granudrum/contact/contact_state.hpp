@@ -18,18 +18,18 @@ struct ContactState {
   double bridge_volume = 0.0;
   /// Simulated time (s) since the bridge formed.
   double bridge_age = 0.0;
-  /// Cached factors of the exact dashpot update for this pair at the current dt: e^-z and
-  /// psi(z) for the normal and tangential contact dashpots (valid while has_factors is set).
-  double decay_n = 0.0, psi_n = 0.0, decay_t = 0.0, psi_t = 0.0;
+  /// Contact force on the owner i at the last step (N): elastic normal plus the dashpot's
+  /// normal share, and the tangential spring-dashpot force after the Coulomb cap. Written by
+  /// the dissipative step; zero when not touching.
+  Vec3 contact_force{};
   std::uint8_t flags = 0;
 
   static constexpr std::uint8_t in_contact = 1;
   static constexpr std::uint8_t has_bridge = 2;
-  static constexpr std::uint8_t has_factors = 4;
 
   bool touching() const { return (flags & in_contact) != 0; }
   bool bridged() const { return (flags & has_bridge) != 0; }
-  /// Holds history worth keeping (the cached factors alone are not).
+  /// Holds history worth keeping.
   bool active() const { return (flags & (in_contact | has_bridge)) != 0; }
 };
 

@@ -1,8 +1,10 @@
-// The stable dissipative step (SPEC 4): pairwise exact updates of the normal and tangential
-// dashpots and the lubrication force, applied as a Gauss-Seidel sweep over the active pairs
-// between the two half-kicks of velocity-Verlet. Derivation and limits: docs/models.md.
+// The stable dissipative step (SPEC 4): pairwise updates of the normal dashpot and lubrication
+// (exact for an isolated pair) and the implicit tangential spring-dashpot, applied as a
+// Gauss-Seidel sweep over the active pairs between the two half-kicks of velocity-Verlet.
+// Derivation and limits: docs/models.md.
 #pragma once
 
+#include "granudrum/contact/contact_state.hpp"
 #include "granudrum/core/vec3.hpp"
 
 #include <cmath>
@@ -13,7 +15,7 @@ namespace granudrum {
 
 /// How dissipative pair forces are integrated.
 enum class DissipationScheme : std::uint8_t {
-  Exact,    ///< pairwise exact exponential update (default, stable for any gamma dt / m_eff)
+  Implicit, ///< pairwise implicit sweep (default, stable for any gamma dt / m_eff)
   Explicit, ///< plain explicit dashpot inside the force, as most DEM codes do (for comparison)
 };
 
@@ -26,45 +28,47 @@ struct DissipativePair {
   double branch_i = 0.0;         ///< |c_i| (m)
   double branch_j = 0.0;         ///< |c_j| (m)
   double elastic_normal = 0.0;   ///< f_n^e (N, >= 0): the clamp and the Coulomb cap use it
+  double capillary_normal = 0.0; ///< f_c of this pair along n (N, < 0 = attraction)
   double coulomb_extra = 0.0;    ///< extra normal force (N) the Coulomb cap sees (capillary option)
-  Vec3 spring_force{};           ///< elastic tangential force on i (N)
-  double gamma_n = 0.0;          ///< contact normal dashpot (N s/m), 0 when not touching
-  double gamma_lub = 0.0;        ///< lubrication coefficient 3/2 pi R^2 eta / (gap + d0) (N s/m)
-  double gamma_t = 0.0;          ///< tangential dashpot (N s/m), 0 when not touching
-  double mu = 0.0;               ///< Coulomb coefficient
-  /// Precomputed e^-z and psi(z) of the contact dashpots (valid when has_factors; the normal
-  /// ones only when gamma_lub == 0, since lubrication changes with the gap).
-  double decay_n = 0.0, psi_n = 0.0, decay_t = 0.0, psi_t = 0.0;
-  bool has_factors = false;
-  Vec3 wall_velocity{};          ///< velocity of the wall at the contact point (m/s)
-  Vec3 wall_acceleration{};      ///< acceleration of the wall at the contact point (m/s^2)
+  /// The pair's history while touching (nullptr for a bridge beyond contact): the sweep reads
+  /// its tangential spring delta_t (m, grown by this step's drift), rescales it on sliding and
+  /// records the contact force there.
+  ContactState* history = nullptr;
+  double k_t = 0.0;       ///< implicit scheme: k_t (N/m) of the spring the sweep applies; 0 = none
+  Vec3 spring_force{};    ///< explicit scheme: elastic tangential force on i already applied (N)
+  double gamma_n = 0.0;   ///< contact normal dashpot (N s/m), 0 when not touching
+  double gamma_lub = 0.0; ///< lubrication coefficient 3/2 pi R^2 eta / (gap + d0) (N s/m)
+  double gamma_t = 0.0;   ///< tangential dashpot (N s/m), 0 when not touching
+  double mu = 0.0;        ///< Coulomb coefficient
+  Vec3 wall_velocity{};   ///< velocity of the wall at the contact point (m/s)
 };
 
-/// The velocity arrays the sweep updates and the conservative loads that drive each pair.
+/// The velocity arrays the sweep updates.
 struct DissipativeState {
   std::span<Vec3> velocity;
   std::span<Vec3> angular_velocity;
-  std::span<const Vec3> force;  ///< conservative force at the current positions (N)
-  std::span<const Vec3> torque; ///< conservative torque (N m)
   std::span<const double> inv_mass;
   std::span<const double> inv_inertia;
 };
 
-/// psi(z) = (1 - e^-z)/z - (1 + e^-z)/2: the weight of the conservative acceleration in the
-/// exact update of u' = a - (gamma/m) u across the kick-damp-kick window (docs/models.md).
+/// psi(z) = (1 - e^-z)/z - (1 + e^-z)/2: the weight of a pair's own conservative acceleration in
+/// the exact update of u' = a - (gamma/m) u across the kick-damp-kick window (docs/models.md).
 inline double dissipative_psi(double z) {
-  if (z < 1e-3) return z * z * (-1.0 / 12.0 + z * (1.0 / 24.0 - z / 80.0));
+  if (z < 1e-3)
+    return z * z * (-1.0 / 12.0 + z * (1.0 / 24.0 - z / 80.0));
   const double em1 = std::expm1(-z); // e^-z - 1, accurate for small z
   return -em1 / z - 1.0 - 0.5 * em1;
 }
 
-/// e^-z and psi(z) of the contact dashpots of a pair with inverse masses inv_m (sum) and
-/// inverse tangential inertia inv_rot (sum of |c|^2 / I), for caching in the pair history.
-void dashpot_factors(double gamma_n, double gamma_t, double inv_m, double inv_rot, double dt, double& decay_n,
-                     double& psi_n, double& decay_t, double& psi_t);
-
-/// Applies the dissipative impulses of all pairs, in order, to the velocities (exact scheme).
-void apply_dissipation(std::span<const DissipativePair> pairs, const DissipativeState& state, double dt);
+/// Applies the dissipative impulses of all pairs, in order, to the velocities (implicit scheme).
+/// Normal: the pair's relative velocity u (between the half-kicks) decays as u e^-z,
+/// z = gamma dt / m_eff; a bridge beyond contact adds its own capillary pull a = f_c / m_eff as
+/// a dt psi(z), so that its lubricated approach is exact. Tangential: backward Euler on the
+/// spring and dashpot, J = -dt [k_t (delta + dt w') + gamma_t w'], capped by Coulomb (the spring
+/// rescaled on sliding). Every update is a pairwise contraction of the velocities between the
+/// half-kicks, which keeps the sweep stable however many contacts a particle has.
+void apply_dissipation(std::span<const DissipativePair> pairs, const DissipativeState& state,
+                       double dt);
 
 /// Explicit dashpot forces f = -gamma u for each pair, added to the force and torque arrays
 /// (the normal part clamped so that the contact never pulls, the total tangential force capped

@@ -18,23 +18,27 @@ struct StabilityInputs {
   SpringDashpot particle;  ///< particle-particle law
   SpringDashpot wall;      ///< particle-wall law
   bool has_walls = true;
+  /// The tangential springs are integrated implicitly by the dissipative step (the default
+  /// scheme): they are reported but have no Verlet limit.
+  bool implicit_tangential = true;
   /// Extra entries (lubrication, capillary) added by the liquid model.
-  double lubrication_gamma_max = 0.0;    ///< N s/m, largest lubrication coefficient (in contact)
-  double capillary_stiffness_max = 0.0;  ///< N/m, largest |d f_c / d gap|
+  double lubrication_gamma_max = 0.0;   ///< N s/m, largest lubrication coefficient (in contact)
+  double capillary_stiffness_max = 0.0; ///< N/m, largest |d f_c / d gap|
 };
 
 struct StabilityEntry {
-  std::string name;     ///< e.g. "normal spring (particle-particle)"
-  std::string measure;  ///< "omega dt" or "gamma dt/m_eff"
+  std::string name;    ///< e.g. "normal spring (particle-particle)"
+  std::string measure; ///< "omega dt" or "gamma dt/m_eff"
   double value = 0.0;
-  double limit = 0.0;   ///< 2 for conservative springs under velocity-Verlet; 0 = no limit
-  bool conservative = false;
+  double limit = 0.0;        ///< 2 for conservative springs under velocity-Verlet; 0 = no limit
+  bool conservative = false; ///< a spring (omega dt), not a dashpot
+  bool implicit = false;     ///< a spring integrated implicitly: no Verlet limit
 };
 
 struct StabilityReport {
   double dt = 0.0;
   std::vector<StabilityEntry> entries;
-  /// Largest omega dt over the conservative springs.
+  /// Largest omega dt over the springs under velocity-Verlet (the implicit ones excluded).
   double max_omega_dt() const;
   /// Largest gamma dt / m_eff over the dashpots.
   double max_damping_dt() const;

@@ -1,7 +1,7 @@
 // Tangential spring with history and Coulomb cap of SPEC 2 (Cundall-Strack): the spring
-// delta_t is rotated into the current tangent plane, grown by v_t dt, and rescaled so that
-// |k_t delta_t| <= mu f_n. The tangential dashpot gamma_t acts in the dissipative step, which
-// applies the cap again to the total (spring + dashpot) tangential impulse.
+// delta_t is rotated into the current tangent plane and grown by v_t dt. In the default
+// (implicit) scheme its force is applied with the dashpot by the dissipative step, which caps
+// the total and rescales the spring on sliding; the explicit scheme caps it here.
 #pragma once
 
 #include "granudrum/contact/pair_geometry.hpp"
@@ -17,11 +17,9 @@ struct LinearTangential {
   double stiffness() const { return k_t; }
   double friction() const { return mu; }
 
-  /// Updates `spring` (m) and returns the elastic tangential force on i (N).
-  /// `normal_force` is the normal force the Coulomb cap sees (N, >= 0).
-  Vec3 spring_force(const PairGeometry& g, Vec3& spring, double normal_force, double dt) const {
-    // Keep the stored displacement in the current tangent plane, preserving its length, so
-    // that a contact that turns (rolling, sliding round a sphere) keeps a bounded spring.
+  /// Turns `spring` (m) into the current tangent plane, preserving its length, so that a contact
+  /// that turns (rolling, sliding round a sphere) keeps a bounded spring, and grows it by v_t dt.
+  void grow(const PairGeometry& g, Vec3& spring, double dt) const {
     const double old_len2 = norm2(spring);
     spring -= g.normal * dot(spring, g.normal);
     const double new_len2 = norm2(spring);
@@ -31,8 +29,14 @@ struct LinearTangential {
       spring = Vec3{}; // the old spring lay along the new normal: nothing tangential is left
     }
     spring += g.tangential_velocity() * dt; // d(delta_t)/dt = v_t
-    Vec3 f = spring * (-k_t);               // f_t^e = -k_t delta_t
-    const double cap = mu * normal_force;   // Coulomb: |f_t| <= mu f_n
+  }
+
+  /// Grows `spring` (m) and returns the elastic tangential force on i (N), capped by Coulomb:
+  /// the explicit spring. `normal_force` is the normal force the cap sees (N, >= 0).
+  Vec3 spring_force(const PairGeometry& g, Vec3& spring, double normal_force, double dt) const {
+    grow(g, spring, dt);
+    Vec3 f = spring * (-k_t);             // f_t^e = -k_t delta_t
+    const double cap = mu * normal_force; // Coulomb: |f_t| <= mu f_n
     const double f2 = norm2(f);
     if (f2 > cap * cap) {
       const double scale = f2 > 0.0 ? cap / std::sqrt(f2) : 0.0;

@@ -16,35 +16,39 @@ namespace granudrum {
 
 Simulation::Simulation(ParticleStore particles, SimulationParameters params, bool allow_empty)
     : particles_(std::move(particles)), params_(params) {
-  if (particles_.empty() && !allow_empty) throw Error("the simulation has no particles");
-  if (!(params_.dt > 0.0)) throw Error(fmt::format("time step dt = {} s must be positive", params_.dt));
-  if (!(params_.skin > 0.0)) throw Error(fmt::format("neighbour skin = {} m must be positive", params_.skin));
-  if (!particles_.empty()) stability().require_stable();
+  if (particles_.empty() && !allow_empty)
+    throw Error("the simulation has no particles");
+  if (!(params_.dt > 0.0))
+    throw Error(fmt::format("time step dt = {} s must be positive", params_.dt));
+  if (!(params_.skin > 0.0))
+    throw Error(fmt::format("neighbour skin = {} m must be positive", params_.skin));
+  if (!particles_.empty())
+    stability().require_stable();
 }
 
-
 std::size_t Simulation::add_wall(Wall wall) {
-  if (wall.mesh.size() == 0) throw Error(fmt::format("wall '{}' has no facets", wall.name));
+  if (wall.mesh.size() == 0)
+    throw Error(fmt::format("wall '{}' has no facets", wall.name));
   walls_.push_back(std::move(wall));
   lists_valid_ = false;
   return walls_.size() - 1;
 }
 
 void Simulation::set_dt(double dt) {
-  if (!(dt > 0.0)) throw Error(fmt::format("time step dt = {} s must be positive", dt));
+  if (!(dt > 0.0))
+    throw Error(fmt::format("time step dt = {} s must be positive", dt));
   params_.dt = dt;
   stability().require_stable();
-  // The cached dashpot factors depend on dt.
-  for (auto* table : {&pair_history_, &wall_history_}) {
-    for (ContactState& h : *table) h.flags &= static_cast<std::uint8_t>(~ContactState::has_factors);
-  }
 }
 
 StabilityInputs Simulation::stability_inputs() const {
   StabilityInputs in;
   in.dt = params_.dt;
-  in.min_mass = particles_.empty() ? 1.0 : *std::min_element(particles_.mass().begin(), particles_.mass().end());
+  in.min_mass = particles_.empty()
+                    ? 1.0
+                    : *std::min_element(particles_.mass().begin(), particles_.mass().end());
   in.min_radius = particles_.min_radius();
+  in.implicit_tangential = params_.scheme == DissipationScheme::Implicit;
   const auto copy = [](const ContactLaw& law) {
     return SpringDashpot{law.normal.k_n, law.tangential.k_t, law.gamma_n, law.gamma_t};
   };
@@ -54,43 +58,53 @@ StabilityInputs Simulation::stability_inputs() const {
   const LiquidParameters& liq = params_.liquid;
   if (liq.enabled) {
     // The stiffest wet pair: two of the smallest wet particles, with half the liquid of one of
-    // them in the bridge (a lower bound of V_b in practice; the current minimum when bridges exist).
+    // them in the bridge (a lower bound of V_b in practice; the current minimum when bridges
+    // exist).
     double r_min = 0.0, v_min = 0.0;
     const auto wet = particles_.wet();
     for (std::size_t i = 0; i < particles_.size(); ++i) {
-      if (!wet[i] || particles_.liquid_volume()[i] <= 0.0) continue;
-      if (r_min == 0.0 || particles_.radius()[i] < r_min) r_min = particles_.radius()[i];
-      if (v_min == 0.0 || particles_.liquid_volume()[i] < v_min) v_min = particles_.liquid_volume()[i];
+      if (!wet[i] || particles_.liquid_volume()[i] <= 0.0)
+        continue;
+      if (r_min == 0.0 || particles_.radius()[i] < r_min)
+        r_min = particles_.radius()[i];
+      if (v_min == 0.0 || particles_.liquid_volume()[i] < v_min)
+        v_min = particles_.liquid_volume()[i];
     }
     double v_b = 0.5 * v_min;
     for (const WetSlot& w : wet_slots_) {
-      if (pair_history_[w.slot].bridged()) v_b = std::min(v_b, pair_history_[w.slot].bridge_volume);
+      if (pair_history_[w.slot].bridged())
+        v_b = std::min(v_b, pair_history_[w.slot].bridge_volume);
     }
     if (r_min > 0.0) {
       in.lubrication_gamma_max = liq.lubrication.coefficient(0.0, r_min, r_min);
-      in.capillary_stiffness_max =
-          std::visit([&](const auto& law) { return law.stiffness(r_min, r_min, v_b); }, liq.capillary);
+      in.capillary_stiffness_max = std::visit(
+          [&](const auto& law) { return law.stiffness(r_min, r_min, v_b); }, liq.capillary);
     }
   }
   return in;
 }
 
 double Simulation::wet_range() const {
-  if (!params_.liquid.enabled) return 0.0;
+  if (!params_.liquid.enabled)
+    return 0.0;
   // Any bridge holds at most twice the largest particle liquid in both modes: in global mode
   // the bridged particles number at most twice the bridges, in local mode V_b <= V_li + V_lj.
   double v_max = 0.0, r_min = 0.0;
   for (std::size_t i = 0; i < particles_.size(); ++i) {
-    if (!particles_.wet()[i]) continue;
+    if (!particles_.wet()[i])
+      continue;
     v_max = std::max(v_max, particles_.liquid_volume()[i]);
-    if (r_min == 0.0 || particles_.radius()[i] < r_min) r_min = particles_.radius()[i];
+    if (r_min == 0.0 || particles_.radius()[i] < r_min)
+      r_min = particles_.radius()[i];
   }
-  if (v_max <= 0.0) return 0.0;
+  if (v_max <= 0.0)
+    return 0.0;
   return rupture_distance(params_.liquid.capillary, 2.0 * v_max, r_min, r_min);
 }
 
 LiquidBalance Simulation::liquid_balance() const {
-  return granudrum::liquid_balance(wet_slots_, pair_history_, particles_.wet(), particles_.liquid_volume());
+  return granudrum::liquid_balance(wet_slots_, pair_history_, particles_.wet(),
+                                   particles_.liquid_volume());
 }
 
 namespace {
@@ -100,7 +114,8 @@ double reach_from_axis(const Wall& w) {
   for (std::size_t f = 0; f < w.mesh.size(); ++f) {
     for (const Vec3& v : w.mesh.vertices(f)) {
       const Vec3 rel = v - w.motion.axis_point();
-      d2 = std::max(d2, norm2(rel - w.motion.axis_direction() * dot(rel, w.motion.axis_direction())));
+      d2 = std::max(d2,
+                    norm2(rel - w.motion.axis_direction() * dot(rel, w.motion.axis_direction())));
     }
   }
   return std::sqrt(d2);
@@ -109,12 +124,14 @@ double reach_from_axis(const Wall& w) {
 
 double Simulation::wall_displacement_since_build() const {
   double d = 0.0;
-  for (const Wall& w : walls_) d = std::max(d, std::abs(w.motion.omega()) * (time_ - wall_build_time_) * w.reach_from_axis);
+  for (const Wall& w : walls_)
+    d = std::max(d, std::abs(w.motion.omega()) * (time_ - wall_build_time_) * w.reach_from_axis);
   return d;
 }
 
 void Simulation::prepare() {
-  if (particles_.empty()) throw Error("the simulation has no particles");
+  if (particles_.empty())
+    throw Error("the simulation has no particles");
   stability().require_stable();
   rebuild_lists();
   compute_forces(0.0); // springs are not advanced by a force evaluation that is not a step
@@ -122,7 +139,8 @@ void Simulation::prepare() {
 }
 
 void Simulation::run(std::uint64_t steps) {
-  for (std::uint64_t s = 0; s < steps; ++s) step();
+  for (std::uint64_t s = 0; s < steps; ++s)
+    step();
 }
 
 void Simulation::kick(double half_dt) {
@@ -141,7 +159,8 @@ void Simulation::kick(double half_dt) {
 }
 
 void Simulation::step() {
-  if (!prepared_ || !lists_valid_) prepare();
+  if (!prepared_ || !lists_valid_)
+    prepare();
   const double dt = params_.dt;
   {
     auto scope = timers_.scope(Phase::Integrate);
@@ -150,21 +169,25 @@ void Simulation::step() {
     const auto v = particles_.velocity();
     const auto n = static_cast<std::ptrdiff_t>(particles_.size());
 #pragma omp parallel for num_threads(thread_count()) schedule(static)
-    for (std::ptrdiff_t i = 0; i < n; ++i) x[i] += v[i] * dt;
-    for (Wall& w : walls_) w.motion.advance(dt);
+    for (std::ptrdiff_t i = 0; i < n; ++i)
+      x[i] += v[i] * dt;
+    for (Wall& w : walls_)
+      w.motion.advance(dt);
     time_ += dt;
     ++step_;
   }
   {
     auto scope = timers_.scope(Phase::Neighbor);
-    if (!lists_valid_ || list_.needs_rebuild(particles_.position(), wall_displacement_since_build())) rebuild_lists();
+    if (!lists_valid_ ||
+        list_.needs_rebuild(particles_.position(), wall_displacement_since_build()))
+      rebuild_lists();
   }
   compute_forces(dt);
   {
     auto scope = timers_.scope(Phase::Integrate);
     kick(0.5 * dt);
   }
-  if (params_.scheme == DissipationScheme::Exact) {
+  if (params_.scheme == DissipationScheme::Implicit) {
     auto scope = timers_.scope(Phase::Dissipative);
     dissipate();
   }
@@ -185,22 +208,25 @@ void Simulation::check_state() {
     sum += v[i].x + v[i].y + v[i].z + x[i].x + x[i].y + x[i].z; // NaN and inf propagate
     if (c) {
       const double reach = c->radius + r[i];
-      outside = outside || x[i].x * x[i].x + x[i].y * x[i].y > reach * reach || x[i].z < c->z_min - r[i] ||
-                x[i].z > c->z_max + r[i];
+      outside = outside || x[i].x * x[i].x + x[i].y * x[i].y > reach * reach ||
+                x[i].z < c->z_min - r[i] || x[i].z > c->z_max + r[i];
     }
   }
   const auto& stability_hint = [&] {
     const StabilityReport rep = stability();
-    return fmt::format("stability: max omega dt = {:.3g}, max gamma dt/m_eff = {:.3g}. Reduce dt (run.dt_s), "
-                       "soften the springs (contact.k_n_N_m, k_t_N_m) or check the damping (gamma_n_Ns_m).",
-                       rep.max_omega_dt(), rep.max_damping_dt());
+    return fmt::format(
+        "stability: max omega dt = {:.3g}, max gamma dt/m_eff = {:.3g}. Reduce dt (run.dt_s), "
+        "soften the springs (contact.k_n_N_m, k_t_N_m) or check the damping (gamma_n_Ns_m).",
+        rep.max_omega_dt(), rep.max_damping_dt());
   };
   if (!std::isfinite(sum)) {
     std::vector<std::size_t> bad;
     for (std::size_t i = 0; i < particles_.size() && bad.size() < 10; ++i) {
-      if (!is_finite(x[i]) || !is_finite(v[i])) bad.push_back(i);
+      if (!is_finite(x[i]) || !is_finite(v[i]))
+        bad.push_back(i);
     }
-    fail("non-finite", "positions or velocities became non-finite (NaN or infinite). " + stability_hint(), bad);
+    fail("non-finite",
+         "positions or velocities became non-finite (NaN or infinite). " + stability_hint(), bad);
   }
   double worst = 0.0;
   std::uint32_t wi = 0, wj = 0;
@@ -212,25 +238,30 @@ void Simulation::check_state() {
     }
   }
   if (worst > params_.max_overlap_fraction) {
-    fail("overlap",
-         fmt::format("particles {} and {} overlap by {:.3g} of the smaller radius (the guard is {:.3g}). {}",
-                     particles_.id()[wi], particles_.id()[wj], worst, params_.max_overlap_fraction, stability_hint()),
-         {wi, wj});
+    fail(
+        "overlap",
+        fmt::format(
+            "particles {} and {} overlap by {:.3g} of the smaller radius (the guard is {:.3g}). {}",
+            particles_.id()[wi], particles_.id()[wj], worst, params_.max_overlap_fraction,
+            stability_hint()),
+        {wi, wj});
   }
   if (outside) {
     std::vector<std::size_t> lost;
     for (std::size_t i = 0; i < particles_.size() && lost.size() < 10; ++i) {
       const double reach = c->radius + r[i];
-      if (x[i].x * x[i].x + x[i].y * x[i].y > reach * reach || x[i].z < c->z_min - r[i] || x[i].z > c->z_max + r[i]) {
+      if (x[i].x * x[i].x + x[i].y * x[i].y > reach * reach || x[i].z < c->z_min - r[i] ||
+          x[i].z > c->z_max + r[i]) {
         lost.push_back(i);
       }
     }
     const std::size_t i = lost.front();
     fail("lost particle",
-         fmt::format("particle {} left the drum at ({:.6g}, {:.6g}, {:.6g}) m, {:.6g} m from the axis (drum radius "
+         fmt::format("particle {} left the drum at ({:.6g}, {:.6g}, {:.6g}) m, {:.6g} m from the "
+                     "axis (drum radius "
                      "{:.6g} m, z in [{:.6g}, {:.6g}] m). {}",
-                     particles_.id()[i], x[i].x, x[i].y, x[i].z, std::hypot(x[i].x, x[i].y), c->radius, c->z_min,
-                     c->z_max, stability_hint()),
+                     particles_.id()[i], x[i].x, x[i].y, x[i].z, std::hypot(x[i].x, x[i].y),
+                     c->radius, c->z_min, c->z_max, stability_hint()),
          lost);
   }
 }
@@ -243,7 +274,8 @@ void Simulation::fail(std::string kind, std::string detail, std::vector<std::siz
   d.detail = std::move(detail);
   for (std::size_t i : indices) {
     d.particles.push_back({particles_.id()[i], particles_.position()[i], particles_.velocity()[i],
-                           particles_.angular_velocity()[i], particles_.force()[i], particles_.radius()[i]});
+                           particles_.angular_velocity()[i], particles_.force()[i],
+                           particles_.radius()[i]});
   }
   diagnostic_ = d;
   throw SimulationError(fmt::format("step {} (t = {:.6g} s): {}", d.step, d.time_s, d.detail));
@@ -251,15 +283,17 @@ void Simulation::fail(std::string kind, std::string detail, std::vector<std::siz
 
 std::string Diagnostic::to_json_text() const {
   const auto vec = [](const Vec3& v) { return fmt::format("[{}, {}, {}]", v.x, v.y, v.z); };
-  std::string s = fmt::format("{{\n  \"kind\": \"{}\",\n  \"step\": {},\n  \"time_s\": {},\n  \"detail\": \"{}\",\n"
-                              "  \"particles\": [",
-                              kind, step, time_s, detail);
+  std::string s = fmt::format(
+      "{{\n  \"kind\": \"{}\",\n  \"step\": {},\n  \"time_s\": {},\n  \"detail\": \"{}\",\n"
+      "  \"particles\": [",
+      kind, step, time_s, detail);
   for (std::size_t k = 0; k < particles.size(); ++k) {
     const Particle& p = particles[k];
-    s += fmt::format("{}\n    {{\"id\": {}, \"radius_m\": {}, \"position_m\": {}, \"velocity_m_s\": {}, "
-                     "\"angular_velocity_rad_s\": {}, \"force_N\": {}}}",
-                     k ? "," : "", p.id, p.radius, vec(p.position), vec(p.velocity), vec(p.angular_velocity),
-                     vec(p.force));
+    s += fmt::format(
+        "{}\n    {{\"id\": {}, \"radius_m\": {}, \"position_m\": {}, \"velocity_m_s\": {}, "
+        "\"angular_velocity_rad_s\": {}, \"force_N\": {}}}",
+        k ? "," : "", p.id, p.radius, vec(p.position), vec(p.velocity), vec(p.angular_velocity),
+        vec(p.force));
   }
   s += "\n  ]\n}\n";
   return s;
@@ -271,7 +305,8 @@ void Simulation::rebuild_lists() {
   old_neighbors_.assign(list_.neighbors().begin(), list_.neighbors().end());
   old_ids_.assign(list_.ids_at_build().begin(), list_.ids_at_build().end());
   old_pair_history_.swap(pair_history_);
-  if (params_.sort_every_rebuilds > 0 && list_.builds() % params_.sort_every_rebuilds == 0) sort_particles();
+  if (params_.sort_every_rebuilds > 0 && list_.builds() % params_.sort_every_rebuilds == 0)
+    sort_particles();
 
   NeighborRange range;
   range.skin = params_.skin;
@@ -287,10 +322,12 @@ void Simulation::rebuild_lists() {
   for (std::size_t o = 0; o + 1 < old_offsets_.size(); ++o) {
     for (std::uint32_t s = old_offsets_[o]; s < old_offsets_[o + 1]; ++s) {
       const ContactState& h = old_pair_history_[s];
-      if (!h.active()) continue;
+      if (!h.active())
+        continue;
       const std::size_t owner = particles_.index_of(old_ids_[o]);
       const ParticleId other_id = old_ids_[old_neighbors_[s]];
-      if (owner >= particles_.size()) continue; // the owner left the simulation
+      if (owner >= particles_.size())
+        continue; // the owner left the simulation
       for (std::uint32_t k = new_offsets[owner]; k < new_offsets[owner + 1]; ++k) {
         if (ids[new_neighbors[k]] == other_id) {
           pair_history_[k] = h;
@@ -308,14 +345,17 @@ void Simulation::rebuild_lists() {
 void Simulation::rebuild_wet_slots() {
   // The wet-wet slots, for the liquid bookkeeping.
   wet_slots_.clear();
-  if (!params_.liquid.enabled) return;
+  if (!params_.liquid.enabled)
+    return;
   const auto offsets = list_.offsets();
   const auto nbr = list_.neighbors();
   const auto wet = particles_.wet();
   for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
-    if (!wet[i]) continue;
+    if (!wet[i])
+      continue;
     for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
-      if (wet[nbr[k]]) wet_slots_.push_back({k, static_cast<std::uint32_t>(i), nbr[k]});
+      if (wet[nbr[k]])
+        wet_slots_.push_back({k, static_cast<std::uint32_t>(i), nbr[k]});
     }
   }
   liquid_dirty_ = true;
@@ -335,7 +375,7 @@ void Simulation::ensure_wall_grids() {
 
 namespace {
 constexpr std::uint32_t state_magic = 0x53444e47; // "GNDS"
-constexpr std::uint32_t state_version = 1;
+constexpr std::uint32_t state_version = 2;        // 2: ContactState without cached dashpot factors
 } // namespace
 
 void Simulation::save_state(BinaryWriter& out) const {
@@ -365,19 +405,24 @@ void Simulation::save_state(BinaryWriter& out) const {
 }
 
 void Simulation::load_state(BinaryReader& in) {
-  if (in.get<std::uint32_t>() != state_magic) in.fail("not a granudrum simulation state");
+  if (in.get<std::uint32_t>() != state_magic)
+    in.fail("not a granudrum simulation state");
   const auto version = in.get<std::uint32_t>();
   if (version != state_version) {
-    in.fail(fmt::format("simulation state version {} is not supported (this granudrum reads {})", version, state_version));
+    in.fail(fmt::format("simulation state version {} is not supported (this granudrum reads {})",
+                        version, state_version));
   }
   const auto dt = in.get<double>();
-  if (dt != params_.dt) in.fail(fmt::format("the state was saved with dt = {} s, the run uses {} s", dt, params_.dt));
+  if (dt != params_.dt)
+    in.fail(fmt::format("the state was saved with dt = {} s, the run uses {} s", dt, params_.dt));
   time_ = in.get<double>();
   step_ = in.get<std::uint64_t>();
   const auto n_walls = in.get<std::uint64_t>();
-  if (n_walls != walls_.size()) in.fail(fmt::format("the state has {} walls, the run {}", n_walls, walls_.size()));
+  if (n_walls != walls_.size())
+    in.fail(fmt::format("the state has {} walls, the run {}", n_walls, walls_.size()));
   for (Wall& w : walls_) {
-    if (in.get<std::uint64_t>() != w.mesh.size()) in.fail(fmt::format("wall '{}' has a different number of facets", w.name));
+    if (in.get<std::uint64_t>() != w.mesh.size())
+      in.fail(fmt::format("wall '{}' has a different number of facets", w.name));
     w.motion.set_angle(in.get<double>());
   }
   particles_.load(in);
@@ -386,16 +431,19 @@ void Simulation::load_state(BinaryReader& in) {
   wall_offsets_ = in.get_vector<std::uint32_t>();
   wall_slots_ = in.get_vector<WallSlot>();
   wall_history_ = in.get_vector<ContactState>();
-  if (pair_history_.size() != list_.size()) in.fail("pair history does not match the neighbour list");
+  if (pair_history_.size() != list_.size())
+    in.fail("pair history does not match the neighbour list");
   if (wall_offsets_.size() != particles_.size() + 1 || wall_history_.size() != wall_slots_.size() ||
       wall_offsets_.back() != wall_slots_.size()) {
     in.fail("wall list does not match the particles");
   }
   for (std::size_t i = 0; i < particles_.size(); ++i) {
-    if (wall_offsets_[i] > wall_offsets_[i + 1]) in.fail("wall list offsets decrease");
+    if (wall_offsets_[i] > wall_offsets_[i + 1])
+      in.fail("wall list offsets decrease");
   }
   for (const WallSlot& ws : wall_slots_) {
-    if (ws.wall >= walls_.size() || ws.facet >= walls_[ws.wall].mesh.size()) in.fail("a wall slot is out of range");
+    if (ws.wall >= walls_.size() || ws.facet >= walls_[ws.wall].mesh.size())
+      in.fail("a wall slot is out of range");
   }
   wall_build_time_ = in.get<double>();
   bridges_formed_ = in.get<std::uint64_t>();
@@ -416,7 +464,8 @@ void Simulation::sort_particles() {
   // are neighbours in memory: the pair, wall and dissipative loops then stream through caches.
   const auto x = particles_.position();
   const std::size_t n = particles_.size();
-  if (n < 2) return;
+  if (n < 2)
+    return;
   Vec3 lo = x[0], hi = x[0];
   for (const Vec3& p : x) {
     lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
@@ -434,7 +483,8 @@ void Simulation::sort_particles() {
   }
   std::sort(keys.begin(), keys.end());
   std::vector<std::size_t> order(n);
-  for (std::size_t k = 0; k < n; ++k) order[k] = keys[k].second;
+  for (std::size_t k = 0; k < n; ++k)
+    order[k] = keys[k].second;
   particles_.permute(order);
   ++sorts_;
 }
@@ -457,7 +507,8 @@ void Simulation::rebuild_wall_list() {
       facet_candidates_.clear();
       w.grid.candidates(body, search, facet_candidates_);
       for (std::uint32_t f : facet_candidates_) {
-        if (w.mesh.closest_point(f, body).distance <= search) wall_slots_.push_back({wi, f});
+        if (w.mesh.closest_point(f, body).distance <= search)
+          wall_slots_.push_back({wi, f});
       }
     }
     wall_offsets_[i + 1] = static_cast<std::uint32_t>(wall_slots_.size());
@@ -467,11 +518,14 @@ void Simulation::rebuild_wall_list() {
   // Remap the wall history by particle id and (wall, facet).
   for (std::size_t o = 0; o + 1 < old_offsets.size(); ++o) {
     const std::size_t i = o < old_ids_.size() ? particles_.index_of(old_ids_[o]) : n;
-    if (i >= n) continue;
+    if (i >= n)
+      continue;
     for (std::uint32_t s = old_offsets[o]; s < old_offsets[o + 1]; ++s) {
-      if (!old_history[s].active()) continue;
+      if (!old_history[s].active())
+        continue;
       for (std::uint32_t k = wall_offsets_[i]; k < wall_offsets_[i + 1]; ++k) {
-        if (wall_slots_[k].wall == old_slots[s].wall && wall_slots_[k].facet == old_slots[s].facet) {
+        if (wall_slots_[k].wall == old_slots[s].wall &&
+            wall_slots_[k].facet == old_slots[s].facet) {
           wall_history_[k] = old_history[s];
           break;
         }
@@ -495,7 +549,8 @@ void Simulation::split_rows() {
   work_.resize(nt);
   const auto offsets = list_.offsets();
   const std::size_t n = particles_.size();
-  const double total = offsets.empty() ? 0.0 : static_cast<double>(offsets.back()) + static_cast<double>(n);
+  const double total =
+      offsets.empty() ? 0.0 : static_cast<double>(offsets.back()) + static_cast<double>(n);
   std::size_t row = 0;
   for (std::size_t k = 0; k < nt; ++k) {
     work_[k].row_begin = row;
@@ -503,27 +558,18 @@ void Simulation::split_rows() {
     if (k + 1 == nt) {
       row = n;
     } else {
-      while (row < n && static_cast<double>(offsets[row + 1]) + static_cast<double>(row + 1) < target) ++row;
+      while (row < n &&
+             static_cast<double>(offsets[row + 1]) + static_cast<double>(row + 1) < target)
+        ++row;
     }
     work_[k].row_end = row;
   }
 }
 
-void Simulation::set_contact_damping(DissipativePair& p, ContactState& h, const ContactLaw& law, double inv_mass,
-                                     double inv_rotation) const {
+void Simulation::set_contact_damping(DissipativePair& p, const ContactLaw& law) const {
   p.gamma_n = law.gamma_n;
   p.gamma_t = law.gamma_t;
   p.mu = law.tangential.mu;
-  if (!(h.flags & ContactState::has_factors)) {
-    dashpot_factors(law.gamma_n, law.gamma_t, inv_mass, inv_rotation, params_.dt, h.decay_n, h.psi_n, h.decay_t,
-                    h.psi_t);
-    h.flags |= ContactState::has_factors;
-  }
-  p.decay_n = h.decay_n;
-  p.psi_n = h.psi_n;
-  p.decay_t = h.decay_t;
-  p.psi_t = h.psi_t;
-  p.has_factors = true;
 }
 
 void Simulation::push_dissipative(ThreadWork& work, const DissipativePair& p) const {
@@ -537,7 +583,8 @@ void Simulation::compute_forces(double spring_dt) {
   auto t = particles_.torque();
   const auto m = particles_.mass();
   const std::size_t n = particles_.size();
-  if (work_.size() != static_cast<std::size_t>(thread_count()) || work_.back().row_end != n) split_rows();
+  if (work_.size() != static_cast<std::size_t>(thread_count()) || work_.back().row_end != n)
+    split_rows();
   const int nt = static_cast<int>(work_.size());
   for (ThreadWork& w : work_) {
     w.internal.clear();
@@ -571,7 +618,8 @@ void Simulation::compute_forces(double spring_dt) {
     {
       auto scope = timers_.scope(Phase::PairForces, tid == 0);
       if (params_.liquid.enabled) {
-        std::visit([&](const auto& law) { pair_forces(spring_dt, &law, work, tf, tt); }, params_.liquid.capillary);
+        std::visit([&](const auto& law) { pair_forces(spring_dt, &law, work, tf, tt); },
+                   params_.liquid.capillary);
       } else {
         pair_forces<RichefeuCapillary>(spring_dt, nullptr, work, tf, tt);
       }
@@ -599,7 +647,8 @@ void Simulation::compute_forces(double spring_dt) {
       pair_contacts_ = contacts;
       if (liquid_dirty_) {
         auto scope = timers_.scope(Phase::Liquid);
-        redistribute_liquid(params_.liquid.mode, wet_slots_, pair_history_, particles_.liquid_volume(), bridge_count_);
+        redistribute_liquid(params_.liquid.mode, wet_slots_, pair_history_,
+                            particles_.liquid_volume(), bridge_count_);
         liquid_dirty_ = false;
       }
     }
@@ -609,7 +658,8 @@ void Simulation::compute_forces(double spring_dt) {
     }
   }
   std::size_t wall_contacts = 0;
-  for (const ThreadWork& w : work_) wall_contacts += w.wall_contacts;
+  for (const ThreadWork& w : work_)
+    wall_contacts += w.wall_contacts;
   wall_contacts_ = wall_contacts;
   if (params_.scheme == DissipationScheme::Explicit) {
     for (const ThreadWork& w : work_) {
@@ -620,18 +670,21 @@ void Simulation::compute_forces(double spring_dt) {
 }
 
 void Simulation::dissipate() {
-  const DissipativeState state{particles_.velocity(), particles_.angular_velocity(), particles_.force(),
-                               particles_.torque(), particles_.inv_mass(), particles_.inv_inertia()};
+  const DissipativeState state{particles_.velocity(), particles_.angular_velocity(),
+                               particles_.inv_mass(), particles_.inv_inertia()};
   const int nt = static_cast<int>(work_.size());
   // Each thread sweeps the pairs inside its own range (disjoint particles), then the pairs that
   // straddle two ranges are swept in thread order: a Gauss-Seidel sweep in a fixed order.
 #pragma omp parallel for num_threads(nt) schedule(static, 1)
-  for (int k = 0; k < nt; ++k) apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, params_.dt);
-  for (const ThreadWork& w : work_) apply_dissipation(w.boundary, state, params_.dt);
+  for (int k = 0; k < nt; ++k)
+    apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, params_.dt);
+  for (const ThreadWork& w : work_)
+    apply_dissipation(w.boundary, state, params_.dt);
 }
 
 template <class Capillary>
-void Simulation::pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work, Vec3* f, Vec3* t) {
+void Simulation::pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work,
+                             Vec3* f, Vec3* t) {
   const auto x = particles_.position();
   const auto v = particles_.velocity();
   const auto w = particles_.angular_velocity();
@@ -644,6 +697,7 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
   const ContactLaw& law = params_.particle;
   const NormalLubrication& lub = params_.liquid.lubrication;
   const bool coulomb_capillary = params_.liquid.coulomb_includes_capillary;
+  const bool implicit_tangential = params_.scheme == DissipationScheme::Implicit;
   std::size_t contacts = 0;
   for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
     for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
@@ -655,10 +709,12 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
       const bool touching = dist2 < touch * touch;
       if (!touching && h.touching()) {
         h.tangential_spring = {};
+        h.contact_force = {};
         h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact); // the contact ended
       }
       const bool wet_pair = capillary != nullptr && wet[i] != 0 && wet[j] != 0;
-      if (!touching && !(wet_pair && h.bridged())) continue;
+      if (!touching && !(wet_pair && h.bridged()))
+        continue;
 
       const double dist = std::sqrt(dist2);
       PairGeometry g;
@@ -692,6 +748,7 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
         p.gamma_lub = lub.viscosity > 0.0 ? lub.coefficient(g.gap, r[i], r[j]) : 0.0;
       }
 
+      p.capillary_normal = capillary_force;
       if (!touching) { // bridge beyond contact: capillary and lubrication only
         f[i] += g.normal * capillary_force;
         f[j] -= g.normal * capillary_force;
@@ -715,19 +772,28 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
       h.flags |= ContactState::in_contact;
       const double fn = law.normal.force(overlap); // f_n^e = k_n overlap
       const double coulomb_extra = coulomb_capillary ? -capillary_force : 0.0;
-      const Vec3 ft = law.tangential.spring_force(g, h.tangential_spring, fn + coulomb_extra, spring_dt);
-      const Vec3 fij = g.normal * (fn + capillary_force) + ft; // (f_n + f_c) n_ij + f_t t_ij
-      f[i] += fij;
-      f[j] -= fij;
-      t[i] += cross(ci, ft); // c_ij x (f_t t_ij)
-      t[j] -= cross(cj, ft);
+      // (f_n + f_c) n_ij + f_t t_ij: the implicit scheme applies f_t in the dissipative sweep.
+      f[i] += g.normal * (fn + capillary_force);
+      f[j] -= g.normal * (fn + capillary_force);
+      if (implicit_tangential) {
+        law.tangential.grow(g, h.tangential_spring, spring_dt);
+        p.k_t = law.tangential.k_t;
+      } else {
+        const Vec3 ft =
+            law.tangential.spring_force(g, h.tangential_spring, fn + coulomb_extra, spring_dt);
+        f[i] += ft;
+        f[j] -= ft;
+        t[i] += cross(ci, ft); // c_ij x (f_t t_ij)
+        t[j] -= cross(cj, ft);
+        p.spring_force = ft;
+      }
       p.branch_i = g.branch_i;
       p.branch_j = g.branch_j;
+      p.history = &h;
       p.elastic_normal = fn;
       p.coulomb_extra = coulomb_extra;
-      p.spring_force = ft;
       // Branch lengths at zero overlap: the tangential inertia changes by O(overlap/R) only.
-      set_contact_damping(p, h, law, im[i] + im[j], r[i] * r[i] * ii[i] + r[j] * r[j] * ii[j]);
+      set_contact_damping(p, law);
       push_dissipative(work, p);
       ++contacts;
     }
@@ -749,7 +815,8 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
   std::array<std::uint32_t, 16> taken_walls, face_walls;
   for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
     const std::uint32_t begin = wall_offsets_[i], end = wall_offsets_[i + 1];
-    if (begin == end) continue;
+    if (begin == end)
+      continue;
     // Each physical contact counts once: a face contact at the same point as one already taken
     // (a sphere over the seam or the diagonal of coplanar facets) is dropped, and an edge or
     // vertex contact is dropped when its point lies in the plane of a face contact of the same
@@ -777,6 +844,7 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
         ContactState& h = wall_history_[s];
         if (h.touching()) {
           h.tangential_spring = {};
+          h.contact_force = {};
           h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact);
         }
       }
@@ -789,22 +857,27 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
         const SurfacePoint& sp = wall_points_[s];
         ContactState& h = wall_history_[s];
         const bool face = sp.feature == FacetFeature::Face;
-        if ((pass == 0) != face) continue;
+        if ((pass == 0) != face)
+          continue;
         bool accept = sp.distance < r[i];
         for (std::size_t q = 0; q < n_taken && accept; ++q) {
-          if (taken_walls[q] == slot.wall && norm2(taken_points[q] - sp.point) <= tol2) accept = false;
+          if (taken_walls[q] == slot.wall && norm2(taken_points[q] - sp.point) <= tol2)
+            accept = false;
         }
         if (accept && !face) {
           // An edge or vertex that lies in (or behind) the plane of a face contact of the same
           // wall is part of that surface: coplanar neighbours, fans, ridges next to the face.
           for (std::size_t q = 0; q < n_faces && accept; ++q) {
-            if (face_walls[q] != slot.wall) continue;
-            if (dot(sp.point - face_points[q], face_normals[q]) <= 1e-6 * r[i]) accept = false;
+            if (face_walls[q] != slot.wall)
+              continue;
+            if (dot(sp.point - face_points[q], face_normals[q]) <= 1e-6 * r[i])
+              accept = false;
           }
         }
         if (!accept) {
           if (h.touching()) {
             h.tangential_spring = {};
+            h.contact_force = {};
             h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact);
           }
           continue;
@@ -830,18 +903,25 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
         g.contact_velocity = v[i] + cross(w[i], ci) - wall_v;
         h.flags |= ContactState::in_contact;
         const double fn = law.normal.force(-g.gap);
-        const Vec3 ft = law.tangential.spring_force(g, h.tangential_spring, fn, spring_dt);
-        f[i] += g.normal * fn + ft;
-        t[i] += cross(ci, ft);
         DissipativePair p;
+        f[i] += g.normal * fn;
+        if (params_.scheme ==
+            DissipationScheme::Implicit) { // f_t is applied in the dissipative sweep
+          law.tangential.grow(g, h.tangential_spring, spring_dt);
+          p.k_t = law.tangential.k_t;
+        } else {
+          const Vec3 ft = law.tangential.spring_force(g, h.tangential_spring, fn, spring_dt);
+          f[i] += ft;
+          t[i] += cross(ci, ft);
+          p.spring_force = ft;
+        }
         p.i = static_cast<std::uint32_t>(i);
         p.normal = g.normal;
         p.branch_i = g.branch_i;
+        p.history = &h;
         p.elastic_normal = fn;
-        p.spring_force = ft;
-        set_contact_damping(p, h, law, particles_.inv_mass()[i], r[i] * r[i] * particles_.inv_inertia()[i]);
+        set_contact_damping(p, law);
         p.wall_velocity = wall_v;
-        p.wall_acceleration = wall.motion.acceleration_at(point);
         push_dissipative(work, p);
         ++contacts;
       }
@@ -859,7 +939,8 @@ Energies Simulation::energies() const {
   const auto x = particles_.position();
   for (std::size_t i = 0; i < particles_.size(); ++i) {
     e.translational += 0.5 * m[i] * norm2(v[i]);
-    if (ii[i] > 0.0) e.rotational += 0.5 * norm2(w[i]) / ii[i];
+    if (ii[i] > 0.0)
+      e.rotational += 0.5 * norm2(w[i]) / ii[i];
     e.gravitational -= m[i] * dot(params_.gravity, x[i]);
   }
   const auto r = particles_.radius();
@@ -868,15 +949,19 @@ Energies Simulation::energies() const {
   for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
     for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
       const double overlap = r[i] + r[nbr[s]] - norm(x[i] - x[nbr[s]]);
-      if (overlap > 0.0) e.elastic += 0.5 * params_.particle.normal.k_n * overlap * overlap;
-      e.elastic += 0.5 * params_.particle.tangential.k_t * norm2(pair_history_[s].tangential_spring);
+      if (overlap > 0.0)
+        e.elastic += 0.5 * params_.particle.normal.k_n * overlap * overlap;
+      e.elastic +=
+          0.5 * params_.particle.tangential.k_t * norm2(pair_history_[s].tangential_spring);
     }
   }
   for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
     for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
       const Wall& wall = walls_[wall_slots_[s].wall];
-      const double overlap = r[i] - wall.mesh.closest_point(wall_slots_[s].facet, wall.motion.to_body(x[i])).distance;
-      if (overlap > 0.0 && wall_history_[s].touching()) e.elastic += 0.5 * params_.wall.normal.k_n * overlap * overlap;
+      const double overlap =
+          r[i] - wall.mesh.closest_point(wall_slots_[s].facet, wall.motion.to_body(x[i])).distance;
+      if (overlap > 0.0 && wall_history_[s].touching())
+        e.elastic += 0.5 * params_.wall.normal.k_n * overlap * overlap;
       e.elastic += 0.5 * params_.wall.tangential.k_t * norm2(wall_history_[s].tangential_spring);
     }
   }

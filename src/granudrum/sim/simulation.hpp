@@ -30,13 +30,13 @@ struct ContactLaw {
 };
 
 struct SimulationParameters {
-  double dt = 1e-7;                   ///< s
-  Vec3 gravity{0.0, -9.81, 0.0};      ///< m/s^2
-  ContactLaw particle{};              ///< particle-particle
-  ContactLaw wall{};                  ///< particle-wall
-  double skin = 1e-6;                 ///< m, neighbour-list skin
-  DissipationScheme scheme = DissipationScheme::Exact;
-  LiquidParameters liquid{};          ///< liquid bridges between wet particles (SPEC 3)
+  double dt = 1e-7;              ///< s
+  Vec3 gravity{0.0, -9.81, 0.0}; ///< m/s^2
+  ContactLaw particle{};         ///< particle-particle
+  ContactLaw wall{};             ///< particle-wall
+  double skin = 1e-6;            ///< m, neighbour-list skin
+  DissipationScheme scheme = DissipationScheme::Implicit;
+  LiquidParameters liquid{}; ///< liquid bridges between wet particles (SPEC 3)
   /// Re-sort the particle storage spatially every this many neighbour rebuilds (0 = never).
   /// Ids are stable, so only storage indices change (ParticleStore::index_of).
   unsigned sort_every_rebuilds = 20;
@@ -60,7 +60,7 @@ struct Diagnostic {
     Vec3 position{}, velocity{}, angular_velocity{}, force{};
     double radius = 0.0;
   };
-  std::string kind;   ///< "non-finite", "overlap", "lost particle"
+  std::string kind; ///< "non-finite", "overlap", "lost particle"
   std::uint64_t step = 0;
   double time_s = 0.0;
   std::string detail; ///< the offending values and what to change
@@ -151,7 +151,8 @@ private:
   struct ThreadWork {
     std::size_t row_begin = 0, row_end = 0;
     std::vector<Vec3> force, torque; ///< pair-force buffers of threads > 0
-    std::vector<DissipativePair> internal; ///< pairs whose particles are all in this range (or a wall)
+    std::vector<DissipativePair>
+        internal; ///< pairs whose particles are all in this range (or a wall)
     std::vector<DissipativePair> boundary; ///< pairs reaching into another thread's range
     std::size_t contacts = 0, wall_contacts = 0;
     std::uint64_t formed = 0, ruptured = 0;
@@ -160,12 +161,12 @@ private:
     bool liquid_dirty = false;
   };
   template <class Capillary>
-  void pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work, Vec3* f, Vec3* t);
+  void pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work, Vec3* f,
+                   Vec3* t);
   void wall_forces(double spring_dt, ThreadWork& work);
   void push_dissipative(ThreadWork& work, const DissipativePair& p) const;
-  /// The contact dashpots of a touching pair, with the exact-update factors cached in its history.
-  void set_contact_damping(DissipativePair& p, ContactState& h, const ContactLaw& law, double inv_mass,
-                           double inv_rotation) const;
+  /// The contact dashpots and Coulomb coefficient of a touching pair.
+  void set_contact_damping(DissipativePair& p, const ContactLaw& law) const;
   int thread_count() const;
   void split_rows();
   void dissipate();
