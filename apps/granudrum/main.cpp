@@ -6,6 +6,9 @@
 #include "granudrum/io/json_file.hpp"
 #include "granudrum/sim/bench.hpp"
 #include "granudrum/sim/drum_run.hpp"
+#include "granudrum/sweep/sweep_results.hpp"
+#include "granudrum/sweep/sweep_runner.hpp"
+#include "granudrum/sweep/sweep_spec.hpp"
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
@@ -16,6 +19,7 @@
 #include <filesystem>
 #include <fmt/format.h>
 #include <iostream>
+#include <tuple>
 #include <unistd.h>
 
 namespace {
@@ -144,6 +148,29 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   bench_cmd->add_option("--set", bench_opts.overrides, "override a key of the case configuration (repeatable)");
 
+  std::string sweep_file, sweep_out, sweep_part = "1/1", collect_dir;
+  std::size_t sweep_jobs = 1;
+  int sweep_threads = -1;
+  bool sweep_retry = false, sweep_no_plots = false;
+  auto* sweep_cmd = app.add_subcommand(
+      "sweep", "run a parameter study: a grid of configurations, several beds per point, N runs at once, "
+               "resumable (docs/sweeps.md)");
+  sweep_cmd->add_option("sweep", sweep_file, "sweep file (TOML): base configuration, [grid], beds")
+      ->check(CLI::ExistingFile);
+  sweep_cmd->add_option("-o,--output", sweep_out, "sweep folder (a rerun of the same sweep resumes it)");
+  sweep_cmd->add_option("-j,--jobs", sweep_jobs, "runs at once on this machine")->check(CLI::PositiveNumber);
+  sweep_cmd->add_option("--part", sweep_part, "run only part K of N of the runs (array jobs; then --collect)");
+  sweep_cmd->add_option("--set", overrides, "override a key of the base configuration: section.key=value (repeatable)");
+  sweep_cmd->add_option("--threads-per-run", sweep_threads,
+                        "run.threads of each run (default: 1 with -j > 1, else the configuration's)")
+      ->check(CLI::NonNegativeNumber);
+  sweep_cmd->add_flag("--force", force, "use a folder that holds other files or another sweep");
+  sweep_cmd->add_flag("--retry-failed", sweep_retry, "run the runs that failed before again");
+  sweep_cmd->add_flag("--no-plots", sweep_no_plots, "write the tables but no plots");
+  sweep_cmd->add_option("--collect", collect_dir,
+                        "rebuild results.csv, points.csv and the plots of a sweep folder from its runs (no SWEEP, -o)")
+      ->check(CLI::ExistingDirectory);
+
   CLI11_PARSE(app, argc, argv);
 
   ProgressPrinter printer(quiet);
@@ -180,6 +207,50 @@ int main(int argc, char** argv) {
     }
     std::signal(SIGINT, request_stop);
     std::signal(SIGTERM, request_stop);
+    if (sweep_cmd->parsed()) {
+      if (!collect_dir.empty()) {
+        if (!sweep_file.empty() || !sweep_out.empty()) {
+          throw Error("--collect DIR reads the sweep folder alone; give no SWEEP file or -o");
+        }
+        sweep::CollectOptions c;
+        c.dir = collect_dir;
+        c.tools_dir = tools_dir(argv[0]);
+        c.plots = !sweep_no_plots;
+        c.log = log;
+        const sweep::SweepTables t = sweep::collect(c);
+        if (t.done < t.runs) {
+          std::fprintf(stderr, "granudrum: error: %zu of %zu runs are not done (%zu failed, %zu unfinished, %zu not "
+                               "started); the tables hold the others\n",
+                       t.runs - t.done, t.runs, t.failed, t.unfinished, t.not_started);
+          return 1;
+        }
+        return 0;
+      }
+      if (sweep_file.empty()) throw Error("give a sweep file (granudrum sweep SWEEP.toml -o DIR), or --collect DIR");
+      if (sweep_out.empty()) throw Error("give the sweep folder with -o DIR");
+      sweep::SweepOptions o;
+      o.sweep_file = sweep_file;
+      o.outdir = sweep_out;
+      std::error_code ec;
+      o.executable = std::filesystem::canonical("/proc/self/exe", ec);
+      if (ec) throw Error(fmt::format("cannot find the granudrum binary (/proc/self/exe): {}", ec.message()));
+      o.base_overrides = overrides;
+      o.jobs = sweep_jobs;
+      if (sweep_threads >= 0) o.threads_per_run = sweep_threads;
+      std::tie(o.part_k, o.part_n) = sweep::parse_part(sweep_part);
+      o.force = force;
+      o.retry_failed = sweep_retry;
+      o.plots = !sweep_no_plots;
+      o.tools_dir = tools_dir(argv[0]);
+      o.stop_requested = &stop_requested;
+      o.log = log;
+      const sweep::SweepOutcome r = sweep::run_sweep(o);
+      for (const auto& p : r.problems) std::fprintf(stderr, "granudrum: %s\n", p.c_str());
+      log(fmt::format("sweep: {} of {} runs done ({} before this call), {} failed, {} unfinished{}", r.done, r.runs,
+                      r.already_done, r.failed, r.unfinished, r.stopped ? "; stopped on request, rerun to resume" : ""));
+      if (r.stopped) return 3;
+      return r.done == r.runs ? 0 : 1;
+    }
     if (run->parsed() && !resume_dir.empty()) {
       if (!config_path.empty() || !bed_path.empty() || !overrides.empty()) {
         throw Error("--resume continues a run with its own saved configuration; give no CONFIG, --bed or --set");
