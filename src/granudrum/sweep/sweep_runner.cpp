@@ -181,7 +181,9 @@ SweepOutcome run_sweep(const SweepOptions& options) {
   } else if (fs::exists(dir)) {
     bool empty = true;
     for (const auto& e : fs::directory_iterator(dir)) {
-      if (!e.path().filename().string().starts_with("."))
+      // Hidden files and a prepared bed cache (beds/, e.g. copied from another sweep) are fine.
+      const std::string name = e.path().filename().string();
+      if (!name.starts_with(".") && !(name == "beds" && e.is_directory()))
         empty = false;
     }
     if (!empty && !options.force) {
@@ -221,10 +223,14 @@ SweepOutcome run_sweep(const SweepOptions& options) {
     expected.run.threads = threads;
     const RunStatus status = run_status(layout, run.id);
     const fs::path run_dir = layout.run_dir(run.id);
+    // The run's own resolved configuration, or (a run that failed before writing it) the one
+    // the sweep gave it.
     bool matches = false;
-    if (fs::exists(run_dir / "config.toml")) {
+    const fs::path saved =
+        fs::exists(run_dir / "config.toml") ? run_dir / "config.toml" : layout.run_config(run.id);
+    if (fs::exists(saved)) {
       try {
-        matches = same_run_config(load_config(run_dir / "config.toml", {}), expected);
+        matches = same_run_config(load_config(saved, {}), expected);
       } catch (const Error&) {
         matches = false;
       }

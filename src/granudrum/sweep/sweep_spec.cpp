@@ -460,8 +460,9 @@ SweepSpec parse_sweep(std::string_view toml_text, std::string_view source,
     }
   }
   if (base_file) {
-    const std::filesystem::path path =
-        std::filesystem::path(*base_file).is_relative() ? dir / *base_file : std::filesystem::path(*base_file);
+    const std::filesystem::path path = std::filesystem::path(*base_file).is_relative()
+                                           ? dir / *base_file
+                                           : std::filesystem::path(*base_file);
     try {
       (void)load_config(path, {}); // the file's own messages, with its own lines
       const std::string text = read_text_file(path, "the base configuration");
