@@ -33,6 +33,12 @@ public:
   /// `extra_displacement` (e.g. wall motion) exceeds half the skin.
   bool needs_rebuild(std::span<const Vec3> positions, double extra_displacement = 0.0) const;
   double max_displacement(std::span<const Vec3> positions) const;
+  /// Positions at the last build (the reference of the displacement test).
+  std::span<const Vec3> positions_at_build() const { return positions_at_build_; }
+  /// The rebuild test for a largest displacement computed elsewhere (m).
+  bool needs_rebuild_for(double max_displacement_m, double extra_displacement = 0.0) const {
+    return builds_ == 0 || max_displacement_m + extra_displacement > 0.5 * range_.skin;
+  }
 
   std::size_t rows() const { return offsets_.empty() ? 0 : offsets_.size() - 1; }
   std::size_t size() const { return neighbors_.size(); }
@@ -40,7 +46,8 @@ public:
   std::span<const std::uint32_t> neighbors() const { return neighbors_; }
   /// Neighbours of owner i: neighbors()[offsets()[i] .. offsets()[i+1]).
   std::span<const std::uint32_t> row(std::size_t i) const {
-    return std::span<const std::uint32_t>(neighbors_).subspan(offsets_[i], offsets_[i + 1] - offsets_[i]);
+    return std::span<const std::uint32_t>(neighbors_)
+        .subspan(offsets_[i], offsets_[i + 1] - offsets_[i]);
   }
   /// The particle ids at build time, by storage index (for history remapping).
   std::span<const ParticleId> ids_at_build() const { return ids_at_build_; }

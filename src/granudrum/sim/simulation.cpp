@@ -162,34 +162,47 @@ void Simulation::step() {
   if (!prepared_ || !lists_valid_)
     prepare();
   const double dt = params_.dt;
+  double max_d2 = 0.0; // largest squared displacement since the last neighbour build (m^2)
+  const auto reference = list_.positions_at_build();
+  const bool have_reference = reference.size() == particles_.size();
   {
+    // First half-kick and drift in one pass, with the displacement test of the neighbour list.
     auto scope = timers_.scope(Phase::Integrate);
-    kick(0.5 * dt);
     auto x = particles_.position();
-    const auto v = particles_.velocity();
+    auto v = particles_.velocity();
+    auto w = particles_.angular_velocity();
+    const auto f = particles_.force();
+    const auto t = particles_.torque();
+    const auto im = particles_.inv_mass();
+    const auto ii = particles_.inv_inertia();
+    const double half_dt = 0.5 * dt;
     const auto n = static_cast<std::ptrdiff_t>(particles_.size());
-#pragma omp parallel for num_threads(thread_count()) schedule(static)
-    for (std::ptrdiff_t i = 0; i < n; ++i)
+#pragma omp parallel for num_threads(thread_count()) schedule(static) reduction(max : max_d2)
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      v[i] += f[i] * (half_dt * im[i]);
+      w[i] += t[i] * (half_dt * ii[i]);
       x[i] += v[i] * dt;
-    for (Wall& w : walls_)
-      w.motion.advance(dt);
+      if (have_reference)
+        max_d2 = std::max(max_d2, norm2(x[i] - reference[static_cast<std::size_t>(i)]));
+    }
+    for (Wall& wall : walls_)
+      wall.motion.advance(dt);
     time_ += dt;
     ++step_;
   }
   {
     auto scope = timers_.scope(Phase::Neighbor);
-    if (!lists_valid_ ||
-        list_.needs_rebuild(particles_.position(), wall_displacement_since_build()))
+    if (!lists_valid_ || !have_reference ||
+        list_.needs_rebuild_for(std::sqrt(max_d2), wall_displacement_since_build()))
       rebuild_lists();
   }
   compute_forces(dt);
-  {
-    auto scope = timers_.scope(Phase::Integrate);
-    kick(0.5 * dt);
-  }
   if (params_.scheme == DissipationScheme::Implicit) {
     auto scope = timers_.scope(Phase::Dissipative);
-    dissipate();
+    kick_and_dissipate(0.5 * dt); // the second half-kick, then the sweep
+  } else {
+    auto scope = timers_.scope(Phase::Integrate);
+    kick(0.5 * dt);
   }
   check_state();
 }
@@ -544,13 +557,24 @@ int Simulation::thread_count() const {
 }
 
 void Simulation::split_rows() {
-  // Contiguous owner rows with about the same number of list slots per thread.
+  // Contiguous owner rows with about the same work per thread: a particle, its list slots and
+  // its facet slots (a particle-facet slot costs about as much as eight pair slots).
+  constexpr double wall_slot_weight = 8.0;
   const auto nt = static_cast<std::size_t>(thread_count());
   work_.resize(nt);
   const auto offsets = list_.offsets();
   const std::size_t n = particles_.size();
-  const double total =
-      offsets.empty() ? 0.0 : static_cast<double>(offsets.back()) + static_cast<double>(n);
+  const bool have_pairs = offsets.size() == n + 1;
+  const bool have_walls = wall_offsets_.size() == n + 1;
+  const auto work_before = [&](std::size_t row) { // work of rows [0, row)
+    double sum = static_cast<double>(row);
+    if (have_pairs)
+      sum += static_cast<double>(offsets[row]);
+    if (have_walls)
+      sum += wall_slot_weight * static_cast<double>(wall_offsets_[row]);
+    return sum;
+  };
+  const double total = work_before(n);
   std::size_t row = 0;
   for (std::size_t k = 0; k < nt; ++k) {
     work_[k].row_begin = row;
@@ -558,8 +582,7 @@ void Simulation::split_rows() {
     if (k + 1 == nt) {
       row = n;
     } else {
-      while (row < n &&
-             static_cast<double>(offsets[row + 1]) + static_cast<double>(row + 1) < target)
+      while (row < n && work_before(row + 1) < target)
         ++row;
     }
     work_[k].row_end = row;
@@ -609,11 +632,13 @@ void Simulation::compute_forces(double spring_dt) {
       work.torque.assign(n, Vec3{});
       tf = work.force.data();
       tt = work.torque.data();
-    } else {
-      for (std::size_t i = 0; i < n; ++i) {
-        f[i] = params_.gravity * m[i]; // m_i g
-        t[i] = {};
-      }
+    }
+    // Thread 0 adds its pairs into the force arrays themselves: they start from gravity, set by
+    // all threads (the implicit barrier of the loop keeps them from being read before).
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t i = 0; i < static_cast<std::ptrdiff_t>(n); ++i) {
+      f[i] = params_.gravity * m[i]; // m_i g
+      t[i] = {};
     }
     {
       auto scope = timers_.scope(Phase::PairForces, tid == 0);
@@ -669,17 +694,30 @@ void Simulation::compute_forces(double spring_dt) {
   }
 }
 
-void Simulation::dissipate() {
+void Simulation::kick_and_dissipate(double half_dt) {
   const DissipativeState state{particles_.velocity(), particles_.angular_velocity(),
                                particles_.inv_mass(), particles_.inv_inertia()};
   const int nt = static_cast<int>(work_.size());
-  // Each thread sweeps the pairs inside its own range (disjoint particles), then the pairs that
-  // straddle two ranges are swept in thread order: a Gauss-Seidel sweep in a fixed order.
+  auto v = particles_.velocity();
+  auto w = particles_.angular_velocity();
+  const auto f = particles_.force();
+  const auto t = particles_.torque();
+  const auto im = particles_.inv_mass();
+  const auto ii = particles_.inv_inertia();
+  // Each thread kicks its own rows and sweeps the pairs inside them (disjoint particles, or a
+  // wall), with no barrier between; then the pairs that straddle two ranges are swept in thread
+  // order: a Gauss-Seidel sweep in a fixed order, the same for a given thread count.
 #pragma omp parallel for num_threads(nt) schedule(static, 1)
-  for (int k = 0; k < nt; ++k)
-    apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, params_.dt);
-  for (const ThreadWork& w : work_)
-    apply_dissipation(w.boundary, state, params_.dt);
+  for (int k = 0; k < nt; ++k) {
+    const ThreadWork& work = work_[static_cast<std::size_t>(k)];
+    for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
+      v[i] += f[i] * (half_dt * im[i]);
+      w[i] += t[i] * (half_dt * ii[i]);
+    }
+    apply_dissipation(work.internal, state, params_.dt);
+  }
+  for (const ThreadWork& work : work_)
+    apply_dissipation(work.boundary, state, params_.dt);
 }
 
 template <class Capillary>
@@ -835,7 +873,7 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
           body_wall = slot.wall;
           body = walls_[slot.wall].motion.to_body(x[i]);
         }
-        wall_points_[s] = walls_[slot.wall].mesh.closest_point(slot.facet, body);
+        wall_points_[s] = walls_[slot.wall].mesh.closest_point_within(slot.facet, body, r[i]);
         any_touch = any_touch || wall_points_[s].distance < r[i];
       }
     }

@@ -169,7 +169,7 @@ private:
   void set_contact_damping(DissipativePair& p, const ContactLaw& law) const;
   int thread_count() const;
   void split_rows();
-  void dissipate();
+  void kick_and_dissipate(double half_dt);
   void check_state();
   [[noreturn]] void fail(std::string kind, std::string detail, std::vector<std::size_t> indices);
   void kick(double half_dt);

@@ -74,6 +74,10 @@ public:
   /// Exact (to round-off) closest point of the facet to p, without allocating. Precondition:
   /// facet < size().
   SurfacePoint closest_point(std::size_t facet, const Vec3& p) const;
+  /// The closest point when it may lie within `reach` of p; otherwise (p is at least `reach`
+  /// from the facet's plane, hence from the facet) only a lower bound: distance = the plane
+  /// distance, which is >= reach. The contact loop's cheap rejection of far facets.
+  SurfacePoint closest_point_within(std::size_t facet, const Vec3& p, double reach) const;
 
 private:
   struct Facet {
