@@ -1,7 +1,9 @@
-// CsvWriter and read_csv_numeric: round-trip numeric CSV with header checks for resumed runs.
+// CsvWriter and read_csv_numeric: round-trip numeric CSV with header checks for resumed runs,
+// written through a file descriptor so that a failed write can be cut back to whole rows.
 #include "granudrum/io/csv_writer.hpp"
 
 #include "granudrum/core/error.hpp"
+#include "granudrum/io/json_file.hpp"
 
 #include <fmt/format.h>
 
@@ -16,6 +18,9 @@
 #include <string_view>
 #include <system_error>
 #include <utility>
+
+#include <fcntl.h>
+#include <unistd.h>
 
 namespace granudrum {
 
@@ -102,8 +107,9 @@ CsvWriter::CsvWriter(std::filesystem::path path, std::vector<std::string> column
     std::ifstream in(path_, std::ios::binary);
     if (!in) {
       const int err = errno;
-      throw Error(
-          fmt::format("cannot reopen '{}' to append: {}", path_.string(), system_error_text(err)));
+      throw OutputError(
+          fmt::format("cannot reopen '{}' to append: {}", path_.string(), system_error_text(err)),
+          path_, err);
     }
     const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     in.close();
@@ -121,36 +127,66 @@ CsvWriter::CsvWriter(std::filesystem::path path, std::vector<std::string> column
     if (last_newline + 1 < text.size()) {
       fs::resize_file(path_, last_newline + 1, ec);
       if (ec) {
-        throw Error(fmt::format("cannot append to '{}': cutting off its incomplete last line "
-                                "failed: {}",
-                                path_.string(), ec.message()));
+        throw OutputError(fmt::format("cannot append to '{}': cutting off its incomplete last "
+                                      "line failed: {}",
+                                      path_.string(), ec.message()),
+                          path_, ec.value());
       }
     }
     write_header = false;
   }
 
+  // O_APPEND: after a failed write is cut off, the next write lands at the (new) end.
+  const int flags = O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC | (write_header ? O_TRUNC : 0);
   errno = 0;
-  file_.reset(std::fopen(path_.c_str(), write_header ? "wb" : "ab"));
-  if (!file_) {
+  fd_ = ::open(path_.c_str(), flags, 0666);
+  if (fd_ < 0) {
     const int err = errno;
-    throw Error(
-        fmt::format("cannot open '{}' for writing: {}", path_.string(), system_error_text(err)));
+    throw OutputError(
+        fmt::format("cannot open '{}' for writing: {}", path_.string(), system_error_text(err)),
+        path_, err);
   }
   if (write_header) {
-    line_ = header;
-    line_ += '\n';
-    errno = 0;
-    if (std::fwrite(line_.data(), 1, line_.size(), file_.get()) != line_.size()) {
-      const int err = errno;
-      throw Error(fmt::format("cannot write '{}': {}", path_.string(), system_error_text(err)));
-    }
+    pending_ = header;
+    pending_ += '\n';
+  } else {
+    const off_t size = ::lseek(fd_, 0, SEEK_END);
+    committed_ = size > 0 ? static_cast<std::uint64_t>(size) : 0;
   }
 }
 
+CsvWriter::CsvWriter(CsvWriter&& other) noexcept
+    : path_(std::move(other.path_)), columns_(std::move(other.columns_)),
+      fd_(std::exchange(other.fd_, -1)), committed_(other.committed_),
+      pending_(std::move(other.pending_)) {}
+
+CsvWriter::~CsvWriter() {
+  if (fd_ < 0)
+    return;
+  try {
+    flush();
+  } catch (const Error&) {
+    // A destructor cannot report: the file already holds whole rows only (flush cut it back).
+  }
+  ::close(fd_);
+}
+
 void CsvWriter::check_open() const {
-  if (!file_) {
+  if (fd_ < 0) {
     throw Error(fmt::format("CSV file '{}' is closed", path_.string()));
   }
+}
+
+void CsvWriter::fail(const char* what, int err) {
+  // Shrinking needs no space: the file keeps its complete rows, without a torn last one, and
+  // the pending rows stay for a later flush. (If even that fails, for example on a file system
+  // turned read-only, a resumed run cuts the incomplete line when it reopens the file.)
+  if (::ftruncate(fd_, static_cast<off_t>(committed_)) != 0) {
+    // Nothing more to do here: the error below is the one to report.
+  }
+  throw OutputError(
+      fmt::format("cannot write '{}': {}: {}", path_.string(), what, system_error_text(err)), path_,
+      err);
 }
 
 void CsvWriter::row(std::span<const double> values) {
@@ -159,37 +195,45 @@ void CsvWriter::row(std::span<const double> values) {
     throw Error(fmt::format("CSV file '{}': a row has {} values but the header has {} columns ({})",
                             path_.string(), values.size(), columns_.size(), join_header(columns_)));
   }
-  line_.clear();
   for (std::size_t c = 0; c < values.size(); ++c) {
     if (c > 0)
-      line_ += ',';
-    append_number(line_, values[c]);
+      pending_ += ',';
+    append_number(pending_, values[c]);
   }
-  line_ += '\n';
-  errno = 0;
-  if (std::fwrite(line_.data(), 1, line_.size(), file_.get()) != line_.size()) {
-    const int err = errno;
-    throw Error(fmt::format("cannot write '{}': {}", path_.string(), system_error_text(err)));
-  }
+  pending_ += '\n';
+  constexpr std::size_t buffer_limit = 64 * 1024;
+  if (pending_.size() >= buffer_limit)
+    flush();
 }
 
 void CsvWriter::flush() {
   check_open();
-  errno = 0;
-  if (std::fflush(file_.get()) != 0) {
-    const int err = errno;
-    throw Error(fmt::format("cannot write '{}': {}", path_.string(), system_error_text(err)));
+  std::size_t done = 0;
+  while (done < pending_.size()) {
+    errno = 0;
+    const ssize_t n = ::write(fd_, pending_.data() + done, pending_.size() - done);
+    if (n < 0 && errno == EINTR)
+      continue;
+    if (n <= 0)
+      fail("write failed", n < 0 ? errno : ENOSPC); // write() returning 0: no space either
+    done += static_cast<std::size_t>(n);
   }
+  committed_ += pending_.size();
+  pending_.clear();
 }
 
 void CsvWriter::close() {
-  if (!file_)
+  if (fd_ < 0)
     return;
+  flush();
+  const int fd = std::exchange(fd_, -1);
   errno = 0;
-  const int result = std::fclose(file_.release());
-  if (result != 0) {
+  // close() reports what a network file system defers to it.
+  if (::close(fd) != 0) {
     const int err = errno;
-    throw Error(fmt::format("cannot write '{}': {}", path_.string(), system_error_text(err)));
+    throw OutputError(
+        fmt::format("cannot write '{}': close failed: {}", path_.string(), system_error_text(err)),
+        path_, err);
   }
 }
 

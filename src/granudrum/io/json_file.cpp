@@ -39,16 +39,18 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
   const auto fail = [&](const std::string& what, int err) {
     std::error_code ignored;
     fs::remove(tmp, ignored);
-    return Error(
-        fmt::format("cannot write '{}': {}: {}", path.string(), what, system_error_text(err)));
+    return OutputError(
+        fmt::format("cannot write '{}': {}: {}", path.string(), what, system_error_text(err)), path,
+        err);
   };
 
   errno = 0;
   std::unique_ptr<std::FILE, FileCloser> file(std::fopen(tmp.c_str(), "wb"));
   if (!file) {
     const int err = errno;
-    throw Error(fmt::format("cannot write '{}': cannot create temporary file '{}': {}",
-                            path.string(), tmp.string(), system_error_text(err)));
+    throw OutputError(fmt::format("cannot write '{}': cannot create temporary file '{}': {}",
+                                  path.string(), tmp.string(), system_error_text(err)),
+                      path, err);
   }
   errno = 0;
   const std::size_t written = std::fwrite(contents.data(), 1, contents.size(), file.get());
@@ -58,17 +60,20 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
     throw fail("write failed", err);
   }
   errno = 0;
-  // fclose flushes the buffer: a full disk shows up here at the latest.
+  // fclose flushes the buffer and closes: a full disk (or a network file system's deferred
+  // error) shows up here at the latest.
   if (std::fclose(file.release()) != 0) {
-    throw fail("write failed", errno);
+    const int err = errno;
+    throw fail("write failed", err);
   }
   std::error_code ec;
   fs::rename(tmp, path, ec);
   if (ec) {
     std::error_code ignored;
     fs::remove(tmp, ignored);
-    throw Error(fmt::format("cannot write '{}': rename from '{}' failed: {}", path.string(),
-                            tmp.string(), ec.message()));
+    throw OutputError(fmt::format("cannot write '{}': rename from '{}' failed: {}", path.string(),
+                                  tmp.string(), ec.message()),
+                      path, ec.value());
   }
 }
 

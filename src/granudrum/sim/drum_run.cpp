@@ -14,6 +14,7 @@
 #include "granudrum/walls/drum_mesh.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -169,7 +170,11 @@ void prepare_outdir(const std::filesystem::path& dir, bool force) {
   }
   std::error_code ec;
   fs::create_directories(dir / "snapshots", ec);
-  if (ec) throw Error(fmt::format("cannot create output folder '{}': {}", dir.string(), ec.message()));
+  if (ec) {
+    throw OutputError(
+        fmt::format("cannot create output folder '{}': {}", dir.string(), ec.message()), dir,
+        ec.value());
+  }
 }
 
 DrumGeometry run_drum_geometry(const Config& config, const Bed& bed) {
@@ -276,7 +281,7 @@ public:
   void start_fresh() {
     prepare_outdir(options_.outdir, options_.force);
     write_file_atomic(options_.outdir / "config.toml", to_toml(config_));
-    write_bed(options_.outdir / "bed.txt", bed_);
+    write_file_atomic(options_.outdir / "bed.txt", format_bed(bed_)); // OutputError on failure
     if (config_.granulation.enabled && config_.granulation.wet_after_rotations <= 0.0) wet_now();
     report_start();
     check_particles_inside(sim_.particles(), drum_);
@@ -286,6 +291,9 @@ public:
     state_.next_checkpoint = checkpoint_every_;
     sample();
     snapshot();
+    // A checkpoint at step 0: a run whose output fails before its first periodic checkpoint
+    // (a full disk) can still be resumed instead of started again.
+    checkpoint();
   }
 
   void start_resumed() {
@@ -307,6 +315,8 @@ public:
     state_.wall_seconds = r.get<double>();
     if (!r.at_end()) r.fail("trailing data");
     if (!state_.tracker.empty()) tracker_ = GranuleTracker::deserialize(state_.tracker);
+    last_checkpoint_step_ = sim_.step_count();
+    last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, sim_.time());
     for (std::size_t k = 0; k < state_.frame_times.size(); ++k) add_frame_to_pvd(static_cast<int>(k), state_.frame_times[k]);
     truncate_series_after(sim_.step_count());
     series_.emplace(options_.outdir / "timeseries.csv", series_columns(), true);
@@ -382,6 +392,35 @@ public:
     return result;
   }
 
+  // An output could not be written (disk full, read-only or vanished file system): the run stops
+  // at once and writes nothing more. Every file it wrote before is complete (atomic writes, whole
+  // rows), and the checkpoint on disk is the last good state, so the message says how to go on.
+  OutputError stopped_by_output(const OutputError& e) const {
+    const std::string dir = options_.outdir.string();
+    const int err = e.error_code();
+    const std::string cause =
+        err == ENOSPC || err == EDQUOT  ? fmt::format("free space on the disk of '{}'", dir)
+        : err == EROFS                  ? fmt::format("make the file system of '{}' writable", dir)
+        : err == EACCES || err == EPERM ? fmt::format("make '{}' writable", dir)
+                                        : std::string("fix the cause above");
+    std::string next;
+    if (last_checkpoint_step_) {
+      next = fmt::format("Nothing written before is lost: the last good checkpoint is '{}' "
+                         "(step {}, N_r = {:.4f}) and timeseries.csv holds whole rows up to the "
+                         "failure. To go on, {}, then continue with: granudrum run --resume {}",
+                         (options_.outdir / "checkpoint.bin").string(), *last_checkpoint_step_,
+                         last_checkpoint_rotations_, cause, dir);
+    } else {
+      next = fmt::format("No checkpoint was written yet, so there is nothing to resume: {}, then "
+                         "start the run again (--force replaces the folder)",
+                         cause);
+    }
+    return OutputError(
+        fmt::format("{}\nthe run stopped at step {} because an output could not be written. {}",
+                    e.what(), sim_.step_count(), next),
+        e.path(), err);
+  }
+
 private:
   static SimulationParameters contained(SimulationParameters p, const DrumGeometry& drum) {
     p.container = SimulationParameters::Container{0.5 * drum.diameter_m, 0.0, drum.length_m};
@@ -393,11 +432,22 @@ private:
   void record_failure(const SimulationError& e) {
     const std::optional<Diagnostic>& d = sim_.diagnostic();
     std::string text = d ? d->to_json_text() : fmt::format("{{\"detail\": \"{}\"}}\n", e.what());
-    write_file_atomic(options_.outdir / "diagnostic.json", text);
-    BinaryWriter w;
-    sim_.save_state(w);
-    write_file_atomic(options_.outdir / "failed_state.bin", w.bytes());
-    write_summary();
+    // The simulation error is the one to report: a write that fails here (a full disk) is only
+    // noted, so that it does not hide why the run stopped.
+    const auto noted = [&](auto&& write) {
+      try {
+        write();
+      } catch (const OutputError& oe) {
+        log(fmt::format("note: {}", oe.what()));
+      }
+    };
+    noted([&] { write_file_atomic(options_.outdir / "diagnostic.json", text); });
+    noted([&] {
+      BinaryWriter w;
+      sim_.save_state(w);
+      write_file_atomic(options_.outdir / "failed_state.bin", w.bytes());
+    });
+    noted([&] { write_summary(); });
     log(fmt::format("the run stopped: diagnostic in {}; the last good checkpoint is {}",
                     (options_.outdir / "diagnostic.json").string(), (options_.outdir / "checkpoint.bin").string()));
   }
@@ -550,6 +600,8 @@ private:
     file += head.bytes();
     file += payload;
     write_file_atomic(options_.outdir / "checkpoint.bin", file);
+    last_checkpoint_step_ = sim_.step_count();
+    last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, sim_.time());
     checkpoint_seconds_ += seconds_since(scope_start);
   }
 
@@ -643,6 +695,8 @@ private:
   std::uint64_t start_step_ = 0;
   double start_time_ = 0.0;
   double checkpoint_seconds_ = 0.0;
+  std::optional<std::uint64_t> last_checkpoint_step_; ///< of the checkpoint.bin on disk, if any
+  double last_checkpoint_rotations_ = 0.0;
   RunState state_;
   std::optional<GranuleTracker> tracker_;
   std::optional<CsvWriter> series_;
@@ -679,8 +733,12 @@ std::string read_checkpoint_payload(const std::filesystem::path& path) {
 
 RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& options) {
   DrumRun run(config, bed, options);
-  run.start_fresh();
-  return run.run();
+  try {
+    run.start_fresh();
+    return run.run();
+  } catch (const OutputError& e) {
+    throw run.stopped_by_output(e);
+  }
 }
 
 RunResult resume_drum(const RunOptions& options) {
@@ -692,8 +750,12 @@ RunResult resume_drum(const RunOptions& options) {
   const Config config = load_config(dir / "config.toml", {});
   const Bed bed = read_bed(dir / "bed.txt");
   DrumRun run(config, bed, options);
-  run.start_resumed();
-  return run.run();
+  try {
+    run.start_resumed();
+    return run.run();
+  } catch (const OutputError& e) {
+    throw run.stopped_by_output(e);
+  }
 }
 
 KineticFit fit_outdir(const std::filesystem::path& outdir) {
