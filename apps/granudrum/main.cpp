@@ -151,7 +151,7 @@ int main(int argc, char** argv) {
   std::string sweep_file, sweep_out, sweep_part = "1/1", collect_dir;
   std::size_t sweep_jobs = 1;
   int sweep_threads = -1;
-  bool sweep_retry = false, sweep_no_plots = false;
+  bool sweep_retry = false, sweep_no_plots = false, sweep_list = false;
   auto* sweep_cmd = app.add_subcommand(
       "sweep", "run a parameter study: a grid of configurations, several beds per point, N runs at once, "
                "resumable (docs/sweeps.md)");
@@ -167,6 +167,7 @@ int main(int argc, char** argv) {
   sweep_cmd->add_flag("--force", force, "use a folder that holds other files or another sweep");
   sweep_cmd->add_flag("--retry-failed", sweep_retry, "run the runs that failed before again");
   sweep_cmd->add_flag("--no-plots", sweep_no_plots, "write the tables but no plots");
+  sweep_cmd->add_flag("--list", sweep_list, "check the sweep file and print its runs (of --part K/N); run nothing");
   sweep_cmd->add_option("--collect", collect_dir,
                         "rebuild results.csv, points.csv and the plots of a sweep folder from its runs (no SWEEP, -o)")
       ->check(CLI::ExistingDirectory);
@@ -227,6 +228,20 @@ int main(int argc, char** argv) {
         return 0;
       }
       if (sweep_file.empty()) throw Error("give a sweep file (granudrum sweep SWEEP.toml -o DIR), or --collect DIR");
+      if (sweep_list) {
+        const sweep::ExpandedSweep e = sweep::expand(sweep::load_sweep(sweep_file, overrides));
+        const auto [part_k, part_n] = sweep::parse_part(sweep_part);
+        const auto mine = sweep::part_runs(e, part_k, part_n);
+        std::printf("%zu points x %zu beds = %zu runs; part %zu/%zu has %zu\n", e.points.size(), e.spec.beds,
+                    e.runs.size(), part_k, part_n, mine.size());
+        for (std::size_t i : mine) {
+          const auto& r = e.runs[i];
+          std::string values;
+          for (const auto& o : r.overrides) values += " " + o;
+          std::printf("%4zu  %s  %s %s\n", r.index, r.id.c_str(), r.bed_id.c_str(), values.c_str());
+        }
+        return 0;
+      }
       if (sweep_out.empty()) throw Error("give the sweep folder with -o DIR");
       sweep::SweepOptions o;
       o.sweep_file = sweep_file;

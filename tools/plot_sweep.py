@@ -1,0 +1,232 @@
+#!/usr/bin/env python3
+# Plots a granudrum sweep folder: growth curves per point, k+ and k- against the swept
+# parameter, and the phase diagram of granule survival in the (<d>, alpha) plane.
+"""Plot a granudrum parameter study (granudrum sweep).
+
+  plot_sweep.py DIR [-o OUTDIR]
+
+Reads DIR/sweep.json (the expanded sweep), DIR/results.csv, DIR/points.csv and each finished
+run's DIR/runs/<id>/timeseries.csv, and writes into DIR/plots (or OUTDIR):
+
+  curves.png         N_g, N_g+ and N_g- against N_r, one colour per point, one line per bed
+  rates.png          k+ and k- (per rotation) against the first swept key, one line per value
+                     of the second key; error bars: the spread across beds (sample standard
+                     deviation), or the fits' standard errors where a point has one bed
+  phase_diagram.png  when <d> and alpha both vary: each point in the (<d>, alpha) plane marked
+                     grows (k+ > k-) or disappears, and the frontier between the two drawn at the
+                     geometric middle of neighbouring <d> of different class
+docs/sweeps.md describes the files and the plots. Needs matplotlib and numpy (Debian:
+python3-matplotlib, python3-numpy).
+"""
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+
+_DEBIAN_PYTHON = "/usr/bin/python3"
+_REEXEC_FLAG = "GRANUDRUM_PLOT_REEXEC"
+
+try:
+    import numpy as np
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+except ImportError as missing:
+    # A python3 first on PATH (pyenv, a venv) may lack Debian's packages: retry with Debian's.
+    if (
+        os.environ.get(_REEXEC_FLAG) is None
+        and os.path.realpath(sys.executable) != os.path.realpath(_DEBIAN_PYTHON)
+        and os.access(_DEBIAN_PYTHON, os.X_OK)
+    ):
+        os.environ[_REEXEC_FLAG] = "1"
+        os.execv(_DEBIAN_PYTHON, [_DEBIAN_PYTHON] + sys.argv)
+    sys.exit(
+        f"plot_sweep.py: error: {missing}; install matplotlib and numpy "
+        "(Debian: apt-get install python3-matplotlib python3-numpy)"
+    )
+
+C_GROWS = "#2ca02c"
+C_DIES = "#d62728"
+C_PLUS = "#2ca02c"
+C_MINUS = "#9467bd"
+MICRO = 1e6  # m -> um
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def number(text):
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def label_of(key):
+    return key.split(".")[-1]
+
+
+def axis_values(manifest, key):
+    for axis in manifest["axes"]:
+        if axis["keys"][0] == key:
+            return axis["labels"]
+    return []
+
+
+def plot_curves(sweep_dir, manifest, results, out):
+    """N_g, N_g+, N_g- against N_r for every finished run, one colour per point."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5), constrained_layout=True)
+    names = [p["name"] for p in manifest["points"]]
+    cmap = plt.get_cmap("viridis", max(2, len(names)))
+    seen = set()
+    drawn = 0
+    for row in results:
+        if row["status"] != "done":
+            continue
+        path = os.path.join(sweep_dir, "runs", row["run"], "timeseries.csv")
+        if not os.path.exists(path):
+            continue
+        series = read_csv(path)
+        if not series:
+            continue
+        n_r = np.array([number(s["N_r"]) for s in series])
+        colour = cmap(names.index(row["point"]) if row["point"] in names else 0)
+        label = row["point"] if row["point"] not in seen else None
+        seen.add(row["point"])
+        for ax, column in zip(axes, ("N_g", "N_g_plus", "N_g_minus")):
+            ax.plot(n_r, [number(s[column]) for s in series], color=colour, lw=1.0, label=label)
+        drawn += 1
+    for ax, title in zip(axes, ("granule size $N_g$", "accretion $N_g^+$", "erosion $N_g^-$")):
+        ax.set_xlabel("rotations $N_r$")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("particles")
+    if drawn:
+        axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"{manifest.get('source', '')}: {drawn} runs (one line per bed)")
+    fig.savefig(os.path.join(out, "curves.png"), dpi=120)
+    plt.close(fig)
+
+
+def plot_rates(manifest, points, out):
+    """k+ and k- against the first swept key, one line per value of the second."""
+    axes_keys = [a["keys"][0] for a in manifest["axes"] if len(a["labels"]) > 1]
+    if not axes_keys:
+        axes_keys = [a["keys"][0] for a in manifest["axes"]]
+    if not axes_keys:
+        return False
+    x_key = axes_keys[0]
+    group_key = axes_keys[1] if len(axes_keys) > 1 else None
+    groups = {}
+    for p in points:
+        if p["beds_done"] in ("", "0"):
+            continue
+        g = p[group_key] if group_key else ""
+        groups.setdefault(g, []).append(p)
+    if not groups:
+        return False
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
+    x_all = []
+    for gi, (g, rows) in enumerate(groups.items()):
+        x = np.array([number(r[x_key]) for r in rows])
+        if np.all(np.isnan(x)):  # a string-valued key: its position in the grid
+            x = np.arange(len(rows), dtype=float)
+        x_all.extend(x)
+        for ax, name, colour in ((axes[0], "k_plus", C_PLUS), (axes[1], "k_minus", C_MINUS)):
+            y = np.array([number(r[f"{name}_mean"]) for r in rows])
+            spread = np.array([number(r[f"{name}_std"]) for r in rows])
+            err = np.array([number(r[f"{name}_err_mean"]) for r in rows])
+            yerr = np.where(np.isnan(spread), err, spread)
+            label = f"{label_of(group_key)} = {g}" if group_key else None
+            ax.errorbar(x, y, yerr=yerr, marker="o", capsize=3, lw=1.2, label=label,
+                        color=None if group_key else colour)
+    for ax, title in zip(axes, ("accretion rate $k^+$", "erosion rate $k^-$")):
+        ax.set_xlabel(x_key)
+        ax.set_ylabel("particles per rotation")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+        finite = [v for v in x_all if v > 0 and math.isfinite(v)]
+        if finite and max(finite) / min(finite) > 20:
+            ax.set_xscale("log")
+        if group_key:
+            ax.legend(fontsize=8)
+    fig.suptitle("mean over beds; error bars: spread across beds (or the fit's error for one bed)")
+    fig.savefig(os.path.join(out, "rates.png"), dpi=120)
+    plt.close(fig)
+    return True
+
+
+def plot_phase_diagram(points, out):
+    """Grows / disappears in the (<d>, alpha) plane with the frontier."""
+    rows = [p for p in points if p["grows"] in ("0", "1")]
+    d = np.array([number(p["mean_diameter_m"]) for p in rows])
+    a = np.array([number(p["alpha"]) for p in rows])
+    if len(rows) < 2 or len(set(d)) < 2 or len(set(a)) < 2:
+        return False
+    grows = np.array([p["grows"] == "1" for p in rows])
+    fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
+    ax.scatter(d[grows] * MICRO, a[grows], s=80, marker="o", color=C_GROWS, label="granule grows ($k^+ > k^-$)")
+    ax.scatter(d[~grows] * MICRO, a[~grows], s=80, marker="x", color=C_DIES, label="granule disappears")
+    # The frontier: for each alpha, between neighbouring <d> of different class.
+    frontier = []
+    for alpha in sorted(set(a)):
+        sel = np.where(a == alpha)[0]
+        order = sel[np.argsort(d[sel])]
+        for i, j in zip(order[:-1], order[1:]):
+            if grows[i] != grows[j]:
+                frontier.append((math.sqrt(d[i] * d[j]) * MICRO, alpha))
+    if frontier:
+        fx, fy = zip(*sorted(frontier, key=lambda t: t[1]))
+        ax.plot(fx, fy, "k--", lw=1.5, label="frontier")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"mean diameter $\langle d \rangle$ (µm)")
+    ax.set_ylabel(r"size ratio $\alpha$")
+    ax.set_title("granule survival")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, loc="best")
+    fig.savefig(os.path.join(out, "phase_diagram.png"), dpi=120)
+    plt.close(fig)
+    return True
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("dir", help="sweep folder (granudrum sweep -o DIR)")
+    parser.add_argument("-o", "--output", help="folder for the plots (default DIR/plots)")
+    args = parser.parse_args()
+    manifest_path = os.path.join(args.dir, "sweep.json")
+    if not os.path.exists(manifest_path):
+        sys.exit(f"plot_sweep.py: error: {args.dir} is not a sweep folder (no sweep.json)")
+    for table in ("results.csv", "points.csv"):
+        if not os.path.exists(os.path.join(args.dir, table)):
+            sys.exit(f"plot_sweep.py: error: no {table} in {args.dir}; run granudrum sweep --collect {args.dir}")
+    with open(manifest_path) as f:
+        manifest = json.load(f)
+    results = read_csv(os.path.join(args.dir, "results.csv"))
+    points = read_csv(os.path.join(args.dir, "points.csv"))
+    out = args.output or os.path.join(args.dir, "plots")
+    os.makedirs(out, exist_ok=True)
+    failed = 0
+    for name, job in (
+        ("curves.png", lambda: plot_curves(args.dir, manifest, results, out)),
+        ("rates.png", lambda: plot_rates(manifest, points, out)),
+        ("phase_diagram.png", lambda: plot_phase_diagram(points, out)),
+    ):
+        try:
+            made = job()
+            if made is not False:
+                print(f"wrote {os.path.join(out, name)}")
+        except Exception as e:  # one failed plot does not stop the others
+            failed += 1
+            print(f"plot_sweep.py: {name} failed: {e}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
