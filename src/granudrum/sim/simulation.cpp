@@ -143,19 +143,17 @@ void Simulation::run(std::uint64_t steps) {
     step();
 }
 
+Simulation::Kick Simulation::kicker() {
+  return {particles_.velocity(), particles_.angular_velocity(), particles_.force(),
+          particles_.torque(),   particles_.inv_mass(),         particles_.inv_inertia()};
+}
+
 void Simulation::kick(double half_dt) {
-  auto v = particles_.velocity();
-  auto w = particles_.angular_velocity();
-  const auto f = particles_.force();
-  const auto t = particles_.torque();
-  const auto im = particles_.inv_mass();
-  const auto ii = particles_.inv_inertia();
+  const Kick kick_one = kicker();
   const auto n = static_cast<std::ptrdiff_t>(particles_.size());
 #pragma omp parallel for num_threads(thread_count()) schedule(static)
-  for (std::ptrdiff_t i = 0; i < n; ++i) {
-    v[i] += f[i] * (half_dt * im[i]);
-    w[i] += t[i] * (half_dt * ii[i]);
-  }
+  for (std::ptrdiff_t i = 0; i < n; ++i)
+    kick_one(static_cast<std::size_t>(i), half_dt);
 }
 
 void Simulation::step() {
@@ -169,21 +167,16 @@ void Simulation::step() {
     // First half-kick and drift in one pass, with the displacement test of the neighbour list.
     auto scope = timers_.scope(Phase::Integrate);
     auto x = particles_.position();
-    auto v = particles_.velocity();
-    auto w = particles_.angular_velocity();
-    const auto f = particles_.force();
-    const auto t = particles_.torque();
-    const auto im = particles_.inv_mass();
-    const auto ii = particles_.inv_inertia();
-    const double half_dt = 0.5 * dt;
+    const auto v = particles_.velocity();
+    const Kick kick_one = kicker();
     const auto n = static_cast<std::ptrdiff_t>(particles_.size());
 #pragma omp parallel for num_threads(thread_count()) schedule(static) reduction(max : max_d2)
     for (std::ptrdiff_t i = 0; i < n; ++i) {
-      v[i] += f[i] * (half_dt * im[i]);
-      w[i] += t[i] * (half_dt * ii[i]);
-      x[i] += v[i] * dt;
+      const auto k = static_cast<std::size_t>(i);
+      kick_one(k, 0.5 * dt);
+      x[k] += v[k] * dt;
       if (have_reference)
-        max_d2 = std::max(max_d2, norm2(x[i] - reference[static_cast<std::size_t>(i)]));
+        max_d2 = std::max(max_d2, norm2(x[k] - reference[k]));
     }
     for (Wall& wall : walls_)
       wall.motion.advance(dt);
@@ -698,22 +691,15 @@ void Simulation::kick_and_dissipate(double half_dt) {
   const DissipativeState state{particles_.velocity(), particles_.angular_velocity(),
                                particles_.inv_mass(), particles_.inv_inertia()};
   const int nt = static_cast<int>(work_.size());
-  auto v = particles_.velocity();
-  auto w = particles_.angular_velocity();
-  const auto f = particles_.force();
-  const auto t = particles_.torque();
-  const auto im = particles_.inv_mass();
-  const auto ii = particles_.inv_inertia();
+  const Kick kick_one = kicker();
   // Each thread kicks its own rows and sweeps the pairs inside them (disjoint particles, or a
   // wall), with no barrier between; then the pairs that straddle two ranges are swept in thread
   // order: a Gauss-Seidel sweep in a fixed order, the same for a given thread count.
 #pragma omp parallel for num_threads(nt) schedule(static, 1)
   for (int k = 0; k < nt; ++k) {
     const ThreadWork& work = work_[static_cast<std::size_t>(k)];
-    for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
-      v[i] += f[i] * (half_dt * im[i]);
-      w[i] += t[i] * (half_dt * ii[i]);
-    }
+    for (std::size_t i = work.row_begin; i < work.row_end; ++i)
+      kick_one(i, half_dt);
     apply_dissipation(work.internal, state, params_.dt);
   }
   for (const ThreadWork& work : work_)

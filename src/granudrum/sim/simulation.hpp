@@ -172,6 +172,17 @@ private:
   void kick_and_dissipate(double half_dt);
   void check_state();
   [[noreturn]] void fail(std::string kind, std::string detail, std::vector<std::size_t> indices);
+  /// The half-kick of one particle: v += f dt/2 / m, omega += tau dt/2 / I.
+  struct Kick {
+    std::span<Vec3> velocity, angular_velocity;
+    std::span<const Vec3> force, torque;
+    std::span<const double> inv_mass, inv_inertia;
+    void operator()(std::size_t i, double half_dt) const {
+      velocity[i] += force[i] * (half_dt * inv_mass[i]);
+      angular_velocity[i] += torque[i] * (half_dt * inv_inertia[i]);
+    }
+  };
+  Kick kicker();
   void kick(double half_dt);
   double wall_displacement_since_build() const;
 
