@@ -4,6 +4,7 @@
 # time from its seeds (fuzz/corpus/<target>) and its kept crashers (fuzz/crashers/<target>).
 # Fails (non-zero) when any target crashes, leaks, times out on one input or runs out of memory;
 # the offending input is left in build-fuzz/findings/<target>/ (docs/testing.md: adding a crasher).
+# The fuzz stage of scripts/test.sh (CI) runs it with FUZZ_SECONDS=20.
 #
 #   bash scripts/fuzz.sh                      # 30 s per target
 #   FUZZ_SECONDS=300 bash scripts/fuzz.sh     # longer runs
@@ -21,6 +22,20 @@ read -r -a targets <<<"${FUZZ_TARGETS:-config bed stl state}"
 read -r -a extra <<<"${FUZZ_ARGS:-}"
 timeout_per_input=${FUZZ_TIMEOUT:-10} # seconds; one slower input counts as a hang
 rss_limit_mb=${FUZZ_RSS_LIMIT_MB:-2048} # also the largest single allocation (-malloc_limit_mb)
+
+# Leak detection needs ptrace (scripts/sanitize.sh explains); where it cannot run, say so and fuzz
+# without it rather than fail on LeakSanitizer's own fatal error.
+leaks=1
+if [[ ${ASAN_OPTIONS:-} == *detect_leaks=0* ]]; then
+  leaks=0
+elif ! bash scripts/sanitize.sh --lsan-check clang++; then
+  if [[ ${GRANUDRUM_REQUIRE_LSAN:-0} == 1 ]]; then
+    echo "fuzz: FAILED: GRANUDRUM_REQUIRE_LSAN=1 and LeakSanitizer cannot run here"
+    exit 1
+  fi
+  echo "fuzz: WARNING: leak detection is OFF for this run; crashes and ASan/UBSan reports still fail"
+  leaks=0
+fi
 
 # A build folder made by another compiler cannot be switched to clang in place.
 if [[ -f build-fuzz/CMakeCache.txt ]] &&
@@ -51,10 +66,11 @@ for t in "${targets[@]}"; do
   echo "fuzz: $t for ${seconds} s"
   # -max_total_time bounds the run; -timeout and -rss_limit_mb turn a hang or a memory blow-up
   # on one input into a failure; the first folder receives the new interesting inputs.
-  if ASAN_OPTIONS="halt_on_error=1:detect_leaks=1:print_stacktrace=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}" \
+  if ASAN_OPTIONS="halt_on_error=1:detect_leaks=$leaks:print_stacktrace=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}" \
      UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}" \
      "build-fuzz/fuzz/fuzz_$t" -max_total_time="$seconds" -max_len="$max_len" \
-       -timeout="$timeout_per_input" -rss_limit_mb="$rss_limit_mb" -print_final_stats=1 \
+       -timeout="$timeout_per_input" -rss_limit_mb="$rss_limit_mb" -detect_leaks="$leaks" \
+       -print_final_stats=1 \
        -artifact_prefix="$findings/" "${dict[@]}" "${extra[@]}" "${inputs[@]}" \
        >"build-fuzz/fuzz-$t.log" 2>&1; then
     grep -E '^stat::number_of_executed_units|^Done [0-9]+ runs' "build-fuzz/fuzz-$t.log" || true

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Installs every build, test and plotting dependency of granudrum from Debian 12 packages
-# (clang and libclang-rt-14-dev: libFuzzer for scripts/fuzz.sh).
+# Installs every build, test and plotting dependency of granudrum from Debian 12 packages, for
+# every stage of scripts/test.sh: GCC's ASan/UBSan/LSan runtimes (libasan8, libubsan1) come with
+# build-essential's g++; clang and libclang-rt-14-dev (libFuzzer and clang's sanitizer runtimes)
+# are for the fuzz stage (scripts/fuzz.sh).
 # Idempotent: packages already present are left as they are; apt is only asked when needed.
 set -euo pipefail
 packages=(build-essential cmake ninja-build pkg-config git
