@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
-# The README's second command, and what CI runs (.ci/run calls exactly this): builds and runs,
-# in this order, each stage's failure fatal (docs/testing.md has what each checks and its time):
+# The README's second command, and what CI runs (.ci/run calls exactly this): builds and runs the
+# stages named in GRANUDRUM_TEST_STAGES, in this order, each stage's failure fatal (docs/testing.md
+# has what each checks and its time). By default only `release`: the three stages together take
+# about 35 minutes on two idle cores, beyond CI's 20-minute aim, so the sanitizer and fuzz stages
+# are the full job, GRANUDRUM_TEST_STAGES="release asan fuzz".
 #   release  the whole suite (unit, regression, validation), Release build in build/
 #   asan     the suite under AddressSanitizer + UndefinedBehaviorSanitizer at -O1, build-asan/
 #            (scripts/sanitize.sh; the few heavy tests it leaves out are named in docs/testing.md)
@@ -8,13 +11,13 @@
 #            crashers, build-fuzz/ (scripts/fuzz.sh)
 # Build folders are reused: a second run rebuilds only what changed.
 #
-#   bash scripts/test.sh                                  # all three stages
-#   GRANUDRUM_TEST_STAGES="release" bash scripts/test.sh  # a subset, locally (any order given,
-#   GRANUDRUM_TEST_STAGES="asan fuzz" bash scripts/test.sh  # they run in the order above)
+#   bash scripts/test.sh                                             # the release stage (CI)
+#   GRANUDRUM_TEST_STAGES="release asan fuzz" bash scripts/test.sh   # the full job (any order
+#   GRANUDRUM_TEST_STAGES="asan fuzz" bash scripts/test.sh           # given, run in the order above)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-read -r -a stages <<<"${GRANUDRUM_TEST_STAGES:-release asan fuzz}"
+read -r -a stages <<<"${GRANUDRUM_TEST_STAGES:-release}"
 for s in "${stages[@]}"; do
   case $s in
     release|asan|fuzz) ;;

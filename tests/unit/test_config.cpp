@@ -468,3 +468,36 @@ TEST(ConfigFile, LoadWithOverridesAndRelativeStl) {
 
 } // namespace
 } // namespace granudrum
+
+namespace granudrum {
+namespace {
+
+TEST(ConfigText, NonAsciiIsRefusedOutsideCommentsOnly) {
+  // UTF-8 anywhere in a comment is fine, including a '#' inside a string that is not a comment.
+  EXPECT_NO_THROW(check_toml_text(
+      "# d = 10 \xc2\xb5m\n[particles]\nd_min_m = 10e-6 # 10 \xc2\xb5m\n", "a.toml"));
+  EXPECT_NO_THROW(check_toml_text("s = \"a # b\"\nt = '''x\ny'''\n", "a.toml"));
+  // A micro sign after a number (fuzz/crashers/config/toml-unreachable-micro-sign.toml).
+  try {
+    check_toml_text("[particles]\nd_min_m = 10\xc2\xb5m\n", "a.toml");
+    ADD_FAILURE() << "accepted";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("a.toml:2:13"), std::string::npos) << m;
+    EXPECT_NE(m.find("U+00B5"), std::string::npos) << m;
+  }
+  // Inside strings of every kind, and after a line-ending backslash in a multi-line string.
+  EXPECT_THROW(check_toml_text("s = \"\xc2\xa7\"\n", "a.toml"), Error);
+  EXPECT_THROW(check_toml_text("s = 'x\xc2\xa7'\n", "a.toml"), Error);
+  EXPECT_THROW(check_toml_text("s = \"\"\"\\\n\xc2\xa7\"\"\"\n", "a.toml"), Error);
+  EXPECT_THROW(check_toml_text("s = '''\n\xe2\x80\x83'''\n", "a.toml"), Error);
+  // A '#' inside a string does not open a comment, so what follows on the line is still checked.
+  EXPECT_THROW(check_toml_text("s = \"#\" \xc2\xa0\n", "a.toml"), Error);
+  // The whole reader refuses it too, as does a --set value.
+  EXPECT_THROW(parse_config("[particles]\nd_min_m = 10\xc2\xb5m\n", "a.toml"), Error);
+  EXPECT_THROW(
+      parse_config("", "a.toml", std::vector<std::string>{"particles.d_min_m=10\xc2\xb5m"}), Error);
+}
+
+} // namespace
+} // namespace granudrum

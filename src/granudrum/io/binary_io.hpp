@@ -18,13 +18,13 @@ namespace granudrum {
 class BinaryWriter {
 public:
   template <class T>
-    requires std::is_trivially_copyable_v<T>
+  requires std::is_trivially_copyable_v<T>
   void put(const T& value) {
     const auto* p = reinterpret_cast<const char*>(&value);
     bytes_.append(p, sizeof(T));
   }
   template <class T>
-    requires std::is_trivially_copyable_v<T>
+  requires std::is_trivially_copyable_v<T>
   void put_span(std::span<const T> values) {
     put<std::uint64_t>(values.size());
     bytes_.append(reinterpret_cast<const char*>(values.data()), values.size_bytes());
@@ -49,8 +49,7 @@ public:
   BinaryReader(std::string_view bytes, std::string_view what) : bytes_(bytes), what_(what) {}
 
   template <class T>
-    requires std::is_trivially_copyable_v<T>
-  T get() {
+  requires std::is_trivially_copyable_v<T> T get() {
     need(sizeof(T));
     T value;
     std::memcpy(&value, bytes_.data() + pos_, sizeof(T));
@@ -58,30 +57,34 @@ public:
     return value;
   }
   template <class T>
-    requires std::is_trivially_copyable_v<T>
-  std::vector<T> get_vector() {
+  requires std::is_trivially_copyable_v<T> std::vector<T> get_vector() {
     const auto n = get<std::uint64_t>();
-    if (n > (bytes_.size() - pos_) / sizeof(T)) fail("a length runs past the end of the data");
+    if (n > (bytes_.size() - pos_) / sizeof(T))
+      fail("a length runs past the end of the data");
     std::vector<T> v(static_cast<std::size_t>(n));
-    std::memcpy(v.data(), bytes_.data() + pos_, static_cast<std::size_t>(n) * sizeof(T));
+    if (n > 0) // memcpy from or to a null pointer is undefined even for zero bytes
+      std::memcpy(v.data(), bytes_.data() + pos_, static_cast<std::size_t>(n) * sizeof(T));
     pos_ += static_cast<std::size_t>(n) * sizeof(T);
     return v;
   }
   std::string get_string() {
     const auto n = get<std::uint64_t>();
-    if (n > bytes_.size() - pos_) fail("a string runs past the end of the data");
+    if (n > bytes_.size() - pos_)
+      fail("a string runs past the end of the data");
     std::string s(bytes_.substr(pos_, static_cast<std::size_t>(n)));
     pos_ += static_cast<std::size_t>(n);
     return s;
   }
   bool at_end() const { return pos_ == bytes_.size(); }
   [[noreturn]] void fail(std::string_view why) const {
-    throw Error(std::string(what_) + ": " + std::string(why) + " (offset " + std::to_string(pos_) + ")");
+    throw Error(std::string(what_) + ": " + std::string(why) + " (offset " + std::to_string(pos_) +
+                ")");
   }
 
 private:
   void need(std::size_t n) const {
-    if (bytes_.size() - pos_ < n) fail("unexpected end of data");
+    if (bytes_.size() - pos_ < n)
+      fail("unexpected end of data");
   }
   std::string_view bytes_;
   std::string_view what_;

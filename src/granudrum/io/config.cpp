@@ -505,6 +505,7 @@ std::string_view trim(std::string_view s) {
 // The value as TOML (number, boolean, quoted string, array...), or else the text as a string,
 // so that --set liquid.distribution=local works without quotes.
 toml::table parse_override_value(std::string_view value) {
+  check_toml_text(value, "--set value");
   try {
     auto parsed = toml::parse(fmt::format("v = {}", value));
     if (parsed.size() == 1 && parsed.contains("v")) {
@@ -979,8 +980,91 @@ std::span<const std::string_view> config_keys() {
   return known_keys();
 }
 
+void check_toml_text(std::string_view text, std::string_view source_name) {
+  enum class State { Normal, Comment, Basic, Literal, MultiBasic, MultiLiteral };
+  State state = State::Normal;
+  std::size_t line = 1, line_start = 0;
+  const auto starts = [&](std::size_t k, std::string_view what) {
+    return text.substr(k, what.size()) == what;
+  };
+  for (std::size_t k = 0; k < text.size(); ++k) {
+    const char c = text[k];
+    if (c == '\n') {
+      ++line;
+      line_start = k + 1;
+      if (state == State::Comment || state == State::Basic || state == State::Literal)
+        state = State::Normal; // a single-line string left open is toml++'s error to report
+      continue;
+    }
+    if (static_cast<unsigned char>(c) >= 0x80 && state != State::Comment) {
+      // Decode the code point for the message (at most four bytes; a broken sequence shows its
+      // first byte).
+      const auto b0 = static_cast<unsigned char>(c);
+      std::uint32_t cp = b0;
+      const std::size_t extra = b0 >= 0xF0 ? 3 : b0 >= 0xE0 ? 2 : b0 >= 0xC0 ? 1 : 0;
+      if (extra > 0 && k + extra < text.size() + 0) {
+        cp = b0 & (0x3Fu >> extra);
+        for (std::size_t e = 1; e <= extra && k + e < text.size(); ++e)
+          cp = (cp << 6) | (static_cast<unsigned char>(text[k + e]) & 0x3Fu);
+      }
+      throw Error(fmt::format(
+          "{}:{}:{}: non-ASCII character U+{:04X} outside a comment: keys and values of "
+          "a granudrum file are ASCII (write um for a micrometre, or move the text into a "
+          "# comment)",
+          source_name, line, k - line_start + 1, cp));
+    }
+    switch (state) {
+    case State::Normal:
+      if (c == '#') {
+        state = State::Comment;
+      } else if (starts(k, "\"\"\"")) {
+        state = State::MultiBasic;
+        k += 2;
+      } else if (starts(k, "'''")) {
+        state = State::MultiLiteral;
+        k += 2;
+      } else if (c == '"') {
+        state = State::Basic;
+      } else if (c == '\'') {
+        state = State::Literal;
+      }
+      break;
+    case State::Basic:
+      if (c == '\\') {
+        if (k + 1 < text.size() && text[k + 1] != '\n')
+          ++k; // an escaped character
+      } else if (c == '"') {
+        state = State::Normal;
+      }
+      break;
+    case State::MultiBasic:
+      if (c == '\\') {
+        if (k + 1 < text.size() && text[k + 1] != '\n')
+          ++k;
+      } else if (starts(k, "\"\"\"")) {
+        state = State::Normal;
+        k += 2;
+      }
+      break;
+    case State::Literal:
+      if (c == '\'')
+        state = State::Normal;
+      break;
+    case State::MultiLiteral:
+      if (starts(k, "'''")) {
+        state = State::Normal;
+        k += 2;
+      }
+      break;
+    case State::Comment:
+      break;
+    }
+  }
+}
+
 Config parse_config(std::string_view toml_text, std::string_view source_name,
                     std::span<const std::string> overrides) {
+  check_toml_text(toml_text, source_name);
   toml::table root;
   try {
     root = toml::parse(toml_text, source_name);

@@ -170,6 +170,12 @@ struct Config {
   bool operator==(const Config&) const = default;
 };
 
+/// Refuses TOML text with a non-ASCII character outside a comment, naming its line, column and
+/// code point: granudrum's keys and values are ASCII, and toml++ 3.3 reaches undefined behaviour
+/// on some non-ASCII characters where it looks for whitespace (fuzz/crashers/config/). Comments
+/// may hold any UTF-8. Called by every TOML reader before toml++ sees the text.
+void check_toml_text(std::string_view toml_text, std::string_view source_name);
+
 /// Parses and checks a TOML document; `source_name` prefixes every message. Each override is
 /// "section.key=value" (value read as a TOML value; a bare word is a string) and is applied to
 /// the document before it is checked. Throws granudrum::Error listing every problem found.

@@ -714,8 +714,6 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
   const auto w = particles_.angular_velocity();
   const auto r = particles_.radius();
   const auto wet = particles_.wet();
-  const auto im = particles_.inv_mass();
-  const auto ii = particles_.inv_inertia();
   const auto offsets = list_.offsets();
   const auto nbr = list_.neighbors();
   const ContactLaw& law = params_.particle;

@@ -331,6 +331,7 @@ void set_in_document(toml::table& root, std::string_view key, const toml::node& 
 
 toml::table parse_value_text(std::string_view text) {
   try {
+    check_toml_text(text, "--set value");
     auto parsed = toml::parse(fmt::format("v = {}", text));
     if (parsed.size() == 1 && parsed.contains("v"))
       return parsed;
@@ -391,6 +392,7 @@ SweepSpec parse_sweep(std::string_view toml_text, std::string_view source,
                       std::span<const std::string> base_overrides) {
   toml::table root;
   try {
+    check_toml_text(toml_text, source);
     root = toml::parse(toml_text, source);
   } catch (const toml::parse_error& e) {
     throw Error(fmt::format("{}:{}:{}: TOML syntax error: {}", source, e.source().begin.line,
@@ -466,6 +468,7 @@ SweepSpec parse_sweep(std::string_view toml_text, std::string_view source,
     try {
       (void)load_config(path, {}); // the file's own messages, with its own lines
       const std::string text = read_text_file(path, "the base configuration");
+      check_toml_text(text, path.string());
       document = toml::parse(text, path.string());
       if (auto* drum = document.get_as<toml::table>("drum")) {
         if (const auto* stl = drum->get_as<std::string>("stl_file");
@@ -587,7 +590,10 @@ SweepSpec parse_sweep(std::string_view toml_text, std::string_view source,
     } else {
       find_groups(*linked->as_table(), "");
     }
-    for (const auto& [axis_key, table] : groups) {
+    for (const auto& group : groups) {
+      const auto& axis_key = group.first; // a named copy: lambdas may not capture a structured
+                                          // binding (C++20, clang 14)
+      const auto& table = group.second;
       auto axis = std::find_if(spec.axes.begin(), spec.axes.end(),
                                [&](const GridAxis& a) { return a.keys[0] == axis_key; });
       std::vector<Entry> entries;
