@@ -2,15 +2,15 @@
 #include "granudrum/sim/drum_run.hpp"
 
 #include "granudrum/analysis/bed_measures.hpp"
+#include "granudrum/analysis/granule_tracker.hpp"
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/error.hpp"
+#include "granudrum/io/binary_io.hpp"
 #include "granudrum/io/csv_writer.hpp"
 #include "granudrum/io/json_file.hpp"
 #include "granudrum/io/snapshot_csv.hpp"
 #include "granudrum/io/vtk_writer.hpp"
 #include "granudrum/liquid/wetting.hpp"
-#include "granudrum/analysis/granule_tracker.hpp"
-#include "granudrum/io/binary_io.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
 
 #include <algorithm>
@@ -38,7 +38,8 @@ ContactLaw contact_law(const ContactLawConfig& c) {
 
 double solid_volume(const std::vector<double>& diameters) {
   double v = 0.0;
-  for (double d : diameters) v += pi / 6.0 * d * d * d;
+  for (double d : diameters)
+    v += pi / 6.0 * d * d * d;
   return v;
 }
 } // namespace
@@ -59,16 +60,20 @@ SimulationParameters simulation_parameters(const Config& config, const ParticleS
     p.liquid.capillary = RichefeuCapillary{lc.surface_tension_N_m, theta};
   }
   p.liquid.lubrication = NormalLubrication{lc.viscosity_Pa_s, lc.asperity_m};
-  p.liquid.mode = lc.distribution == LiquidDistribution::local ? LiquidMode::Local : LiquidMode::Global;
+  p.liquid.mode =
+      lc.distribution == LiquidDistribution::local ? LiquidMode::Local : LiquidMode::Global;
   p.liquid.coulomb_includes_capillary = lc.coulomb_includes_capillary;
   if (config.run.dt_s) {
     p.dt = *config.run.dt_s;
   } else {
     StabilityInputs in;
-    in.min_mass = particles.empty() ? config.particles.density_kg_m3 * pi / 6.0 * std::pow(config.particles.d_min_m, 3)
-                                    : *std::min_element(particles.mass().begin(), particles.mass().end());
+    in.min_mass =
+        particles.empty()
+            ? config.particles.density_kg_m3 * pi / 6.0 * std::pow(config.particles.d_min_m, 3)
+            : *std::min_element(particles.mass().begin(), particles.mass().end());
     in.min_radius = 0.5 * config.particles.d_min_m;
-    in.particle = {p.particle.normal.k_n, p.particle.tangential.k_t, p.particle.gamma_n, p.particle.gamma_t};
+    in.particle = {p.particle.normal.k_n, p.particle.tangential.k_t, p.particle.gamma_n,
+                   p.particle.gamma_t};
     in.wall = {p.wall.normal.k_n, p.wall.tangential.k_t, p.wall.gamma_n, p.wall.gamma_t};
     p.dt = auto_time_step(in, config.run.dt_safety);
   }
@@ -86,15 +91,18 @@ DrumGeometry drum_geometry(const Config& config, double solid_volume_m3) {
   } else {
     // The configuration derives L = d_c from its own estimate of d_c; the drum is sized here
     // from the sampled particles, so a derived length follows the new diameter.
-    const bool length_given = config.drum.length_m > 0.0 && config.drum.length_m != config.drum.diameter_m;
-    const std::optional<double> length = length_given ? std::optional<double>(config.drum.length_m) : std::nullopt;
+    const bool length_given =
+        config.drum.length_m > 0.0 && config.drum.length_m != config.drum.diameter_m;
+    const std::optional<double> length =
+        length_given ? std::optional<double>(config.drum.length_m) : std::nullopt;
     d.diameter_m = drum_diameter_for_fill(solid_volume_m3, config.drum.fill_level,
                                           config.fill.packing_fraction_guess, length);
     d.length_m = length ? *length : d.diameter_m;
   }
-  d.omega_rad_s = config.drum.rotation_input == RotationInput::omega
-                      ? config.drum.omega_rad_s
-                      : omega_from_froude(config.drum.froude, d.diameter_m, config.drum.gravity_m_s2);
+  d.omega_rad_s =
+      config.drum.rotation_input == RotationInput::omega
+          ? config.drum.omega_rad_s
+          : omega_from_froude(config.drum.froude, d.diameter_m, config.drum.gravity_m_s2);
   return d;
 }
 
@@ -114,7 +122,8 @@ Bed make_bed(const Config& config, const ProgressCallback& progress) {
   fp.max_time_s = config.fill.max_time_s;
   fp.seed = pc.seed;
   const auto cb = [&](const FillProgress& f) {
-    if (progress) progress({"fill", f.time_s, static_cast<double>(f.inserted), 0.0, f.ke_per_particle_J});
+    if (progress)
+      progress({"fill", f.time_s, static_cast<double>(f.inserted), 0.0, f.ke_per_particle_J});
   };
   FillResult fr = fill_drum(fp, diameters, cb);
   Bed bed;
@@ -136,10 +145,12 @@ void check_particles_inside(const ParticleStore& particles, const DrumGeometry& 
   for (std::size_t i = 0; i < particles.size(); ++i) {
     const double rho = std::hypot(x[i].x, x[i].y);
     if (!is_finite(x[i]) || rho > R + r[i] || x[i].z < -r[i] || x[i].z > drum.length_m + r[i]) {
-      throw SimulationError(fmt::format(
-          "particle {} left the drum: position ({:.6g}, {:.6g}, {:.6g}) m, distance from the axis {:.6g} m "
-          "(drum radius {:.6g} m, length {:.6g} m). Reduce dt (run.dt_s) or check the stiffness and damping.",
-          particles.id()[i], x[i].x, x[i].y, x[i].z, rho, R, drum.length_m));
+      throw SimulationError(fmt::format("particle {} left the drum: position ({:.6g}, {:.6g}, "
+                                        "{:.6g}) m, distance from the axis {:.6g} m "
+                                        "(drum radius {:.6g} m, length {:.6g} m). Reduce dt "
+                                        "(run.dt_s) or check the stiffness and damping.",
+                                        particles.id()[i], x[i].x, x[i].y, x[i].z, rho, R,
+                                        drum.length_m));
     }
   }
 }
@@ -151,10 +162,10 @@ constexpr std::uint32_t checkpoint_version = 1;
 
 const std::vector<std::string>& series_columns() {
   static const std::vector<std::string> columns = {
-      "step",       "t_s",          "N_r",          "kinetic_energy_J",  "mean_speed_m_s", "beta_deg",
-      "contacts",   "wall_contacts", "bridges",     "liquid_total_m3",   "N_g",            "N_g_plus",
-      "N_g_minus",  "granule_volume_m3", "granule_x_m", "granule_y_m", "granule_z_m",     "granule_rg_m",
-      "free_wet",   "clusters"};
+      "step",        "t_s",         "N_r",           "kinetic_energy_J",  "mean_speed_m_s",
+      "beta_deg",    "contacts",    "wall_contacts", "bridges",           "liquid_total_m3",
+      "N_g",         "N_g_plus",    "N_g_minus",     "granule_volume_m3", "granule_x_m",
+      "granule_y_m", "granule_z_m", "granule_rg_m",  "free_wet",          "clusters"};
   return columns;
 }
 
@@ -162,9 +173,10 @@ void prepare_outdir(const std::filesystem::path& dir, bool force) {
   namespace fs = std::filesystem;
   if (fs::exists(dir)) {
     if (!force) {
-      throw Error(fmt::format("output folder '{}' already exists; choose another -o, pass --force to replace it, "
-                              "or --resume to continue the run in it",
-                              dir.string()));
+      throw Error(fmt::format(
+          "output folder '{}' already exists; choose another -o, pass --force to replace it, "
+          "or --resume to continue the run in it",
+          dir.string()));
     }
     fs::remove_all(dir);
   }
@@ -184,9 +196,10 @@ DrumGeometry run_drum_geometry(const Config& config, const Bed& bed) {
   drum.n_facets = bed.drum_n_facets;
   drum.stl_file = config.drum.stl_file;
   drum.stl_scale_to_m = config.drum.stl_scale_to_m;
-  drum.omega_rad_s = config.drum.rotation_input == RotationInput::omega
-                         ? config.drum.omega_rad_s
-                         : omega_from_froude(config.drum.froude, drum.diameter_m, config.drum.gravity_m_s2);
+  drum.omega_rad_s =
+      config.drum.rotation_input == RotationInput::omega
+          ? config.drum.omega_rad_s
+          : omega_from_froude(config.drum.froude, drum.diameter_m, config.drum.gravity_m_s2);
   return drum;
 }
 
@@ -210,9 +223,11 @@ public:
     const auto v = p.velocity();
     for (std::size_t i = 0; i < p.size(); ++i) {
       const Vec3 xy{x[i].x, x[i].y, 0.0};
-      if (std::abs(dot(xy, t_dir)) > band_half_width) continue;
+      if (std::abs(dot(xy, t_dir)) > band_half_width)
+        continue;
       const double s = dot(xy, n_in) + radius_; // 0 at the far wall above, 2R at the bed's wall
-      const auto b = static_cast<std::size_t>(std::clamp(s / bin_, 0.0, static_cast<double>(count_.size() - 1)));
+      const auto b = static_cast<std::size_t>(
+          std::clamp(s / bin_, 0.0, static_cast<double>(count_.size() - 1)));
       sum_v_[b] += dot(v[i], t_dir);
       sum_speed_[b] += norm(v[i]);
       count_[b] += 1.0;
@@ -231,15 +246,17 @@ public:
     sum_v_ = in.get_vector<double>();
     sum_speed_ = in.get_vector<double>();
     count_ = in.get_vector<double>();
-    if (sum_v_.size() != count_.size() || sum_speed_.size() != count_.size()) in.fail("malformed velocity profile");
+    if (sum_v_.size() != count_.size() || sum_speed_.size() != count_.size())
+      in.fail("malformed velocity profile");
   }
   void write(const std::filesystem::path& path) const {
     std::string text = "distance_from_axis_m,v_along_surface_m_s,speed_m_s,samples\n";
     for (std::size_t b = 0; b < count_.size(); ++b) {
-      if (count_[b] == 0.0) continue;
+      if (count_[b] == 0.0)
+        continue;
       // Signed distance from the axis along the normal into the bed (negative: above the axis).
-      text += fmt::format("{},{},{},{}\n", (static_cast<double>(b) + 0.5) * bin_ - radius_, sum_v_[b] / count_[b],
-                          sum_speed_[b] / count_[b], count_[b]);
+      text += fmt::format("{},{},{},{}\n", (static_cast<double>(b) + 0.5) * bin_ - radius_,
+                          sum_v_[b] / count_[b], sum_speed_[b] / count_[b], count_[b]);
     }
     write_file_atomic(path, text);
   }
@@ -267,11 +284,12 @@ class DrumRun {
 public:
   DrumRun(const Config& config, const Bed& bed, const RunOptions& options)
       : config_(config), options_(options), drum_(run_drum_geometry(config, bed)),
-        params_(contained(simulation_parameters(config, bed.particles), drum_)), sim_(bed.particles, params_),
-        bed_(bed) {
+        params_(contained(simulation_parameters(config, bed.particles), drum_)),
+        sim_(bed.particles, params_), bed_(bed) {
     sim_.add_wall(make_drum_wall(drum_));
     period_s_ = 2.0 * pi / std::abs(drum_.omega_rad_s);
-    total_steps_ = static_cast<std::uint64_t>(std::llround(config_.run.rotations * period_s_ / params_.dt));
+    total_steps_ =
+        static_cast<std::uint64_t>(std::llround(config_.run.rotations * period_s_ / params_.dt));
     sample_every_ = std::max<std::uint64_t>(1, config_.run.sample_every_steps);
     snapshot_every_ = steps_for(config_.run.snapshot_every_rotations);
     checkpoint_every_ = steps_for(config_.run.checkpoint_every_rotations);
@@ -282,7 +300,8 @@ public:
     prepare_outdir(options_.outdir, options_.force);
     write_file_atomic(options_.outdir / "config.toml", to_toml(config_));
     write_file_atomic(options_.outdir / "bed.txt", format_bed(bed_)); // OutputError on failure
-    if (config_.granulation.enabled && config_.granulation.wet_after_rotations <= 0.0) wet_now();
+    if (config_.granulation.enabled && config_.granulation.wet_after_rotations <= 0.0)
+      wet_now();
     report_start();
     check_particles_inside(sim_.particles(), drum_);
     series_.emplace(options_.outdir / "timeseries.csv", series_columns(), false);
@@ -313,14 +332,18 @@ public:
     state_.tracker = r.get_string();
     state_.profile.load(r);
     state_.wall_seconds = r.get<double>();
-    if (!r.at_end()) r.fail("trailing data");
-    if (!state_.tracker.empty()) tracker_ = GranuleTracker::deserialize(state_.tracker);
+    if (!r.at_end())
+      r.fail("trailing data");
+    if (!state_.tracker.empty())
+      tracker_ = GranuleTracker::deserialize(state_.tracker);
     last_checkpoint_step_ = sim_.step_count();
     last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, sim_.time());
-    for (std::size_t k = 0; k < state_.frame_times.size(); ++k) add_frame_to_pvd(static_cast<int>(k), state_.frame_times[k]);
+    for (std::size_t k = 0; k < state_.frame_times.size(); ++k)
+      add_frame_to_pvd(static_cast<int>(k), state_.frame_times[k]);
     truncate_series_after(sim_.step_count());
     series_.emplace(options_.outdir / "timeseries.csv", series_columns(), true);
-    log(fmt::format("resumed from step {} (N_r = {:.4f})", sim_.step_count(), rotations(drum_.omega_rad_s, sim_.time())));
+    log(fmt::format("resumed from step {} (N_r = {:.4f})", sim_.step_count(),
+                    rotations(drum_.omega_rad_s, sim_.time())));
     report_start();
   }
 
@@ -337,8 +360,8 @@ public:
         result.completed = false;
         break;
       }
-      const std::uint64_t chunk =
-          std::min(sample_every_ - sim_.step_count() % sample_every_, total_steps_ - sim_.step_count());
+      const std::uint64_t chunk = std::min(sample_every_ - sim_.step_count() % sample_every_,
+                                           total_steps_ - sim_.step_count());
       try {
         sim_.run(chunk);
       } catch (const SimulationError& e) {
@@ -358,12 +381,14 @@ public:
         snapshot();
         state_.next_snapshot += snapshot_every_;
       }
-      if (checkpoint_every_ > 0 && sim_.step_count() >= state_.next_checkpoint && sim_.step_count() < total_steps_) {
+      if (checkpoint_every_ > 0 && sim_.step_count() >= state_.next_checkpoint &&
+          sim_.step_count() < total_steps_) {
         state_.next_checkpoint += checkpoint_every_;
         checkpoint();
       }
       const auto now = std::chrono::steady_clock::now();
-      if (options_.progress && (now - last_report > std::chrono::milliseconds(250) || sim_.step_count() == total_steps_)) {
+      if (options_.progress && (now - last_report > std::chrono::milliseconds(250) ||
+                                sim_.step_count() == total_steps_)) {
         last_report = now;
         const double wall = seconds_since(wall_start);
         const double done = rotations(drum_.omega_rad_s, sim_.time());
@@ -375,7 +400,9 @@ public:
     }
     if (result.completed) {
       state_.wall_seconds += seconds_since(wall_start);
-      if (snapshot_every_ == 0 || state_.frame_times.empty() || state_.frame_times.back() != sim_.time()) snapshot();
+      if (snapshot_every_ == 0 || state_.frame_times.empty() ||
+          state_.frame_times.back() != sim_.time())
+        snapshot();
       state_.profile.write(options_.outdir / "velocity_profile.csv");
       checkpoint();
       write_summary();
@@ -449,22 +476,28 @@ private:
     });
     noted([&] { write_summary(); });
     log(fmt::format("the run stopped: diagnostic in {}; the last good checkpoint is {}",
-                    (options_.outdir / "diagnostic.json").string(), (options_.outdir / "checkpoint.bin").string()));
+                    (options_.outdir / "diagnostic.json").string(),
+                    (options_.outdir / "checkpoint.bin").string()));
   }
 
   std::uint64_t steps_for(double rotations_count) const {
-    if (!(rotations_count > 0.0)) return 0;
-    return std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::llround(rotations_count * period_s_ / params_.dt)));
+    if (!(rotations_count > 0.0))
+      return 0;
+    return std::max<std::uint64_t>(
+        1, static_cast<std::uint64_t>(std::llround(rotations_count * period_s_ / params_.dt)));
   }
   static double seconds_since(std::chrono::steady_clock::time_point t) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
   }
   void log(const std::string& s) const {
-    if (options_.log) options_.log(s);
+    if (options_.log)
+      options_.log(s);
   }
   double ns_per_particle_step() const {
     const double steps = static_cast<double>(sim_.step_count() - start_step_);
-    return steps > 0 ? state_.wall_seconds * 1e9 / (steps * static_cast<double>(sim_.particles().size())) : 0.0;
+    return steps > 0
+               ? state_.wall_seconds * 1e9 / (steps * static_cast<double>(sim_.particles().size()))
+               : 0.0;
   }
 
   void report_start() {
@@ -474,30 +507,33 @@ private:
     const StabilityReport stability = sim_.stability();
     log(stability.to_string());
     stability.require_stable();
-    log(fmt::format("drum: d_c = {:.6g} m, L = {:.6g} m, {} facets, omega = {:.6g} rad/s (period {:.6g} s); "
-                    "{} particles; dt = {:.4g} s; {} steps for {} rotations",
-                    drum_.diameter_m, drum_.length_m, drum_.n_facets, drum_.omega_rad_s, period_s_,
-                    sim_.particles().size(), params_.dt, total_steps_, config_.run.rotations));
+    log(fmt::format(
+        "drum: d_c = {:.6g} m, L = {:.6g} m, {} facets, omega = {:.6g} rad/s (period {:.6g} s); "
+        "{} particles; dt = {:.4g} s; {} steps for {} rotations",
+        drum_.diameter_m, drum_.length_m, drum_.n_facets, drum_.omega_rad_s, period_s_,
+        sim_.particles().size(), params_.dt, total_steps_, config_.run.rotations));
   }
 
   void wet_now() {
     const GranulationConfig& gc = config_.granulation;
-    const WettingResult w =
-        wet_particles(sim_.particles(), gc.n_granule, gc.n_wet, config_.liquid.liquid_content, config_.run.seed);
+    const WettingResult w = wet_particles(sim_.particles(), gc.n_granule, gc.n_wet,
+                                          config_.liquid.liquid_content, config_.run.seed);
     sim_.invalidate_lists();
     sim_.prepare(); // the bridges of the wet particles in contact form now, before any sample
     state_.wetted = true;
     tracker_ = GranuleTracker(w.granule, gc.disappear_threshold);
-    log(fmt::format("wetting: {} granule particles (probe radius {:.4g} m) and {} free wet particles, "
-                    "{:.4g} m^3 of liquid",
-                    w.granule.size(), w.probe_radius_m, w.free_wet.size(), w.total_liquid_m3));
+    log(fmt::format(
+        "wetting: {} granule particles (probe radius {:.4g} m) and {} free wet particles, "
+        "{:.4g} m^3 of liquid",
+        w.granule.size(), w.probe_radius_m, w.free_wet.size(), w.total_liquid_m3));
   }
 
   void sample() {
     const ParticleStore& p = sim_.particles();
     const Energies e = sim_.energies();
     double speed = 0.0;
-    for (const Vec3& v : p.velocity()) speed += norm(v);
+    for (const Vec3& v : p.velocity())
+      speed += norm(v);
     const double mean_speed = speed / static_cast<double>(std::max<std::size_t>(1, p.size()));
     const double beta = free_surface_angle(p.position(), p.radius());
     const LiquidBalance liquid = sim_.liquid_balance();
@@ -509,11 +545,13 @@ private:
       bonds_.clear();
       const auto wet = p.wet();
       for (std::size_t i = 0; i < p.size(); ++i) {
-        if (wet[i]) wet_ids_.push_back(p.id()[i]);
+        if (wet[i])
+          wet_ids_.push_back(p.id()[i]);
       }
       const auto history = sim_.pair_history();
       for (const WetSlot& w : sim_.wet_slots()) {
-        if (history[w.slot].bridged()) bonds_.push_back({p.id()[w.i], p.id()[w.j]});
+        if (history[w.slot].bridged())
+          bonds_.push_back({p.id()[w.i], p.id()[w.j]});
       }
       g = tracker_->update(wet_ids_, bonds_);
       state_.tracker = tracker_->serialize();
@@ -536,12 +574,26 @@ private:
       }
     }
     const double n_r = rotations(drum_.omega_rad_s, sim_.time());
-    const double row[] = {static_cast<double>(sim_.step_count()), sim_.time(), n_r, e.translational + e.rotational,
-                          mean_speed, beta * 180.0 / pi, static_cast<double>(sim_.pair_contacts()),
-                          static_cast<double>(sim_.wall_contacts()), static_cast<double>(liquid.bridges), liquid.total(),
-                          static_cast<double>(g.size), static_cast<double>(g.accreted_total),
-                          static_cast<double>(g.eroded_total), volume, centre.x, centre.y, centre.z, rg,
-                          static_cast<double>(g.free_wet), static_cast<double>(g.clusters)};
+    const double row[] = {static_cast<double>(sim_.step_count()),
+                          sim_.time(),
+                          n_r,
+                          e.translational + e.rotational,
+                          mean_speed,
+                          beta * 180.0 / pi,
+                          static_cast<double>(sim_.pair_contacts()),
+                          static_cast<double>(sim_.wall_contacts()),
+                          static_cast<double>(liquid.bridges),
+                          liquid.total(),
+                          static_cast<double>(g.size),
+                          static_cast<double>(g.accreted_total),
+                          static_cast<double>(g.eroded_total),
+                          volume,
+                          centre.x,
+                          centre.y,
+                          centre.z,
+                          rg,
+                          static_cast<double>(g.free_wet),
+                          static_cast<double>(g.clusters)};
     series_->row(row);
     series_->flush();
     if (n_r >= 0.5 * config_.run.rotations) {
@@ -553,7 +605,8 @@ private:
   }
 
   void add_frame_to_pvd(int frame, double time) {
-    if (!config_.output.vtk) return;
+    if (!config_.output.vtk)
+      return;
     const std::string stem = fmt::format("frame_{:06d}", frame);
     particles_pvd_.add(time, std::filesystem::path("snapshots") / (stem + ".vtu"));
     drum_pvd_.add(time, std::filesystem::path("snapshots") / ("drum_" + stem + ".vtu"));
@@ -563,13 +616,15 @@ private:
     const std::string stem = fmt::format("frame_{:06d}", state_.frame);
     std::vector<std::int32_t> labels(sim_.particles().size(), -1);
     if (tracker_) {
-      for (ParticleId id : tracker_->members()) labels[sim_.particles().index_of(id)] = 0;
+      for (ParticleId id : tracker_->members())
+        labels[sim_.particles().index_of(id)] = 0;
     }
     write_snapshot_csv(options_.outdir / "snapshots" / (stem + ".csv"), sim_.particles(), labels);
     if (config_.output.vtk) {
-      write_particles_vtu(options_.outdir / "snapshots" / (stem + ".vtu"), sim_.particles(), labels, "granule");
-      write_mesh_vtu(options_.outdir / "snapshots" / ("drum_" + stem + ".vtu"), sim_.walls()[0].mesh,
-                     sim_.walls()[0].motion);
+      write_particles_vtu(options_.outdir / "snapshots" / (stem + ".vtu"), sim_.particles(), labels,
+                          "granule");
+      write_mesh_vtu(options_.outdir / "snapshots" / ("drum_" + stem + ".vtu"),
+                     sim_.walls()[0].mesh, sim_.walls()[0].motion);
     }
     add_frame_to_pvd(state_.frame, sim_.time());
     state_.frame_times.push_back(sim_.time());
@@ -610,7 +665,8 @@ private:
   void truncate_series_after(std::uint64_t step) {
     const std::filesystem::path path = options_.outdir / "timeseries.csv";
     std::ifstream in(path, std::ios::binary);
-    if (!in) return;
+    if (!in)
+      return;
     std::string line, kept;
     bool header = true;
     while (std::getline(in, line)) {
@@ -620,15 +676,18 @@ private:
         continue;
       }
       const auto comma = line.find(',');
-      if (comma == std::string::npos) break; // a partial last line
+      if (comma == std::string::npos)
+        break; // a partial last line
       double s = 0.0;
       try {
         s = std::stod(line.substr(0, comma));
       } catch (const std::exception&) {
         break;
       }
-      if (s > static_cast<double>(step)) break;
-      if (!in.eof()) kept += line + "\n";
+      if (s > static_cast<double>(step))
+        break;
+      if (!in.eof())
+        kept += line + "\n";
     }
     write_file_atomic(path, kept);
   }
@@ -638,10 +697,15 @@ private:
     summary["version"] = GRANUDRUM_VERSION;
     summary["config"] = to_json(config_);
     summary["seed"] = config_.run.seed;
-    summary["bed"] = {{"fill_level", bed_.fill_level}, {"packing_fraction", bed_.packing_fraction},
-                      {"seed", bed_.seed}, {"particles", bed_.particles.size()}};
-    summary["drum"] = {{"diameter_m", drum_.diameter_m}, {"length_m", drum_.length_m}, {"n_facets", drum_.n_facets},
-                       {"omega_rad_s", drum_.omega_rad_s}, {"angle_rad", sim_.walls()[0].motion.angle()}};
+    summary["bed"] = {{"fill_level", bed_.fill_level},
+                      {"packing_fraction", bed_.packing_fraction},
+                      {"seed", bed_.seed},
+                      {"particles", bed_.particles.size()}};
+    summary["drum"] = {{"diameter_m", drum_.diameter_m},
+                       {"length_m", drum_.length_m},
+                       {"n_facets", drum_.n_facets},
+                       {"omega_rad_s", drum_.omega_rad_s},
+                       {"angle_rad", sim_.walls()[0].motion.angle()}};
     summary["steps"] = sim_.step_count();
     summary["completed"] = sim_.step_count() >= total_steps_;
     summary["dt_s"] = params_.dt;
@@ -649,18 +713,26 @@ private:
     summary["wall_time_s"] = state_.wall_seconds;
     summary["ns_per_particle_step"] = ns_per_particle_step();
     summary["checkpoint_seconds"] = checkpoint_seconds_;
-    summary["beta_deg"] = state_.late_samples ? state_.beta_sum / static_cast<double>(state_.late_samples) : 0.0;
-    summary["mean_speed_m_s"] = state_.late_samples ? state_.speed_sum / static_cast<double>(state_.late_samples) : 0.0;
+    // Run means over the second half of the run: null (not 0) until it has started.
+    if (state_.late_samples > 0) {
+      summary["beta_deg"] = state_.beta_sum / static_cast<double>(state_.late_samples);
+      summary["mean_speed_m_s"] = state_.speed_sum / static_cast<double>(state_.late_samples);
+    } else {
+      summary["beta_deg"] = nullptr;
+      summary["mean_speed_m_s"] = nullptr;
+    }
     nlohmann::json frames = nlohmann::json::array();
     for (std::size_t k = 0; k < state_.frame_times.size(); ++k) {
-      frames.push_back({{"file", fmt::format("snapshots/frame_{:06d}.csv", k)},
-                        {"N_r", rotations(drum_.omega_rad_s, state_.frame_times[k])},
-                        {"angle_rad", std::remainder(drum_.omega_rad_s * state_.frame_times[k], 2.0 * pi)}});
+      frames.push_back(
+          {{"file", fmt::format("snapshots/frame_{:06d}.csv", k)},
+           {"N_r", rotations(drum_.omega_rad_s, state_.frame_times[k])},
+           {"angle_rad", std::remainder(drum_.omega_rad_s * state_.frame_times[k], 2.0 * pi)}});
     }
     summary["snapshots"] = frames;
     const StabilityReport stability = sim_.stability();
     nlohmann::json entries = nlohmann::json::array();
-    for (const auto& e : stability.entries) entries.push_back({{"name", e.name}, {"measure", e.measure}, {"value", e.value}});
+    for (const auto& e : stability.entries)
+      entries.push_back({{"name", e.name}, {"measure", e.measure}, {"value", e.value}});
     summary["stability"] = {{"dt_s", stability.dt}, {"entries", entries}};
     nlohmann::json phases;
     for (std::size_t k = 0; k < phase_names.size(); ++k) {
@@ -673,14 +745,19 @@ private:
   }
 
   bool make_pictures() {
-    if (!config_.output.picture || options_.tools_dir.empty()) return false;
+    if (!config_.output.picture || options_.tools_dir.empty())
+      return false;
     namespace fs = std::filesystem;
     const fs::path script = options_.tools_dir / "plot_drum.py";
-    if (!fs::exists(script)) return false;
-    const std::string cmd = fmt::format("python3 '{}' '{}' --all > '{}' 2>&1", script.string(),
-                                        options_.outdir.string(), (options_.outdir / "plot.log").string());
+    if (!fs::exists(script))
+      return false;
+    const std::string cmd =
+        fmt::format("python3 '{}' '{}' --all > '{}' 2>&1", script.string(),
+                    options_.outdir.string(), (options_.outdir / "plot.log").string());
     const bool ok = std::system(cmd.c_str()) == 0;
-    if (!ok) log(fmt::format("note: the pictures were not made; see {}", (options_.outdir / "plot.log").string()));
+    if (!ok)
+      log(fmt::format("note: the pictures were not made; see {}",
+                      (options_.outdir / "plot.log").string()));
     return ok;
   }
 
@@ -710,24 +787,28 @@ private:
 
 std::string read_checkpoint_payload(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(fmt::format("cannot resume: no checkpoint '{}'", path.string()));
+  if (!in)
+    throw Error(fmt::format("cannot resume: no checkpoint '{}'", path.string()));
   std::ostringstream ss;
   ss << in.rdbuf();
   const std::string bytes = ss.str();
   const std::string what = fmt::format("checkpoint '{}'", path.string());
-  if (!bytes.starts_with(checkpoint_magic)) throw Error(what + " is not a granudrum checkpoint");
+  if (!bytes.starts_with(checkpoint_magic))
+    throw Error(what + " is not a granudrum checkpoint");
   BinaryReader header(std::string_view(bytes).substr(checkpoint_magic.size()), what);
   const auto version = header.get<std::uint32_t>();
   if (version != checkpoint_version) {
-    throw Error(fmt::format("{} has format version {}; this granudrum reads version {}", what, version,
-                            checkpoint_version));
+    throw Error(fmt::format("{} has format version {}; this granudrum reads version {}", what,
+                            version, checkpoint_version));
   }
   const auto size = header.get<std::uint64_t>();
   const auto sum = header.get<std::uint64_t>();
   const std::size_t offset = checkpoint_magic.size() + 4 + 8 + 8;
-  if (bytes.size() != offset + size) throw Error(what + " is truncated or has trailing bytes");
+  if (bytes.size() != offset + size)
+    throw Error(what + " is truncated or has trailing bytes");
   std::string payload = bytes.substr(offset);
-  if (fnv1a64(payload) != sum) throw Error(what + ": checksum mismatch; the file is corrupted");
+  if (fnv1a64(payload) != sum)
+    throw Error(what + ": checksum mismatch; the file is corrupted");
   return payload;
 }
 
@@ -745,7 +826,9 @@ RunResult resume_drum(const RunOptions& options) {
   namespace fs = std::filesystem;
   const fs::path dir = options.outdir;
   if (!fs::exists(dir / "config.toml") || !fs::exists(dir / "bed.txt")) {
-    throw Error(fmt::format("cannot resume '{}': it holds no config.toml and bed.txt of a granudrum run", dir.string()));
+    throw Error(
+        fmt::format("cannot resume '{}': it holds no config.toml and bed.txt of a granudrum run",
+                    dir.string()));
   }
   const Config config = load_config(dir / "config.toml", {});
   const Bed bed = read_bed(dir / "bed.txt");
@@ -763,14 +846,17 @@ KineticFit fit_outdir(const std::filesystem::path& outdir) {
   const auto rows = read_csv_numeric(outdir / "timeseries.csv", &header);
   const auto column = [&](std::string_view name) {
     const auto it = std::find(header.begin(), header.end(), name);
-    if (it == header.end()) throw Error(fmt::format("'{}' has no column '{}'", (outdir / "timeseries.csv").string(), name));
+    if (it == header.end())
+      throw Error(
+          fmt::format("'{}' has no column '{}'", (outdir / "timeseries.csv").string(), name));
     return static_cast<std::size_t>(it - header.begin());
   };
   const std::size_t c_nr = column("N_r"), c_ng = column("N_g"), c_plus = column("N_g_plus"),
                     c_minus = column("N_g_minus");
   const Config config = load_config(outdir / "config.toml", {});
-  nlohmann::json summary = std::filesystem::exists(outdir / "summary.json") ? read_json(outdir / "summary.json")
-                                                                            : nlohmann::json::object();
+  nlohmann::json summary = std::filesystem::exists(outdir / "summary.json")
+                               ? read_json(outdir / "summary.json")
+                               : nlohmann::json::object();
   KineticFit fit;
   if (!config.granulation.enabled) {
     fit.message = "granulation is disabled in this run: nothing to fit";
@@ -784,22 +870,25 @@ KineticFit fit_outdir(const std::filesystem::path& outdir) {
     const double wet_after = config.granulation.wet_after_rotations;
     const std::vector<double>* first = nullptr;
     for (const auto& row : rows) {
-      if (row[c_nr] < wet_after || (first == nullptr && row[c_ng] == 0.0 && row[c_plus] == 0.0 && row[c_minus] == 0.0 &&
-                                    wet_after > 0.0)) {
+      if (row[c_nr] < wet_after || (first == nullptr && row[c_ng] == 0.0 && row[c_plus] == 0.0 &&
+                                    row[c_minus] == 0.0 && wet_after > 0.0)) {
         continue;
       }
-      if (first == nullptr) first = &row;
+      if (first == nullptr)
+        first = &row;
       data.rotations.push_back(row[c_nr] - (*first)[c_nr]);
       data.granule_size.push_back(row[c_ng]);
       data.accreted.push_back(row[c_plus] - (*first)[c_plus]);
       data.eroded.push_back(row[c_minus] - (*first)[c_minus]);
-      if (row[c_ng] <= static_cast<double>(config.granulation.disappear_threshold)) break;
+      if (row[c_ng] <= static_cast<double>(config.granulation.disappear_threshold))
+        break;
     }
     data.n_granule0 = first ? (*first)[c_ng] : static_cast<double>(config.granulation.n_granule);
     fit = fit_kinetic_model(data);
   }
   const double final_size = rows.empty() ? 0.0 : rows.back()[c_ng];
-  const bool survived = config.granulation.enabled && final_size > static_cast<double>(config.granulation.disappear_threshold);
+  const bool survived = config.granulation.enabled &&
+                        final_size > static_cast<double>(config.granulation.disappear_threshold);
   nlohmann::json j = to_json(fit);
   summary["fit"] = j;
   summary["k_plus"] = fit.k_plus;
