@@ -26,28 +26,13 @@ import math
 import os
 import sys
 
-_DEBIAN_PYTHON = "/usr/bin/python3"
-_REEXEC_FLAG = "GRANUDRUM_PLOT_REEXEC"
+from plot_env import require_matplotlib  # noqa: E402 (tools/ is on sys.path: this script's folder)
 
-try:
-    import numpy as np
-    import matplotlib
+require_matplotlib("plot_sweep.py")
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-except ImportError as missing:
-    # A python3 first on PATH (pyenv, a venv) may lack Debian's packages: retry with Debian's.
-    if (
-        os.environ.get(_REEXEC_FLAG) is None
-        and os.path.realpath(sys.executable) != os.path.realpath(_DEBIAN_PYTHON)
-        and os.access(_DEBIAN_PYTHON, os.X_OK)
-    ):
-        os.environ[_REEXEC_FLAG] = "1"
-        os.execv(_DEBIAN_PYTHON, [_DEBIAN_PYTHON] + sys.argv)
-    sys.exit(
-        f"plot_sweep.py: error: {missing}; install matplotlib and numpy "
-        "(Debian: apt-get install python3-matplotlib python3-numpy)"
-    )
+import numpy as np  # noqa: E402
+import matplotlib  # noqa: E402,F401
+import matplotlib.pyplot as plt
 
 C_GROWS = "#2ca02c"
 C_DIES = "#d62728"

@@ -8,7 +8,9 @@
 #include "granudrum/io/json_file.hpp"
 #include "granudrum/sim/drum_run.hpp"
 
+#include "support/files.hpp"
 #include <fmt/format.h>
+
 #include <gtest/gtest.h>
 
 #include <cerrno>
@@ -29,12 +31,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using testing::read_text;
 
 bool contains(const std::string& text, const std::string& part) {
   return text.find(part) != std::string::npos;

@@ -16,7 +16,9 @@
 #include "granudrum/sim/drum_setup.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
 
+#include "support/files.hpp"
 #include <fmt/format.h>
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -45,11 +47,7 @@ const fs::path example = fs::path(GRANUDRUM_SOURCE_DIR) / "examples" / "quick-dr
 const fs::path program = fs::path(GRANUDRUM_BINARY_DIR) / "apps" / "granudrum";
 const fs::path tools = fs::path(GRANUDRUM_SOURCE_DIR) / "tools";
 
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  EXPECT_TRUE(in.good()) << p;
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using testing::read_text;
 
 void write_text(const fs::path& p, const std::string& text) {
   std::ofstream out(p, std::ios::binary | std::ios::trunc);

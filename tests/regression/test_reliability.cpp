@@ -8,7 +8,9 @@
 #include "granudrum/io/json_file.hpp"
 #include "granudrum/sim/drum_run.hpp"
 
+#include "support/files.hpp"
 #include <fmt/format.h>
+
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -27,21 +29,22 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using testing::read_text;
 
 // The quick wet example, smaller and shorter so that the file runs in about a minute.
 Config quick_wet(std::vector<std::string> extra = {}) {
-  std::vector<std::string> o = {"particles.count=400", "granulation.n_granule=40", "granulation.n_wet=100",
-                                "run.rotations=0.12", "run.checkpoint_every_rotations=0.03",
-                                "run.snapshot_every_rotations=0.06", "output.picture=false", "output.vtk=false",
+  std::vector<std::string> o = {"particles.count=400",
+                                "granulation.n_granule=40",
+                                "granulation.n_wet=100",
+                                "run.rotations=0.12",
+                                "run.checkpoint_every_rotations=0.03",
+                                "run.snapshot_every_rotations=0.06",
+                                "output.picture=false",
+                                "output.vtk=false",
                                 "run.threads=1"};
   o.insert(o.end(), extra.begin(), extra.end());
-  return parse_config(read_text(fs::path(GRANUDRUM_SOURCE_DIR) / "examples/quick-wet.toml"), "quick-wet.toml", o);
+  return parse_config(read_text(fs::path(GRANUDRUM_SOURCE_DIR) / "examples/quick-wet.toml"),
+                      "quick-wet.toml", o);
 }
 
 const Bed& shared_bed() {
@@ -50,7 +53,8 @@ const Bed& shared_bed() {
 }
 
 fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("granudrum-reliability-" + name + "-" + std::to_string(getpid()));
+  const fs::path d = fs::temp_directory_path() /
+                     ("granudrum-reliability-" + name + "-" + std::to_string(getpid()));
   fs::remove_all(d);
   return d;
 }
@@ -74,20 +78,21 @@ TEST(QuickWet, GranuleBookkeepingAndLiquidHoldAtEverySample) {
     EXPECT_NE(it, header.end()) << name;
     return static_cast<std::size_t>(it - header.begin());
   };
-  const std::size_t ng = col("N_g"), plus = col("N_g_plus"), minus = col("N_g_minus"), liquid = col("liquid_total_m3"),
-                    bridges = col("bridges");
+  const std::size_t ng = col("N_g"), plus = col("N_g_plus"), minus = col("N_g_minus"),
+                    liquid = col("liquid_total_m3"), bridges = col("bridges");
   const double n_g0 = static_cast<double>(config.granulation.n_granule);
   const double liquid0 = rows.front()[liquid];
   EXPECT_GT(liquid0, 0.0);
   for (const auto& row : rows) {
-    EXPECT_EQ(row[ng], n_g0 + row[plus] - row[minus]); // N_g = N_g0 + N_g+ - N_g-, exactly
+    EXPECT_EQ(row[ng], n_g0 + row[plus] - row[minus]);  // N_g = N_g0 + N_g+ - N_g-, exactly
     EXPECT_NEAR(row[liquid], liquid0, 1e-12 * liquid0); // liquid conserved to round-off
   }
   EXPECT_GT(rows.back()[bridges], 0.0);
   // The seed granule holds together over the short run: its identity is carried, not lost.
   EXPECT_GT(rows.back()[ng], static_cast<double>(config.granulation.disappear_threshold));
   const auto summary = read_json(dir / "summary.json");
-  for (const char* key : {"k_plus", "k_minus", "k_plus_err", "k_minus_err", "N_g_final", "granule_survived"}) {
+  for (const char* key :
+       {"k_plus", "k_minus", "k_plus_err", "k_minus_err", "N_g_final", "granule_survived"}) {
     EXPECT_TRUE(summary.contains(key)) << key;
   }
   EXPECT_EQ(summary["N_g_final"].get<double>(), rows.back()[ng]);
@@ -105,7 +110,8 @@ TEST(Restart, StoppedAndResumedRunIsBitIdentical) {
   RunOptions ob = options_for(b);
   ob.stop_requested = &stop;
   ob.progress = [&](const Progress& p) {
-    if (p.stage == "run" && p.done > 0.05) stop.store(true);
+    if (p.stage == "run" && p.done > 0.05)
+      stop.store(true);
   };
   const RunResult first = run_drum(config, shared_bed(), ob);
   ASSERT_FALSE(first.completed);
@@ -116,7 +122,8 @@ TEST(Restart, StoppedAndResumedRunIsBitIdentical) {
   EXPECT_EQ(read_text(a / "fit.json"), read_text(b / "fit.json"));
   EXPECT_EQ(read_text(a / "velocity_profile.csv"), read_text(b / "velocity_profile.csv"));
   for (const auto& e : fs::directory_iterator(a / "snapshots")) {
-    EXPECT_EQ(read_text(e.path()), read_text(b / "snapshots" / e.path().filename())) << e.path().filename();
+    EXPECT_EQ(read_text(e.path()), read_text(b / "snapshots" / e.path().filename()))
+        << e.path().filename();
   }
   fs::remove_all(a);
   fs::remove_all(b);
@@ -163,10 +170,12 @@ TEST(Restart, KillNineDuringRunsNeverLeavesAnUnreadableCheckpoint) {
     ASSERT_GE(pid, 0);
     if (pid == 0) {
       const std::string out = dir.string(), bed = bed_path.string();
-      execl(exe.c_str(), exe.c_str(), "-q", "run", config_path.c_str(), "--bed", bed.c_str(), "-o", out.c_str(),
-            "--set", "run.rotations=1", "--set", "run.checkpoint_every_rotations=0.005", "--set", "output.vtk=false",
-            "--set", "output.picture=false", "--set", "particles.count=400", "--set", "granulation.n_granule=40",
-            "--set", "granulation.n_wet=100", "--set", "run.threads=1", static_cast<char*>(nullptr));
+      execl(exe.c_str(), exe.c_str(), "-q", "run", config_path.c_str(), "--bed", bed.c_str(), "-o",
+            out.c_str(), "--set", "run.rotations=1", "--set",
+            "run.checkpoint_every_rotations=0.005", "--set", "output.vtk=false", "--set",
+            "output.picture=false", "--set", "particles.count=400", "--set",
+            "granulation.n_granule=40", "--set", "granulation.n_wet=100", "--set", "run.threads=1",
+            static_cast<char*>(nullptr));
       _exit(127);
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(800 + static_cast<int>(rng() % 1500)));
@@ -202,19 +211,23 @@ TEST(Threads, SameThreadCountIsBitIdenticalAndTwoThreadsAgreeWithOne) {
     sim.add_wall(make_drum_wall(d));
     sim.run(static_cast<std::uint64_t>(steps));
     std::vector<Vec3> x(sim.particles().size());
-    for (std::size_t i = 0; i < x.size(); ++i) x[sim.particles().id()[i]] = sim.particles().position()[i];
+    for (std::size_t i = 0; i < x.size(); ++i)
+      x[sim.particles().id()[i]] = sim.particles().position()[i];
     return x;
   };
   const auto worst = [](const std::vector<Vec3>& a, const std::vector<Vec3>& b) {
     double w = 0.0;
-    for (std::size_t i = 0; i < a.size(); ++i) w = std::max(w, norm(a[i] - b[i]));
+    for (std::size_t i = 0; i < a.size(); ++i)
+      w = std::max(w, norm(a[i] - b[i]));
     return w;
   };
   EXPECT_EQ(worst(run_steps(2, 300), run_steps(2, 300)), 0.0);
   for (int steps : {10, 300}) {
     const double w = worst(run_steps(1, steps), run_steps(2, steps));
-    RecordProperty("max_position_difference_m_after_" + std::to_string(steps), fmt::format("{:.3g}", w));
-    EXPECT_LT(w, 1e-3 * config.particles.d_min_m) << steps << " steps"; // stated: 1e-3 d_min over 300 steps
+    RecordProperty("max_position_difference_m_after_" + std::to_string(steps),
+                   fmt::format("{:.3g}", w));
+    EXPECT_LT(w, 1e-3 * config.particles.d_min_m)
+        << steps << " steps"; // stated: 1e-3 d_min over 300 steps
   }
 }
 
@@ -245,9 +258,12 @@ TEST(Diagnostics, ParticleForcedThroughTheWallIsReported) {
   // The particle nearest the wall, shot outward at 200 m/s: it passes the facets in one step.
   std::size_t k = 0;
   for (std::size_t i = 0; i < p.size(); ++i) {
-    if (std::hypot(p.position()[i].x, p.position()[i].y) > std::hypot(p.position()[k].x, p.position()[k].y)) k = i;
+    if (std::hypot(p.position()[i].x, p.position()[i].y) >
+        std::hypot(p.position()[k].x, p.position()[k].y))
+      k = i;
   }
-  const Vec3 out = Vec3{p.position()[k].x, p.position()[k].y, 0.0} / std::hypot(p.position()[k].x, p.position()[k].y);
+  const Vec3 out = Vec3{p.position()[k].x, p.position()[k].y, 0.0} /
+                   std::hypot(p.position()[k].x, p.position()[k].y);
   p.velocity()[k] = out * 200.0;
   const fs::path dir = fresh_dir("lost");
   try {
@@ -255,7 +271,9 @@ TEST(Diagnostics, ParticleForcedThroughTheWallIsReported) {
     ADD_FAILURE() << "the lost particle was not reported";
   } catch (const SimulationError& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("particle " + std::to_string(p.id()[k]) + " left the drum"), std::string::npos) << what;
+    EXPECT_NE(what.find("particle " + std::to_string(p.id()[k]) + " left the drum"),
+              std::string::npos)
+        << what;
   }
   const auto diag = read_json(dir / "diagnostic.json");
   EXPECT_EQ(diag["kind"], "lost particle");

@@ -3,7 +3,9 @@
 // and, where matplotlib is installed, its phase-diagram plot (issue #6: what CI runs).
 #include "granudrum/sweep/sweep_spec.hpp"
 
+#include "support/files.hpp"
 #include <fmt/format.h>
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -20,12 +22,7 @@ namespace fs = std::filesystem;
 
 const fs::path examples = fs::path(GRANUDRUM_SOURCE_DIR) / "examples" / "sweeps";
 
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using testing::read_text;
 
 TEST(SweepExamples, EveryExampleExpandsIntoValidRuns) {
   std::size_t files = 0;

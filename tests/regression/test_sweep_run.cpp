@@ -4,7 +4,9 @@
 // run is reported and the others go on; folders of other sweeps are refused (issue #6).
 #include "granudrum/io/json_file.hpp"
 
+#include "support/files.hpp"
 #include <fmt/format.h>
+
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -35,12 +37,7 @@ fs::path work_dir() {
   return d;
 }
 
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using testing::read_text;
 
 void write_text(const fs::path& p, const std::string& s) {
   std::ofstream(p, std::ios::binary) << s;

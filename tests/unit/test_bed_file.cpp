@@ -6,7 +6,9 @@
 #include "granudrum/core/rng.hpp"
 #include "granudrum/io/bed_file.hpp"
 
+#include "support/files.hpp"
 #include <fmt/format.h>
+
 #include <gtest/gtest.h>
 
 #include <cctype>
@@ -143,10 +145,7 @@ void expect_error(std::string_view text, std::initializer_list<std::string_view>
   }
 }
 
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using testing::read_text;
 
 TEST(BedFile, FnvOfKnownStrings) {
   // Published FNV-1a 64 test vectors.

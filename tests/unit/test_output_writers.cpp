@@ -10,7 +10,9 @@
 #include "granudrum/walls/facet_mesh.hpp"
 #include "granudrum/walls/rigid_motion.hpp"
 
+#include "support/files.hpp"
 #include <fmt/format.h>
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -28,11 +30,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string read_text(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  EXPECT_TRUE(in.good()) << path;
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using testing::read_text;
 
 void write_text(const fs::path& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
