@@ -171,8 +171,12 @@ TEST(DissipativeSweep, NeverRaisesTheKineticEnergyBetweenTheHalfKicks) {
     std::vector<DissipativePair> pairs;
     for (int k = 0; k < 40; ++k) {
       DissipativePair p;
-      p.i = static_cast<std::uint32_t>(rng.uniform() * n) % n;
-      p.j = static_cast<std::uint32_t>(rng.uniform() * n) % n;
+      const auto pick = [&] {
+        return static_cast<std::uint32_t>(
+            static_cast<std::size_t>(rng.uniform() * static_cast<double>(n)) % n);
+      };
+      p.i = pick();
+      p.j = pick();
       if (p.i == p.j)
         p.j = DissipativePair::wall_partner;
       const Vec3 d{g(), g(), g()};
