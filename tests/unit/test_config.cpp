@@ -491,6 +491,9 @@ TEST(ConfigText, NonAsciiIsRefusedOutsideCommentsOnly) {
   EXPECT_THROW(check_toml_text("s = 'x\xc2\xa7'\n", "a.toml"), Error);
   EXPECT_THROW(check_toml_text("s = \"\"\"\\\n\xc2\xa7\"\"\"\n", "a.toml"), Error);
   EXPECT_THROW(check_toml_text("s = '''\n\xe2\x80\x83'''\n", "a.toml"), Error);
+  // An escape does not hide the character after it; an escaped quote does not end the string.
+  EXPECT_THROW(check_toml_text("s = \"\\\xc2\xa7\"\n", "a.toml"), Error);
+  EXPECT_NO_THROW(check_toml_text("s = \"a \\\" # b\" # \xc2\xa7\n", "a.toml"));
   // A '#' inside a string does not open a comment, so what follows on the line is still checked.
   EXPECT_THROW(check_toml_text("s = \"#\" \xc2\xa0\n", "a.toml"), Error);
   // The whole reader refuses it too, as does a --set value.

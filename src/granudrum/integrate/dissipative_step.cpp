@@ -1,9 +1,9 @@
 // The pairwise dissipative sweep (SPEC 4). It acts on the velocities between the two half-kicks
-// of the same force, where a pair's relative velocity obeys m_eff du/dt = f_own - gamma u over
-// the window. The normal update is the exact solution for the pair's own force f_own held
-// constant (exact restitution and over-damped creep for an isolated pair, stable for any gamma);
-// the tangential spring and dashpot are integrated by backward Euler, so that the stiff
-// rotational modes of a cluster (beyond the Verlet limit at the study's dt) are stable.
+// of the same force, where every pair update is a contraction: the normal dashpot and
+// lubrication decay the relative velocity exactly (a bridge beyond contact adds its own
+// capillary pull exactly), and the tangential spring and dashpot are integrated by backward
+// Euler, so that the stiff rotational modes of a cluster (beyond the Verlet limit at the
+// study's dt) are stable (docs/models.md).
 #include "granudrum/integrate/dissipative_step.hpp"
 
 #include <algorithm>
@@ -65,7 +65,7 @@ void apply_dissipation(std::span<const DissipativePair> pairs, const Dissipative
       double total = u * std::expm1(-z) / inv_m;
       // A bridge beyond contact has no static equilibrium: its own capillary pull drives the
       // lubricated approach, integrated exactly (docs/models.md).
-      if (p.gamma_n == 0.0)
+      if (p.history == nullptr) // only a touching pair has a contact history
         total += p.capillary_normal * dt * dissipative_psi(z);
       // The contact force (spring + dashpot) never pulls the pair together (SPEC 2).
       contact_impulse = std::max(total * (p.gamma_n / gamma_normal), -p.elastic_normal * dt);

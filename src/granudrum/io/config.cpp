@@ -981,10 +981,13 @@ std::span<const std::string_view> config_keys() {
 }
 
 void check_toml_text(std::string_view text, std::string_view source_name) {
-  enum class State { Normal, Comment, Basic, Literal, MultiBasic, MultiLiteral };
-  State state = State::Normal;
+  // Where the scan is: outside any string (`close` empty), in a comment, or in a string that
+  // ends at `close` (a quote, an apostrophe, or three of either), where a backslash escapes in
+  // the quoted (basic) ones.
+  bool comment = false;
+  std::string_view close;
   std::size_t line = 1, line_start = 0;
-  const auto starts = [&](std::size_t k, std::string_view what) {
+  const auto at = [&](std::size_t k, std::string_view what) {
     return text.substr(k, what.size()) == what;
   };
   for (std::size_t k = 0; k < text.size(); ++k) {
@@ -992,72 +995,42 @@ void check_toml_text(std::string_view text, std::string_view source_name) {
     if (c == '\n') {
       ++line;
       line_start = k + 1;
-      if (state == State::Comment || state == State::Basic || state == State::Literal)
-        state = State::Normal; // a single-line string left open is toml++'s error to report
+      comment = false;
+      if (close.size() == 1)
+        close = {}; // a single-line string left open is toml++'s error to report
       continue;
     }
-    if (static_cast<unsigned char>(c) >= 0x80 && state != State::Comment) {
-      // Decode the code point for the message (at most four bytes; a broken sequence shows its
-      // first byte).
+    if (static_cast<unsigned char>(c) >= 0x80 && !comment) {
+      // Decode the code point for the message (a broken sequence shows what it has).
       const auto b0 = static_cast<unsigned char>(c);
-      std::uint32_t cp = b0;
       const std::size_t extra = b0 >= 0xF0 ? 3 : b0 >= 0xE0 ? 2 : b0 >= 0xC0 ? 1 : 0;
-      if (extra > 0 && k + extra < text.size() + 0) {
-        cp = b0 & (0x3Fu >> extra);
-        for (std::size_t e = 1; e <= extra && k + e < text.size(); ++e)
-          cp = (cp << 6) | (static_cast<unsigned char>(text[k + e]) & 0x3Fu);
-      }
+      std::uint32_t cp = extra > 0 ? b0 & (0x3Fu >> extra) : b0;
+      for (std::size_t e = 1; e <= extra && k + e < text.size(); ++e)
+        cp = (cp << 6) | (static_cast<unsigned char>(text[k + e]) & 0x3Fu);
       throw Error(fmt::format(
           "{}:{}:{}: non-ASCII character U+{:04X} outside a comment: keys and values of "
           "a granudrum file are ASCII (write um for a micrometre, or move the text into a "
           "# comment)",
           source_name, line, k - line_start + 1, cp));
     }
-    switch (state) {
-    case State::Normal:
+    if (comment)
+      continue;
+    if (close.empty()) {
       if (c == '#') {
-        state = State::Comment;
-      } else if (starts(k, "\"\"\"")) {
-        state = State::MultiBasic;
-        k += 2;
-      } else if (starts(k, "'''")) {
-        state = State::MultiLiteral;
-        k += 2;
-      } else if (c == '"') {
-        state = State::Basic;
-      } else if (c == '\'') {
-        state = State::Literal;
+        comment = true;
+      } else if (c == '"' || c == '\'') {
+        const std::string_view triple = c == '"' ? "\"\"\"" : "'''";
+        close = at(k, triple) ? triple : triple.substr(0, 1);
+        k += close.size() - 1;
       }
-      break;
-    case State::Basic:
-      if (c == '\\') {
-        if (k + 1 < text.size() && text[k + 1] != '\n')
-          ++k; // an escaped character
-      } else if (c == '"') {
-        state = State::Normal;
-      }
-      break;
-    case State::MultiBasic:
-      if (c == '\\') {
-        if (k + 1 < text.size() && text[k + 1] != '\n')
-          ++k;
-      } else if (starts(k, "\"\"\"")) {
-        state = State::Normal;
-        k += 2;
-      }
-      break;
-    case State::Literal:
-      if (c == '\'')
-        state = State::Normal;
-      break;
-    case State::MultiLiteral:
-      if (starts(k, "'''")) {
-        state = State::Normal;
-        k += 2;
-      }
-      break;
-    case State::Comment:
-      break;
+    } else if (c == '\\' && close[0] == '"') {
+      // Only an escaped quote or backslash could be taken for the end; anything else (a
+      // non-ASCII byte among them) is scanned as usual.
+      if (k + 1 < text.size() && (text[k + 1] == '"' || text[k + 1] == '\\'))
+        ++k;
+    } else if (at(k, close)) {
+      k += close.size() - 1;
+      close = {};
     }
   }
 }

@@ -18,7 +18,8 @@ double pair_cutoff(double ri, double rj, bool wet_pair, const NeighborRange& ran
 
 void VerletList::build(const ParticleStore& particles, const NeighborRange& range) {
   const std::size_t n = particles.size();
-  if (n >= std::numeric_limits<std::uint32_t>::max()) throw Error("too many particles for one list");
+  if (n >= std::numeric_limits<std::uint32_t>::max())
+    throw Error("too many particles for one list");
   range_ = range;
   ++builds_;
   const auto pos = particles.position();
@@ -29,11 +30,13 @@ void VerletList::build(const ParticleStore& particles, const NeighborRange& rang
   ids_at_build_.assign(ids.begin(), ids.end());
   offsets_.assign(n + 1, 0);
   neighbors_.clear();
-  if (n == 0) return;
+  if (n == 0)
+    return;
 
   Vec3 lo = pos[0], hi = pos[0];
   for (const Vec3& p : pos) {
-    if (!is_finite(p)) throw SimulationError("non-finite particle position in neighbour build");
+    if (!is_finite(p))
+      throw SimulationError("non-finite particle position in neighbour build");
     lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
     hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
   }
@@ -43,7 +46,8 @@ void VerletList::build(const ParticleStore& particles, const NeighborRange& rang
   const auto cells_along = [&](double extent, double h) { return std::floor(extent / h) + 1.0; };
   // Never more than a few cells per particle (a stray particle must not blow up the grid).
   const double max_cells = 8.0 * static_cast<double>(n) + 1000.0;
-  while (cells_along(hi.x - lo.x, cell) * cells_along(hi.y - lo.y, cell) * cells_along(hi.z - lo.z, cell) >
+  while (cells_along(hi.x - lo.x, cell) * cells_along(hi.y - lo.y, cell) *
+             cells_along(hi.z - lo.z, cell) >
          max_cells) {
     cell *= 1.5;
   }
@@ -65,17 +69,20 @@ void VerletList::build(const ParticleStore& particles, const NeighborRange& rang
     cell_of_[i] = static_cast<std::uint32_t>(c);
     ++cell_start_[c + 1];
   }
-  for (std::size_t c = 0; c < ncells; ++c) cell_start_[c + 1] += cell_start_[c];
+  for (std::size_t c = 0; c < ncells; ++c)
+    cell_start_[c + 1] += cell_start_[c];
   cell_particles_.resize(n);
   {
     std::vector<std::uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
-    for (std::size_t i = 0; i < n; ++i) cell_particles_[fill[cell_of_[i]]++] = static_cast<std::uint32_t>(i);
+    for (std::size_t i = 0; i < n; ++i)
+      cell_particles_[fill[cell_of_[i]]++] = static_cast<std::uint32_t>(i);
   }
 
   for (std::size_t i = 0; i < n; ++i) {
     const bool wet_i = wet[i] != 0;
     const double reach = 2.0 * rad[i] + range.skin + (wet_i ? range.wet_range : 0.0);
-    const auto span = static_cast<std::ptrdiff_t>(std::min(std::ceil(reach * inv_cell), static_cast<double>(nx + ny + nz)));
+    const auto span = static_cast<std::ptrdiff_t>(
+        std::min(std::ceil(reach * inv_cell), static_cast<double>(nx + ny + nz)));
     const auto cx = static_cast<std::ptrdiff_t>(coord(pos[i].x, lo.x, nx));
     const auto cy = static_cast<std::ptrdiff_t>(coord(pos[i].y, lo.y, ny));
     const auto cz = static_cast<std::ptrdiff_t>(coord(pos[i].z, lo.z, nz));
@@ -85,15 +92,18 @@ void VerletList::build(const ParticleStore& particles, const NeighborRange& rang
     const std::size_t row_begin = neighbors_.size();
     for (std::ptrdiff_t z = clampi(cz - span, nz); z <= clampi(cz + span, nz); ++z) {
       for (std::ptrdiff_t y = clampi(cy - span, ny); y <= clampi(cy + span, ny); ++y) {
-        const std::size_t base = (static_cast<std::size_t>(z) * ny + static_cast<std::size_t>(y)) * nx;
+        const std::size_t base =
+            (static_cast<std::size_t>(z) * ny + static_cast<std::size_t>(y)) * nx;
         const std::size_t c0 = base + static_cast<std::size_t>(clampi(cx - span, nx));
         const std::size_t c1 = base + static_cast<std::size_t>(clampi(cx + span, nx));
         // Cells c0..c1 along x are contiguous, and so are their particles.
         for (std::uint32_t k = cell_start_[c0]; k < cell_start_[c1 + 1]; ++k) {
           const std::uint32_t j = cell_particles_[k];
-          if (!owns(rad[i], ids[i], rad[j], ids[j])) continue;
+          if (!owns(rad[i], ids[i], rad[j], ids[j]))
+            continue;
           const double cut = pair_cutoff(rad[i], rad[j], wet_i && wet[j] != 0, range);
-          if (norm2(pos[i] - pos[j]) <= cut * cut) neighbors_.push_back(j);
+          if (norm2(pos[i] - pos[j]) <= cut * cut)
+            neighbors_.push_back(j);
         }
       }
     }
@@ -119,15 +129,19 @@ void VerletList::load(BinaryReader& in, std::size_t particle_count) {
   auto ids = in.get_vector<ParticleId>();
   const auto range = in.get<NeighborRange>();
   const auto builds = in.get<std::uint64_t>();
-  if (offsets.size() != particle_count + 1 || positions.size() != particle_count || ids.size() != particle_count) {
+  if (offsets.size() != particle_count + 1 || positions.size() != particle_count ||
+      ids.size() != particle_count) {
     in.fail("the neighbour list does not match the particles");
   }
   for (std::size_t i = 0; i < particle_count; ++i) {
-    if (offsets[i] > offsets[i + 1]) in.fail("neighbour list offsets decrease");
+    if (offsets[i] > offsets[i + 1])
+      in.fail("neighbour list offsets decrease");
   }
-  if (offsets.back() != neighbors.size()) in.fail("neighbour list offsets do not match its length");
+  if (offsets.back() != neighbors.size())
+    in.fail("neighbour list offsets do not match its length");
   for (std::uint32_t j : neighbors) {
-    if (j >= particle_count) in.fail("a neighbour index is out of range");
+    if (j >= particle_count)
+      in.fail("a neighbour index is out of range");
   }
   offsets_ = std::move(offsets);
   neighbors_ = std::move(neighbors);
@@ -138,15 +152,16 @@ void VerletList::load(BinaryReader& in, std::size_t particle_count) {
 }
 
 double VerletList::max_displacement(std::span<const Vec3> positions) const {
-  if (positions.size() != positions_at_build_.size()) return std::numeric_limits<double>::infinity();
+  if (positions.size() != positions_at_build_.size())
+    return std::numeric_limits<double>::infinity();
   double d2 = 0.0;
-  for (std::size_t i = 0; i < positions.size(); ++i) d2 = std::max(d2, norm2(positions[i] - positions_at_build_[i]));
+  for (std::size_t i = 0; i < positions.size(); ++i)
+    d2 = std::max(d2, norm2(positions[i] - positions_at_build_[i]));
   return std::sqrt(d2);
 }
 
 bool VerletList::needs_rebuild(std::span<const Vec3> positions, double extra_displacement) const {
-  if (builds_ == 0) return true;
-  return max_displacement(positions) + extra_displacement > 0.5 * range_.skin;
+  return builds_ == 0 || needs_rebuild_for(max_displacement(positions), extra_displacement);
 }
 
 } // namespace granudrum

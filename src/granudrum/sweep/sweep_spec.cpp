@@ -468,8 +468,8 @@ SweepSpec parse_sweep(std::string_view toml_text, std::string_view source,
     try {
       (void)load_config(path, {}); // the file's own messages, with its own lines
       const std::string text = read_text_file(path, "the base configuration");
-      check_toml_text(text, path.string());
-      document = toml::parse(text, path.string());
+      document = toml::parse(text, path.string()); // load_config has checked the text
+
       if (auto* drum = document.get_as<toml::table>("drum")) {
         if (const auto* stl = drum->get_as<std::string>("stl_file");
             stl != nullptr && !stl->get().empty()) {
