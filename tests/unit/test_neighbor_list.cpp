@@ -136,6 +136,24 @@ INSTANTIATE_TEST_SUITE_P(SizeRatioAndDensity, NeighborListExact,
                                   (s.wet_fraction >= 1.0 ? "_allwet" : "_somewet");
                          });
 
+TEST(NeighborList, BlocksBuiltSideBySideGiveTheSameListSlotForSlot) {
+  // Above 2048 rows per block the rows are built in blocks, one per thread, and joined: the
+  // list must be the one-block list exactly (the pair history and force sums follow its slots).
+  ParticleStore p = random_system(System{5.0, 0.55, 0.3}, 9000, 23);
+  const NeighborRange range{0.2 * r_min, 0.5 * r_min};
+  VerletList one;
+  one.build(p, range, 1);
+  expect_exact(one, p, range);
+  for (int threads : {2, 3, 4}) {
+    SCOPED_TRACE(::testing::Message() << threads << " threads");
+    VerletList many;
+    many.build(p, range, threads);
+    ASSERT_EQ(many.size(), one.size());
+    EXPECT_TRUE(std::ranges::equal(many.offsets(), one.offsets()));
+    EXPECT_TRUE(std::ranges::equal(many.neighbors(), one.neighbors()));
+  }
+}
+
 TEST(NeighborList, ListBuiltBeforeSmallMovesStillHoldsEveryInteractingPair) {
   // The Verlet-list contract: after moves of at most skin / 2 each, every pair that interacts
   // (gap <= 0, or gap <= wet_range for a wet pair) is in the list built before the moves.

@@ -16,7 +16,7 @@ double pair_cutoff(double ri, double rj, bool wet_pair, const NeighborRange& ran
 }
 } // namespace
 
-void VerletList::build(const ParticleStore& particles, const NeighborRange& range) {
+void VerletList::build(const ParticleStore& particles, const NeighborRange& range, int threads) {
   const std::size_t n = particles.size();
   if (n >= std::numeric_limits<std::uint32_t>::max())
     throw Error("too many particles for one list");
@@ -78,38 +78,73 @@ void VerletList::build(const ParticleStore& particles, const NeighborRange& rang
       cell_particles_[fill[cell_of_[i]]++] = static_cast<std::uint32_t>(i);
   }
 
-  for (std::size_t i = 0; i < n; ++i) {
-    const bool wet_i = wet[i] != 0;
-    const double reach = 2.0 * rad[i] + range.skin + (wet_i ? range.wet_range : 0.0);
-    const auto span = static_cast<std::ptrdiff_t>(
-        std::min(std::ceil(reach * inv_cell), static_cast<double>(nx + ny + nz)));
-    const auto cx = static_cast<std::ptrdiff_t>(coord(pos[i].x, lo.x, nx));
-    const auto cy = static_cast<std::ptrdiff_t>(coord(pos[i].y, lo.y, ny));
-    const auto cz = static_cast<std::ptrdiff_t>(coord(pos[i].z, lo.z, nz));
-    const auto clampi = [](std::ptrdiff_t v, std::size_t count) {
-      return std::clamp<std::ptrdiff_t>(v, 0, static_cast<std::ptrdiff_t>(count) - 1);
-    };
-    const std::size_t row_begin = neighbors_.size();
-    for (std::ptrdiff_t z = clampi(cz - span, nz); z <= clampi(cz + span, nz); ++z) {
-      for (std::ptrdiff_t y = clampi(cy - span, ny); y <= clampi(cy + span, ny); ++y) {
-        const std::size_t base =
-            (static_cast<std::size_t>(z) * ny + static_cast<std::size_t>(y)) * nx;
-        const std::size_t c0 = base + static_cast<std::size_t>(clampi(cx - span, nx));
-        const std::size_t c1 = base + static_cast<std::size_t>(clampi(cx + span, nx));
-        // Cells c0..c1 along x are contiguous, and so are their particles.
-        for (std::uint32_t k = cell_start_[c0]; k < cell_start_[c1 + 1]; ++k) {
-          const std::uint32_t j = cell_particles_[k];
-          if (!owns(rad[i], ids[i], rad[j], ids[j]))
-            continue;
-          const double cut = pair_cutoff(rad[i], rad[j], wet_i && wet[j] != 0, range);
-          if (norm2(pos[i] - pos[j]) <= cut * cut)
-            neighbors_.push_back(j);
+  // Each owner's row depends only on the grid, so blocks of rows are built side by side into
+  // their own buffers and then joined in order: the same list for any thread count.
+  const auto build_rows = [&](std::size_t first, std::size_t last, std::vector<std::uint32_t>& out,
+                              std::uint32_t base) {
+    out.clear();
+    for (std::size_t i = first; i < last; ++i) {
+      const bool wet_i = wet[i] != 0;
+      const double reach = 2.0 * rad[i] + range.skin + (wet_i ? range.wet_range : 0.0);
+      const auto span = static_cast<std::ptrdiff_t>(
+          std::min(std::ceil(reach * inv_cell), static_cast<double>(nx + ny + nz)));
+      const auto cx = static_cast<std::ptrdiff_t>(coord(pos[i].x, lo.x, nx));
+      const auto cy = static_cast<std::ptrdiff_t>(coord(pos[i].y, lo.y, ny));
+      const auto cz = static_cast<std::ptrdiff_t>(coord(pos[i].z, lo.z, nz));
+      const auto clampi = [](std::ptrdiff_t v, std::size_t count) {
+        return std::clamp<std::ptrdiff_t>(v, 0, static_cast<std::ptrdiff_t>(count) - 1);
+      };
+      const std::size_t row_begin = out.size();
+      for (std::ptrdiff_t z = clampi(cz - span, nz); z <= clampi(cz + span, nz); ++z) {
+        for (std::ptrdiff_t y = clampi(cy - span, ny); y <= clampi(cy + span, ny); ++y) {
+          const std::size_t row0 =
+              (static_cast<std::size_t>(z) * ny + static_cast<std::size_t>(y)) * nx;
+          const std::size_t c0 = row0 + static_cast<std::size_t>(clampi(cx - span, nx));
+          const std::size_t c1 = row0 + static_cast<std::size_t>(clampi(cx + span, nx));
+          // Cells c0..c1 along x are contiguous, and so are their particles.
+          for (std::uint32_t k = cell_start_[c0]; k < cell_start_[c1 + 1]; ++k) {
+            const std::uint32_t j = cell_particles_[k];
+            if (!owns(rad[i], ids[i], rad[j], ids[j]))
+              continue;
+            const double cut = pair_cutoff(rad[i], rad[j], wet_i && wet[j] != 0, range);
+            if (norm2(pos[i] - pos[j]) <= cut * cut)
+              out.push_back(j);
+          }
         }
       }
+      // Sorted rows: deterministic order and streaming access to the neighbours' data.
+      std::sort(out.begin() + static_cast<std::ptrdiff_t>(row_begin), out.end());
+      offsets_[i + 1] = base + static_cast<std::uint32_t>(out.size()); // block-local until joined
     }
-    // Sorted rows: deterministic order and streaming access to the neighbours' data.
-    std::sort(neighbors_.begin() + static_cast<std::ptrdiff_t>(row_begin), neighbors_.end());
-    offsets_[i + 1] = static_cast<std::uint32_t>(neighbors_.size());
+  };
+
+  // Blocks only pay off beyond a few thousand rows (the join and the thread start cost ~10 us).
+  const std::size_t blocks =
+      std::clamp<std::size_t>(static_cast<std::size_t>(std::max(threads, 1)), 1, n / 2048 + 1);
+  if (blocks == 1) {
+    build_rows(0, n, neighbors_, 0);
+    return;
+  }
+  block_neighbors_.resize(blocks);
+  const auto block_first = [&](std::size_t b) { return n * b / blocks; };
+#pragma omp parallel for num_threads(static_cast <int>(blocks)) schedule(static, 1)
+  for (std::size_t b = 0; b < blocks; ++b)
+    build_rows(block_first(b), block_first(b + 1), block_neighbors_[b], 0);
+  // Join: shift each block's offsets by the slots before it, then copy its rows.
+  std::vector<std::uint32_t> block_start(blocks + 1, 0);
+  for (std::size_t b = 0; b < blocks; ++b) {
+    const std::size_t total = block_start[b] + block_neighbors_[b].size();
+    if (total >= std::numeric_limits<std::uint32_t>::max())
+      throw Error("too many neighbour pairs for one list");
+    block_start[b + 1] = static_cast<std::uint32_t>(total);
+  }
+  neighbors_.resize(block_start[blocks]);
+#pragma omp parallel for num_threads(static_cast <int>(blocks)) schedule(static, 1)
+  for (std::size_t b = 0; b < blocks; ++b) {
+    for (std::size_t i = block_first(b); i < block_first(b + 1); ++i)
+      offsets_[i + 1] += block_start[b];
+    std::copy(block_neighbors_[b].begin(), block_neighbors_[b].end(),
+              neighbors_.begin() + static_cast<std::ptrdiff_t>(block_start[b]));
   }
 }
 

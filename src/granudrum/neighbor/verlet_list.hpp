@@ -27,7 +27,9 @@ struct NeighborRange {
 /// one needs and the search stays O(N) at any size ratio.
 class VerletList {
 public:
-  void build(const ParticleStore& particles, const NeighborRange& range);
+  /// Builds the list; `threads` > 1 builds blocks of rows side by side. The list is the same,
+  /// slot for slot, for any thread count.
+  void build(const ParticleStore& particles, const NeighborRange& range, int threads = 1);
 
   /// True when the list may miss a pair: the largest displacement since the build plus
   /// `extra_displacement` (e.g. wall motion) exceeds half the skin.
@@ -74,6 +76,7 @@ private:
   std::vector<std::uint32_t> cell_start_;
   std::vector<std::uint32_t> cell_particles_;
   std::vector<std::uint32_t> cell_of_;
+  std::vector<std::vector<std::uint32_t>> block_neighbors_; ///< rows of each block, threads > 1
 };
 
 } // namespace granudrum

@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <fmt/format.h>
+#include <limits>
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -317,15 +318,20 @@ void Simulation::rebuild_lists() {
   NeighborRange range;
   range.skin = params_.skin;
   range.wet_range = wet_range();
-  list_.build(particles_, range);
+  list_.build(particles_, range, thread_count());
   pair_history_.assign(list_.size(), ContactState{});
 
   // Remap: the owner of a pair never changes, so each active old slot is looked up in the new
-  // row of the same owner. Rows are short (about ten), so a scan beats any hash.
+  // row of the same owner. Rows are short (about ten), so a scan beats any hash. Each old row
+  // writes only into its owner's new row: rows are remapped side by side.
   const auto new_offsets = list_.offsets();
   const auto new_neighbors = list_.neighbors();
   const auto ids = particles_.id();
-  for (std::size_t o = 0; o + 1 < old_offsets_.size(); ++o) {
+  const auto old_rows =
+      static_cast<std::ptrdiff_t>(old_offsets_.empty() ? 0 : old_offsets_.size() - 1);
+#pragma omp parallel for num_threads(thread_count()) schedule(static) if (old_rows > 2048)
+  for (std::ptrdiff_t row = 0; row < old_rows; ++row) {
+    const auto o = static_cast<std::size_t>(row);
     for (std::uint32_t s = old_offsets_[o]; s < old_offsets_[o + 1]; ++s) {
       const ContactState& h = old_pair_history_[s];
       if (!h.active())
@@ -505,24 +511,53 @@ void Simulation::rebuild_wall_list() {
   const auto pos = particles_.position();
   const auto rad = particles_.radius();
   ensure_wall_grids();
-  for (std::size_t i = 0; i < n; ++i) {
-    const double search = rad[i] + params_.skin;
-    for (std::uint32_t wi = 0; wi < walls_.size(); ++wi) {
-      const Wall& w = walls_[wi];
-      const Vec3 body = w.motion.to_body(pos[i]);
-      facet_candidates_.clear();
-      w.grid.candidates(body, search, facet_candidates_);
-      for (std::uint32_t f : facet_candidates_) {
-        if (w.mesh.closest_point(f, body).distance <= search)
-          wall_slots_.push_back({wi, f});
+  // The facets within reach of each particle, blocks of particles side by side (each with its
+  // own slots and candidate scratch), joined in order: the same list for any thread count.
+  const std::size_t blocks =
+      std::clamp<std::size_t>(static_cast<std::size_t>(thread_count()), 1, n / 2048 + 1);
+  wall_blocks_.resize(blocks);
+  const auto block_first = [&](std::size_t b) { return n * b / blocks; };
+#pragma omp parallel for num_threads(static_cast <int>(blocks)) schedule(static, 1)
+  for (std::size_t b = 0; b < blocks; ++b) {
+    WallBlock& block = wall_blocks_[b];
+    block.slots.clear();
+    for (std::size_t i = block_first(b); i < block_first(b + 1); ++i) {
+      const double search = rad[i] + params_.skin;
+      for (std::uint32_t wi = 0; wi < walls_.size(); ++wi) {
+        const Wall& w = walls_[wi];
+        const Vec3 body = w.motion.to_body(pos[i]);
+        block.candidates.clear();
+        w.grid.candidates(body, search, block.candidates);
+        // A facet whose plane lies beyond the search distance is out at the cost of one dot
+        // product (closest_point_within); `reach` just above `search` keeps the test exact.
+        const double reach = std::nextafter(search, std::numeric_limits<double>::infinity());
+        for (std::uint32_t f : block.candidates) {
+          if (w.mesh.closest_point_within(f, body, reach).distance <= search)
+            block.slots.push_back({wi, f});
+        }
       }
+      wall_offsets_[i + 1] = static_cast<std::uint32_t>(block.slots.size()); // block-local
     }
-    wall_offsets_[i + 1] = static_cast<std::uint32_t>(wall_slots_.size());
+  }
+  std::vector<std::uint32_t> block_start(blocks + 1, 0);
+  for (std::size_t b = 0; b < blocks; ++b)
+    block_start[b + 1] = block_start[b] + static_cast<std::uint32_t>(wall_blocks_[b].slots.size());
+  wall_slots_.resize(block_start[blocks]);
+  for (std::size_t b = 0; b < blocks; ++b) {
+    for (std::size_t i = block_first(b); i < block_first(b + 1); ++i)
+      wall_offsets_[i + 1] += block_start[b];
+    std::copy(wall_blocks_[b].slots.begin(), wall_blocks_[b].slots.end(),
+              wall_slots_.begin() + block_start[b]);
   }
   wall_history_.assign(wall_slots_.size(), ContactState{});
   wall_points_.resize(wall_slots_.size());
-  // Remap the wall history by particle id and (wall, facet).
-  for (std::size_t o = 0; o + 1 < old_offsets.size(); ++o) {
+  // Remap the wall history by particle id and (wall, facet); each old row writes only into the
+  // new row of its particle.
+  const auto old_rows =
+      static_cast<std::ptrdiff_t>(old_offsets.empty() ? 0 : old_offsets.size() - 1);
+#pragma omp parallel for num_threads(thread_count()) schedule(static) if (old_rows > 2048)
+  for (std::ptrdiff_t row = 0; row < old_rows; ++row) {
+    const auto o = static_cast<std::size_t>(row);
     const std::size_t i = o < old_ids_.size() ? particles_.index_of(old_ids_[o]) : n;
     if (i >= n)
       continue;
@@ -618,42 +653,55 @@ void Simulation::compute_forces(double spring_dt) {
     const int tid = 0;
 #endif
     ThreadWork& work = work_[static_cast<std::size_t>(tid)];
-    Vec3* tf = f.data();
-    Vec3* tt = t.data();
-    if (tid > 0) {
-      work.force.assign(n, Vec3{});
-      work.torque.assign(n, Vec3{});
-      tf = work.force.data();
-      tt = work.torque.data();
+    if (work.ghost_force.size() != n) {
+      work.ghost_force.assign(n, Vec3{});
+      work.ghost_torque.assign(n, Vec3{});
     }
-    // Thread 0 adds its pairs into the force arrays themselves: they start from gravity, set by
-    // all threads (the implicit barrier of the loop keeps them from being read before).
-#pragma omp for schedule(static)
-    for (std::ptrdiff_t i = 0; i < static_cast<std::ptrdiff_t>(n); ++i) {
+    ForceSink sink{f.data(),
+                   t.data(),
+                   work.ghost_force.data(),
+                   work.ghost_torque.data(),
+                   work.row_begin,
+                   work.row_end,
+                   n,
+                   0};
+    // Every thread adds into the force arrays of its own rows, which start from gravity: each
+    // thread sets its own rows, so no barrier is needed before its pair loop.
+    for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
       f[i] = params_.gravity * m[i]; // m_i g
       t[i] = {};
     }
     {
       auto scope = timers_.scope(Phase::PairForces, tid == 0);
       if (params_.liquid.enabled) {
-        std::visit([&](const auto& law) { pair_forces(spring_dt, &law, work, tf, tt); },
+        std::visit([&](const auto& law) { pair_forces(spring_dt, &law, work, sink); },
                    params_.liquid.capillary);
       } else {
-        pair_forces<RichefeuCapillary>(spring_dt, nullptr, work, tf, tt);
+        pair_forces<RichefeuCapillary>(spring_dt, nullptr, work, sink);
       }
     }
+    work.ghost_lo = sink.ghost_lo;
+    work.ghost_hi = std::max(sink.ghost_hi, sink.ghost_lo);
 #pragma omp barrier
-    if (nt > 1) {
-      // Reduce the other threads' buffers into the force arrays, in thread order.
-#pragma omp for schedule(static)
-      for (std::ptrdiff_t i = 0; i < static_cast<std::ptrdiff_t>(n); ++i) {
-        for (int k = 1; k < nt; ++k) {
-          f[i] += work_[static_cast<std::size_t>(k)].force[i];
-          t[i] += work_[static_cast<std::size_t>(k)].torque[i];
-        }
+    // Each thread adds the other threads' contributions to its rows, in thread order (the same
+    // sums for a given thread count), and clears what it took.
+    for (std::size_t k = 0; k < work_.size(); ++k) {
+      ThreadWork& other = work_[k];
+      if (k == static_cast<std::size_t>(tid))
+        continue;
+      const std::size_t lo = std::max(other.ghost_lo, work.row_begin);
+      const std::size_t hi = std::min(other.ghost_hi, work.row_end);
+      for (std::size_t i = lo; i < hi; ++i) {
+        f[i] += other.ghost_force[i];
+        t[i] += other.ghost_torque[i];
+        other.ghost_force[i] = {};
+        other.ghost_torque[i] = {};
       }
     }
-#pragma omp single
+    // The liquid bookkeeping needs every thread's pair loop done (the barrier above), and the
+    // wall loop does not touch it: thread 0 (which keeps the phase times) redistributes while
+    // the others go on.
+#pragma omp master
     {
       std::size_t contacts = 0;
       for (ThreadWork& w : work_) {
@@ -708,7 +756,7 @@ void Simulation::kick_and_dissipate(double half_dt) {
 
 template <class Capillary>
 void Simulation::pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work,
-                             Vec3* f, Vec3* t) {
+                             ForceSink& sink) {
   const auto x = particles_.position();
   const auto v = particles_.velocity();
   const auto w = particles_.angular_velocity();
@@ -772,8 +820,8 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
 
       p.capillary_normal = capillary_force;
       if (!touching) { // bridge beyond contact: capillary and lubrication only
-        f[i] += g.normal * capillary_force;
-        f[j] -= g.normal * capillary_force;
+        sink.force[i] += g.normal * capillary_force;
+        sink.add(j, g.normal * -capillary_force);
         p.branch_i = r[i] + 0.5 * g.gap;
         p.branch_j = r[j] + 0.5 * g.gap;
         push_dissipative(work, p);
@@ -795,18 +843,18 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
       const double fn = law.normal.force(overlap); // f_n^e = k_n overlap
       const double coulomb_extra = coulomb_capillary ? -capillary_force : 0.0;
       // (f_n + f_c) n_ij + f_t t_ij: the implicit scheme applies f_t in the dissipative sweep.
-      f[i] += g.normal * (fn + capillary_force);
-      f[j] -= g.normal * (fn + capillary_force);
+      sink.force[i] += g.normal * (fn + capillary_force);
+      sink.add(j, g.normal * -(fn + capillary_force));
       if (implicit_tangential) {
         law.tangential.grow(g, h.tangential_spring, spring_dt);
         p.k_t = law.tangential.k_t;
       } else {
         const Vec3 ft =
             law.tangential.spring_force(g, h.tangential_spring, fn + coulomb_extra, spring_dt);
-        f[i] += ft;
-        f[j] -= ft;
-        t[i] += cross(ci, ft); // c_ij x (f_t t_ij)
-        t[j] -= cross(cj, ft);
+        sink.force[i] += ft;
+        sink.add(j, -ft);
+        sink.torque[i] += cross(ci, ft); // c_ij x (f_t t_ij)
+        sink.add_torque(j, -cross(cj, ft));
         p.spring_force = ft;
       }
       p.branch_i = g.branch_i;

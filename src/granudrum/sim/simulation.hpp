@@ -14,6 +14,7 @@
 #include "granudrum/particles/particle_store.hpp"
 #include "granudrum/walls/wall.hpp"
 
+#include <algorithm>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -150,7 +151,10 @@ private:
   /// makes it a slab of the drum), its own force buffers and dissipative pairs.
   struct ThreadWork {
     std::size_t row_begin = 0, row_end = 0;
-    std::vector<Vec3> force, torque; ///< pair-force buffers of threads > 0
+    /// Pair forces on particles outside this thread's rows (zero outside [ghost_lo, ghost_hi];
+    /// the owning thread adds and clears them after the pair loop).
+    std::vector<Vec3> ghost_force, ghost_torque;
+    std::size_t ghost_lo = 0, ghost_hi = 0; ///< touched entries of the ghost buffers, [lo, hi)
     std::vector<DissipativePair>
         internal; ///< pairs whose particles are all in this range (or a wall)
     std::vector<DissipativePair> boundary; ///< pairs reaching into another thread's range
@@ -160,9 +164,36 @@ private:
     std::uint32_t worst_i = 0, worst_j = 0;
     bool liquid_dirty = false;
   };
+  /// Where one thread's pair loop adds forces: its own rows straight into the force arrays,
+  /// partners in other threads' rows into its ghost buffers (no atomics, no full-size reduction).
+  struct ForceSink {
+    Vec3* force;
+    Vec3* torque;
+    Vec3* ghost_force;
+    Vec3* ghost_torque;
+    std::size_t row_begin, row_end;
+    std::size_t ghost_lo, ghost_hi;
+    void add(std::size_t k, const Vec3& f) {
+      if (k >= row_begin && k < row_end) {
+        force[k] += f;
+        return;
+      }
+      ghost_lo = std::min(ghost_lo, k);
+      ghost_hi = std::max(ghost_hi, k + 1);
+      ghost_force[k] += f;
+    }
+    void add_torque(std::size_t k, const Vec3& t) {
+      if (k >= row_begin && k < row_end) {
+        torque[k] += t;
+        return;
+      }
+      ghost_lo = std::min(ghost_lo, k);
+      ghost_hi = std::max(ghost_hi, k + 1);
+      ghost_torque[k] += t;
+    }
+  };
   template <class Capillary>
-  void pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work, Vec3* f,
-                   Vec3* t);
+  void pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work, ForceSink& sink);
   void wall_forces(double spring_dt, ThreadWork& work);
   void push_dissipative(ThreadWork& work, const DissipativePair& p) const;
   /// The contact dashpots and Coulomb coefficient of a touching pair.
@@ -200,7 +231,11 @@ private:
   std::vector<Vec3> wall_body_positions_at_build_;
   double wall_build_time_ = 0.0;
   std::vector<ThreadWork> work_;
-  std::vector<std::uint32_t> facet_candidates_;
+  struct WallBlock { // scratch of one block of rows in the wall-list build
+    std::vector<WallSlot> slots;
+    std::vector<std::uint32_t> candidates;
+  };
+  std::vector<WallBlock> wall_blocks_;
   std::size_t pair_contacts_ = 0, wall_contacts_ = 0;
   std::vector<WetSlot> wet_slots_;
   std::vector<std::uint32_t> bridge_count_;
