@@ -7,6 +7,7 @@ option(GRANUDRUM_BUILD_BENCH "Build the Google Benchmark targets" ON)
 option(GRANUDRUM_OPENMP "Use OpenMP threads" ON)
 option(GRANUDRUM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(GRANUDRUM_BUILD_FUZZERS "Build the libFuzzer targets (clang only)" OFF)
+option(GRANUDRUM_MPI "Build the MPI layer granudrum_mpi and its mpi test tier (docs/mpi.md)" ON)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -26,6 +27,15 @@ pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
 find_package(CLI11 REQUIRED)
 if(GRANUDRUM_OPENMP)
   find_package(OpenMP REQUIRED)
+endif()
+if(GRANUDRUM_MPI)
+  set(MPI_CXX_SKIP_MPICXX ON) # the C API only: no deprecated C++ bindings
+  find_package(MPI COMPONENTS CXX)
+  if(NOT MPI_CXX_FOUND)
+    message(FATAL_ERROR "GRANUDRUM_MPI is ON but no MPI for C++ was found. On Debian install Open "
+                        "MPI: apt-get install openmpi-bin libopenmpi-dev (scripts/install-deps.sh "
+                        "does), or configure with -DGRANUDRUM_MPI=OFF to build without MPI.")
+  endif()
 endif()
 
 add_subdirectory(src)

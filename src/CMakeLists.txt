@@ -1,5 +1,7 @@
-# The granudrum library: every source under src/granudrum.
+# The granudrum library: every source under src/granudrum but the code that calls MPI
+# (granudrum/parallel/mpi/), which is the library granudrum_mpi, built when GRANUDRUM_MPI is ON.
 file(GLOB_RECURSE GRANUDRUM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/granudrum/*.cpp)
+list(FILTER GRANUDRUM_SOURCES EXCLUDE REGEX "/granudrum/parallel/mpi/")
 add_library(granudrum_lib STATIC ${GRANUDRUM_SOURCES})
 target_include_directories(granudrum_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(granudrum_lib PUBLIC GRANUDRUM_VERSION="${PROJECT_VERSION}")
@@ -8,3 +10,11 @@ if(GRANUDRUM_OPENMP)
   target_link_libraries(granudrum_lib PUBLIC OpenMP::OpenMP_CXX)
 endif()
 granudrum_set_warnings(granudrum_lib)
+
+if(GRANUDRUM_MPI)
+  file(GLOB_RECURSE GRANUDRUM_MPI_SOURCES CONFIGURE_DEPENDS
+       ${CMAKE_CURRENT_SOURCE_DIR}/granudrum/parallel/mpi/*.cpp)
+  add_library(granudrum_mpi STATIC ${GRANUDRUM_MPI_SOURCES})
+  target_link_libraries(granudrum_mpi PUBLIC granudrum_lib MPI::MPI_CXX)
+  granudrum_set_warnings(granudrum_mpi)
+endif()

@@ -1,5 +1,5 @@
-# Three CTest labels: unit (hand-worked values), regression (recorded references),
-# validation (closed-form physics). Each tests/<tier>/test_*.cpp is one executable.
+# Four CTest labels: unit (hand-worked values), regression (recorded references),
+# validation (closed-form physics), and mpi (below). Each tests/<tier>/test_*.cpp is one executable.
 find_package(GTest REQUIRED)
 include(GoogleTest)
 foreach(tier unit regression validation)
@@ -18,3 +18,44 @@ foreach(tier unit regression validation)
                          DISCOVERY_TIMEOUT 60)
   endforeach()
 endforeach()
+
+# The mpi tier (GRANUDRUM_MPI=ON only): each tests/mpi/test_*.cpp is one executable with the
+# MPI GoogleTest main (tests/mpi/mpi_test_main.cpp), one CTest test run on 2 ranks by mpiexec
+# (docs/mpi.md). The environment lets Open MPI run as root and on a machine with no network:
+# shared memory between the ranks (TCP on loopback as the fallback), local launch without ssh,
+# no core binding (ctest runs two tests side by side), no single-copy mechanism (it needs
+# ptrace, which containers often forbid).
+if(GRANUDRUM_MPI)
+  set(mpi_ranks 2)
+  set(mpi_flags ${MPIEXEC_PREFLAGS})
+  execute_process(COMMAND ${MPIEXEC_EXECUTABLE} --version OUTPUT_VARIABLE mpiexec_version
+                  ERROR_QUIET RESULT_VARIABLE mpiexec_status)
+  if(mpiexec_version MATCHES "Open MPI|OpenRTE")
+    list(APPEND mpi_flags --oversubscribe) # two ranks even where fewer cores are free
+  endif()
+  set(mpi_environment
+      OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+      OMPI_MCA_plm=isolated OMPI_MCA_btl=self,vader,tcp OMPI_MCA_btl_tcp_if_include=lo
+      OMPI_MCA_oob_tcp_if_include=lo OMPI_MCA_btl_vader_single_copy_mechanism=none
+      OMPI_MCA_hwloc_base_binding_policy=none OMPI_MCA_rmaps_base_oversubscribe=1
+      PMIX_MCA_gds=hash OMP_NUM_THREADS=1)
+  if(GRANUDRUM_SANITIZE)
+    # Open MPI's own allocations at MPI_Init are never freed; the slow unwinder lets the
+    # suppressions see through the components it has unloaded by then.
+    list(APPEND mpi_environment
+         LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/mpi/lsan.supp:fast_unwind_on_malloc=0)
+  endif()
+  file(GLOB mpi_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/mpi/test_*.cpp)
+  foreach(src ${mpi_sources})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(mpi_${name} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/mpi/mpi_test_main.cpp)
+    target_link_libraries(mpi_${name} PRIVATE granudrum_mpi GTest::gtest)
+    target_include_directories(mpi_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+    granudrum_set_warnings(mpi_${name})
+    add_test(NAME mpi_${name}
+             COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${mpi_ranks} ${mpi_flags}
+                     $<TARGET_FILE:mpi_${name}> ${MPIEXEC_POSTFLAGS})
+    set_tests_properties(mpi_${name} PROPERTIES LABELS mpi PROCESSORS ${mpi_ranks} TIMEOUT 300
+                                                ENVIRONMENT "${mpi_environment}")
+  endforeach()
+endif()

@@ -39,6 +39,8 @@ public:
   }
   const std::string& bytes() const { return bytes_; }
   std::string take() { return std::move(bytes_); }
+  /// Empties the stream and keeps its capacity (buffers reused step after step).
+  void clear() { bytes_.clear(); }
 
 private:
   std::string bytes_;
@@ -76,6 +78,8 @@ public:
     return s;
   }
   bool at_end() const { return pos_ == bytes_.size(); }
+  /// Bytes not read yet.
+  std::size_t remaining() const { return bytes_.size() - pos_; }
   [[noreturn]] void fail(std::string_view why) const {
     throw Error(std::string(what_) + ": " + std::string(why) + " (offset " + std::to_string(pos_) +
                 ")");

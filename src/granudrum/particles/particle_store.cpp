@@ -55,6 +55,15 @@ void ParticleStore::reserve(std::size_t n) {
 
 void ParticleStore::clear() { *this = ParticleStore{}; }
 
+void ParticleStore::truncate(std::size_t n) {
+  if (n >= size()) return;
+  for (std::size_t k = n; k < id_.size(); ++k) index_of_id_[id_[k]] = static_cast<std::size_t>(-1);
+  for (auto* v : {&position_, &velocity_, &angular_velocity_, &force_, &torque_}) v->resize(n);
+  for (auto* v : {&radius_, &mass_, &inv_mass_, &inv_inertia_, &liquid_volume_}) v->resize(n);
+  wet_.resize(n);
+  id_.resize(n);
+}
+
 namespace {
 template <class T>
 void apply_order(std::vector<T>& field, std::span<const std::size_t> order, std::vector<T>& scratch) {

@@ -27,6 +27,9 @@ public:
   bool empty() const { return id_.empty(); }
   void reserve(std::size_t n);
   void clear();
+  /// Drops the particles at storage index n and beyond and forgets their ids; keeps the
+  /// capacity (ghost particles, migration). No effect when n >= size().
+  void truncate(std::size_t n);
 
   // Field access: spans over the storage index 0..size()-1.
   std::span<Vec3> position() { return position_; }
