@@ -8,6 +8,7 @@
 #
 #   bash scripts/fuzz.sh                      # 30 s per target
 #   FUZZ_SECONDS=300 bash scripts/fuzz.sh     # longer runs
+#   FUZZ_RUNS=20000 FUZZ_SEED=7 bash scripts/fuzz.sh   # a fixed number of inputs, repeatable
 #   FUZZ_TARGETS="stl bed" bash scripts/fuzz.sh
 #   FUZZ_ARGS="-jobs=2 -workers=2" bash scripts/fuzz.sh   # extra libFuzzer flags
 #
@@ -18,6 +19,11 @@ cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh # clang and libclang-rt-14-dev (libFuzzer) are in its list
 
 seconds=${FUZZ_SECONDS:-30}
+# FUZZ_RUNS bounds each target by a number of inputs instead (the time bound still applies as a
+# ceiling): with the fixed FUZZ_SEED, a fresh build-fuzz/corpus and the same binary, the run
+# tries the same inputs every time, so a CI failure reproduces.
+runs=${FUZZ_RUNS:-}
+seed=${FUZZ_SEED:-1}
 read -r -a targets <<<"${FUZZ_TARGETS:-config bed stl state}"
 read -r -a extra <<<"${FUZZ_ARGS:-}"
 timeout_per_input=${FUZZ_TIMEOUT:-10} # seconds; one slower input counts as a hang
@@ -45,7 +51,7 @@ if [[ -f build-fuzz/CMakeCache.txt ]] &&
 fi
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DGRANUDRUM_BUILD_FUZZERS=ON -DGRANUDRUM_BUILD_TESTS=OFF -DGRANUDRUM_BUILD_BENCH=OFF \
-  -DGRANUDRUM_OPENMP=OFF
+  -DGRANUDRUM_OPENMP=OFF -DGRANUDRUM_MPI=OFF
 cmake --build build-fuzz -j"$(nproc)" --target "${targets[@]/#/fuzz_}"
 
 failed=()
@@ -63,12 +69,14 @@ for t in "${targets[@]}"; do
   [[ -d fuzz/crashers/$t ]] && inputs+=("fuzz/crashers/$t")
   dict=()
   [[ -f fuzz/$t.dict ]] && dict=(-dict="fuzz/$t.dict")
-  echo "fuzz: $t for ${seconds} s"
+  bound=(-max_total_time="$seconds" -seed="$seed")
+  if [[ -n $runs ]]; then bound+=(-runs="$runs"); fi
+  echo "fuzz: $t for ${runs:+$runs inputs or }${seconds} s (seed $seed)"
   # -max_total_time bounds the run; -timeout and -rss_limit_mb turn a hang or a memory blow-up
   # on one input into a failure; the first folder receives the new interesting inputs.
   if ASAN_OPTIONS="halt_on_error=1:detect_leaks=$leaks:print_stacktrace=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}" \
      UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}" \
-     "build-fuzz/fuzz/fuzz_$t" -max_total_time="$seconds" -max_len="$max_len" \
+     "build-fuzz/fuzz/fuzz_$t" "${bound[@]}" -max_len="$max_len" \
        -timeout="$timeout_per_input" -rss_limit_mb="$rss_limit_mb" -detect_leaks="$leaks" \
        -print_final_stats=1 \
        -artifact_prefix="$findings/" "${dict[@]}" "${extra[@]}" "${inputs[@]}" \

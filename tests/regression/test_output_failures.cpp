@@ -8,6 +8,7 @@
 #include "granudrum/io/json_file.hpp"
 #include "granudrum/sim/drum_run.hpp"
 
+#include "support/bed_cache.hpp"
 #include "support/files.hpp"
 #include <fmt/format.h>
 
@@ -55,7 +56,7 @@ Config quick_config() {
 }
 
 const Bed& shared_bed() {
-  static const Bed bed = make_bed(quick_config());
+  static const Bed bed = testing::cached_bed(quick_config());
   return bed;
 }
 

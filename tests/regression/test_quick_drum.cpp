@@ -16,6 +16,7 @@
 #include "granudrum/sim/drum_setup.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
 
+#include "support/bed_cache.hpp"
 #include "support/files.hpp"
 #include <fmt/format.h>
 
@@ -147,7 +148,7 @@ class QuickDrum : public ::testing::Test {
 protected:
   static void SetUpTestSuite() {
     config_ = std::make_unique<Config>(quick_config());
-    bed_ = std::make_unique<Bed>(make_bed(*config_));
+    bed_ = std::make_unique<Bed>(testing::cached_bed(*config_));
   }
   static void TearDownTestSuite() {
     bed_.reset();
@@ -162,7 +163,11 @@ private:
 };
 
 TEST_F(QuickDrum, MakeBedGivesSettledBedInsideTheDrumThatRoundTrips) {
-  const Bed& b = bed();
+  // make_bed itself here; the other tests of the suite share the cached copy, which must be
+  // this bed exactly.
+  const Bed made = make_bed(config());
+  EXPECT_EQ(format_bed(made), format_bed(bed()));
+  const Bed& b = made;
   const ParticleStore& p = b.particles;
   ASSERT_EQ(p.size(), 300u);
   // The drum as configured: 48 facets, L = d_c, sized from s_f = 0.56 at the packing guess 0.6:
