@@ -636,7 +636,7 @@ void Simulation::compute_forces(double spring_dt) {
   const std::size_t n = particles_.size();
   if (work_.size() != static_cast<std::size_t>(thread_count()) || work_.back().row_end != n)
     split_rows();
-  const int nt = static_cast<int>(work_.size());
+  [[maybe_unused]] const int nt = static_cast<int>(work_.size()); // unused without OpenMP
   for (ThreadWork& w : work_) {
     w.internal.clear();
     w.boundary.clear();
