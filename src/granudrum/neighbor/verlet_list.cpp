@@ -16,7 +16,8 @@ double pair_cutoff(double ri, double rj, bool wet_pair, const NeighborRange& ran
 }
 } // namespace
 
-void VerletList::build(const ParticleStore& particles, const NeighborRange& range, int threads) {
+void VerletList::build(const ParticleStore& particles, const NeighborRange& range, int threads,
+                       std::size_t owned) {
   const std::size_t n = particles.size();
   if (n >= std::numeric_limits<std::uint32_t>::max())
     throw Error("too many particles for one list");
@@ -85,6 +86,7 @@ void VerletList::build(const ParticleStore& particles, const NeighborRange& rang
     out.clear();
     for (std::size_t i = first; i < last; ++i) {
       const bool wet_i = wet[i] != 0;
+      const bool ghost_row = i >= owned; // a ghost owner keeps only its pairs with owned particles
       const double reach = 2.0 * rad[i] + range.skin + (wet_i ? range.wet_range : 0.0);
       const auto span = static_cast<std::ptrdiff_t>(
           std::min(std::ceil(reach * inv_cell), static_cast<double>(nx + ny + nz)));
@@ -104,7 +106,7 @@ void VerletList::build(const ParticleStore& particles, const NeighborRange& rang
           // Cells c0..c1 along x are contiguous, and so are their particles.
           for (std::uint32_t k = cell_start_[c0]; k < cell_start_[c1 + 1]; ++k) {
             const std::uint32_t j = cell_particles_[k];
-            if (!owns(rad[i], ids[i], rad[j], ids[j]))
+            if (!owns(rad[i], ids[i], rad[j], ids[j]) || (ghost_row && j >= owned))
               continue;
             const double cut = pair_cutoff(rad[i], rad[j], wet_i && wet[j] != 0, range);
             if (norm2(pos[i] - pos[j]) <= cut * cut)

@@ -27,9 +27,13 @@ struct NeighborRange {
 /// one needs and the search stays O(N) at any size ratio.
 class VerletList {
 public:
+  /// `owned` for build(): every particle is owned (no ghosts).
+  static constexpr std::size_t all_owned = static_cast<std::size_t>(-1);
   /// Builds the list; `threads` > 1 builds blocks of rows side by side. The list is the same,
-  /// slot for slot, for any thread count.
-  void build(const ParticleStore& particles, const NeighborRange& range, int threads = 1);
+  /// slot for slot, for any thread count. Particles [owned, size) are ghosts (copies of another
+  /// MPI rank's particles, docs/mpi.md): a pair of two ghosts is left out.
+  void build(const ParticleStore& particles, const NeighborRange& range, int threads = 1,
+             std::size_t owned = all_owned);
 
   /// True when the list may miss a pair: the largest displacement since the build plus
   /// `extra_displacement` (e.g. wall motion) exceeds half the skin.

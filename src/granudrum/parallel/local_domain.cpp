@@ -64,6 +64,7 @@ void LocalDomain::drop_ghosts() {
   particles_.truncate(owned_);
   ghost_ids_below_.clear();
   ghost_ids_above_.clear();
+  ghost_pair_history_.clear();
 }
 
 std::size_t LocalDomain::pack_emigrants(const SlabDecomposition& slabs, int rank,
@@ -343,6 +344,169 @@ void LocalDomain::apply_ghost_update(std::string_view bytes, std::span<const Par
     particles_.velocity()[i] = in.get<Vec3>();
     particles_.angular_velocity()[i] = in.get<Vec3>();
   }
+}
+
+std::size_t LocalDomain::sent_index(ParticleId id) const {
+  const std::size_t i = particles_.index_of(id);
+  if (i >= owned_) {
+    throw Error(fmt::format("ghost update: particle {}, sent at the last ghost exchange, is no "
+                            "longer owned here (exchange the ghosts again after a migration)",
+                            id));
+  }
+  return i;
+}
+
+void LocalDomain::pack_ghost_velocities(BinaryWriter& below, BinaryWriter& above) const {
+  below.clear();
+  above.clear();
+  for (const auto* list : {&sent_ids_below_, &sent_ids_above_}) {
+    BinaryWriter& out = list == &sent_ids_below_ ? below : above;
+    if (list->empty())
+      continue;
+    put_pack_header(out, PackKind::ghost_velocities);
+    put_pack_count(out, list->size());
+    for (ParticleId id : *list) {
+      const std::size_t i = sent_index(id);
+      out.put(particles_.velocity()[i]);
+      out.put(particles_.angular_velocity()[i]);
+    }
+  }
+}
+
+void LocalDomain::unpack_ghost_velocities(std::string_view from_below,
+                                          std::string_view from_above) {
+  apply_ghost_velocities(from_below, ghost_ids_below_);
+  apply_ghost_velocities(from_above, ghost_ids_above_);
+}
+
+namespace {
+
+// Reads the header and count of a per-ghost buffer and checks them against the ghost list.
+void check_ghost_list_buffer(BinaryReader& in, std::string_view bytes, PackKind kind,
+                             std::size_t item_bytes, std::size_t ghosts) {
+  if (bytes.empty()) {
+    if (ghosts != 0)
+      in.fail(fmt::format("no update for {} ghosts", ghosts));
+    return;
+  }
+  check_pack_header(in, kind);
+  const std::size_t n = get_pack_count(in, item_bytes);
+  if (n != ghosts) {
+    in.fail(fmt::format("{} updates for {} ghosts (the ghost lists of the two ranks differ)", n,
+                        ghosts));
+  }
+  if (in.remaining() != n * item_bytes)
+    in.fail("bytes after the last update");
+}
+
+} // namespace
+
+void LocalDomain::apply_ghost_velocities(std::string_view bytes, std::span<const ParticleId> ids) {
+  BinaryReader in(bytes, "ghost velocity buffer");
+  check_ghost_list_buffer(in, bytes, PackKind::ghost_velocities, packed_ghost_velocity_bytes,
+                          ids.size());
+  for (ParticleId id : ids) {
+    const std::size_t i = particles_.index_of(id);
+    if (i < owned_ || i >= particles_.size())
+      in.fail(fmt::format("ghost {} is not here", id));
+    particles_.velocity()[i] = in.get<Vec3>();
+    particles_.angular_velocity()[i] = in.get<Vec3>();
+  }
+}
+
+void LocalDomain::pack_ghost_values(std::span<const double> values, BinaryWriter& below,
+                                    BinaryWriter& above) const {
+  if (values.size() < owned_)
+    throw Error("ghost values: one value per owned particle needed");
+  below.clear();
+  above.clear();
+  for (const auto* list : {&sent_ids_below_, &sent_ids_above_}) {
+    BinaryWriter& out = list == &sent_ids_below_ ? below : above;
+    if (list->empty())
+      continue;
+    put_pack_header(out, PackKind::ghost_values);
+    put_pack_count(out, list->size());
+    for (ParticleId id : *list)
+      out.put(values[sent_index(id)]);
+  }
+}
+
+void LocalDomain::unpack_ghost_values(std::string_view from_below, std::string_view from_above,
+                                      std::span<double> values) const {
+  if (values.size() != particles_.size())
+    throw Error("ghost values: one value per particle needed");
+  apply_ghost_values(from_below, ghost_ids_below_, values);
+  apply_ghost_values(from_above, ghost_ids_above_, values);
+}
+
+void LocalDomain::apply_ghost_values(std::string_view bytes, std::span<const ParticleId> ids,
+                                     std::span<double> values) const {
+  BinaryReader in(bytes, "ghost value buffer");
+  check_ghost_list_buffer(in, bytes, PackKind::ghost_values, packed_ghost_value_bytes, ids.size());
+  for (ParticleId id : ids) {
+    const std::size_t i = particles_.index_of(id);
+    if (i < owned_ || i >= particles_.size())
+      in.fail(fmt::format("ghost {} is not here", id));
+    values[i] = in.get<double>();
+  }
+}
+
+void LocalDomain::pack_ghost_records(BinaryWriter& below, BinaryWriter& above) const {
+  below.clear();
+  above.clear();
+  sent_to_.assign(owned_, 0);
+  for (ParticleId id : sent_ids_below_)
+    sent_to_[sent_index(id)] |= 1;
+  for (ParticleId id : sent_ids_above_)
+    sent_to_[sent_index(id)] |= 2;
+  for (const std::uint8_t bit : {std::uint8_t{1}, std::uint8_t{2}}) {
+    BinaryWriter& out = bit == 1 ? below : above;
+    const auto goes = [&](const PairHistoryRecord& r) {
+      const std::size_t i = particles_.index_of(r.owner);
+      return i < owned_ && (sent_to_[i] & bit) != 0;
+    };
+    std::size_t n = 0;
+    for (const PairHistoryRecord& r : pair_history_)
+      n += goes(r) ? 1 : 0;
+    if (n == 0)
+      continue;
+    put_pack_header(out, PackKind::ghost_records);
+    put_pack_count(out, n);
+    for (const PairHistoryRecord& r : pair_history_) {
+      if (goes(r))
+        pack_record(out, r);
+    }
+  }
+}
+
+void LocalDomain::unpack_ghost_records(std::string_view from_below, std::string_view from_above) {
+  ghost_pair_history_.clear();
+  try {
+    append_ghost_records(from_below);
+    append_ghost_records(from_above);
+  } catch (...) {
+    ghost_pair_history_.clear();
+    throw;
+  }
+}
+
+void LocalDomain::append_ghost_records(std::string_view bytes) {
+  if (bytes.empty())
+    return;
+  BinaryReader in(bytes, "ghost record buffer");
+  check_pack_header(in, PackKind::ghost_records);
+  const std::size_t n = get_pack_count(in, packed_pair_record_bytes);
+  for (std::size_t k = 0; k < n; ++k) {
+    const PairHistoryRecord r = unpack_pair_record(in);
+    const std::size_t i = particles_.index_of(r.owner);
+    if (i < owned_ || i >= particles_.size()) {
+      in.fail(fmt::format("pair history record ({}, {}): its owner is not a ghost here", r.owner,
+                          r.other));
+    }
+    ghost_pair_history_.push_back(r);
+  }
+  if (!in.at_end())
+    in.fail("bytes after the last record");
 }
 
 } // namespace granudrum

@@ -82,11 +82,40 @@ public:
   /// Writes the updates into the ghosts received by the last unpack_ghosts. An Error for a
   /// malformed buffer or one that does not match the ghost list.
   void unpack_ghost_update(std::string_view from_below, std::string_view from_above);
+  /// Velocity and angular velocity only, in the same way (after the owners' second half-kick).
+  void pack_ghost_velocities(BinaryWriter& below, BinaryWriter& above) const;
+  void unpack_ghost_velocities(std::string_view from_below, std::string_view from_above);
+  /// One value per particle sent by the last pack_ghosts, taken from `values` by storage index.
+  void pack_ghost_values(std::span<const double> values, BinaryWriter& below,
+                         BinaryWriter& above) const;
+  /// Writes the received values into `values` at the ghosts' storage indices.
+  void unpack_ghost_values(std::string_view from_below, std::string_view from_above,
+                           std::span<double> values) const;
+
+  // History of the pairs a ghost owns (after the ghost exchange, at each rebuild): a rank needs
+  // the history of a pair of its own particle and a ghost that owns the pair, which lives with
+  // the ghost's owner rank.
+  /// The records of pair_history() whose owner was sent by the last pack_ghosts, to the same
+  /// neighbours.
+  void pack_ghost_records(BinaryWriter& below, BinaryWriter& above) const;
+  /// Replaces ghost_pair_history() with the received records. An Error for a malformed buffer
+  /// or a record whose owner is not a ghost here; nothing is kept then.
+  void unpack_ghost_records(std::string_view from_below, std::string_view from_above);
+  /// Records owned by the ghosts (copies; the owner rank keeps the original). Cleared with
+  /// the ghosts.
+  const std::vector<PairHistoryRecord>& ghost_pair_history() const { return ghost_pair_history_; }
 
 private:
   void append_ghosts(std::string_view bytes, std::vector<ParticleId>& ids);
   void pack_ghost_list(std::span<const ParticleId> ids, BinaryWriter& out) const;
   void apply_ghost_update(std::string_view bytes, std::span<const ParticleId> ids);
+  void apply_ghost_velocities(std::string_view bytes, std::span<const ParticleId> ids);
+  void apply_ghost_values(std::string_view bytes, std::span<const ParticleId> ids,
+                          std::span<double> values) const;
+  void append_ghost_records(std::string_view bytes);
+  /// The storage index of each id sent by the last pack_ghosts; an Error when one of them is no
+  /// longer owned here.
+  std::size_t sent_index(ParticleId id) const;
 
   ParticleStore particles_;
   std::size_t owned_ = 0;
@@ -96,9 +125,11 @@ private:
   // from each, in buffer order (ids, so that a reordering of the storage keeps them valid).
   std::vector<ParticleId> sent_ids_below_, sent_ids_above_;
   std::vector<ParticleId> ghost_ids_below_, ghost_ids_above_;
+  std::vector<PairHistoryRecord> ghost_pair_history_;
   // Scratch kept between calls: destination rank per owned particle and per record, new order.
   std::vector<int> destination_, pair_destination_, wall_destination_;
   std::vector<std::size_t> order_;
+  mutable std::vector<std::uint8_t> sent_to_; ///< scratch: bit 1 sent below, bit 2 sent above
 };
 
 } // namespace granudrum

@@ -14,9 +14,12 @@ namespace granudrum {
 
 /// What a buffer carries; its header names it, and a reader expecting another kind refuses it.
 enum class PackKind : std::uint32_t {
-  migration = 1,    ///< owned particles changing rank, with their pair and wall history
-  ghosts = 2,       ///< copies of particles for another rank's halo
-  ghost_update = 3, ///< position, velocity, angular velocity of the same ghosts, in list order
+  migration = 1,        ///< owned particles changing rank, with their pair and wall history
+  ghosts = 2,           ///< copies of particles for another rank's halo
+  ghost_update = 3,     ///< position, velocity, angular velocity of the same ghosts, in list order
+  ghost_records = 4,    ///< the pair history records owned by the particles sent as ghosts
+  ghost_velocities = 5, ///< velocity and angular velocity of the same ghosts, in list order
+  ghost_values = 6,     ///< one double per ghost (e.g. its bridge count), in list order
 };
 
 /// Bytes of one packed particle: id, wet flag, position, velocity, angular velocity, force,
@@ -29,6 +32,12 @@ inline constexpr std::size_t packed_pair_record_bytes = 4 + 4 + packed_contact_s
 inline constexpr std::size_t packed_wall_record_bytes = 4 + 4 + 4 + packed_contact_state_bytes;
 /// Bytes of one ghost update: position, velocity, angular velocity.
 inline constexpr std::size_t packed_ghost_update_bytes = 3 * 24;
+/// Bytes of one ghost velocity update: velocity, angular velocity.
+inline constexpr std::size_t packed_ghost_velocity_bytes = 2 * 24;
+/// Bytes of one ghost value.
+inline constexpr std::size_t packed_ghost_value_bytes = 8;
+/// Bytes of a buffer's header and count.
+inline constexpr std::size_t pack_header_bytes = 16;
 
 /// The buffer header: a magic number and the kind.
 void put_pack_header(BinaryWriter& out, PackKind kind);

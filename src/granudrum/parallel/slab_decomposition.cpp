@@ -24,6 +24,10 @@ void check_settings(const SlabSettings& s) {
     throw Error(
         fmt::format("slab decomposition: halo width {} m must be finite and >= 0", s.halo_width_m));
   }
+  if (!std::isfinite(s.min_slab_width_m) || s.min_slab_width_m < 0.0) {
+    throw Error(fmt::format("slab decomposition: minimum slab width {} m must be finite and >= 0",
+                            s.min_slab_width_m));
+  }
   if (!std::isfinite(s.rebalance_threshold) || s.rebalance_threshold < 1.0) {
     throw Error(fmt::format("slab decomposition: rebalance threshold {} must be finite and >= 1 "
                             "(max count / mean count)",
@@ -97,11 +101,11 @@ void SlabDecomposition::check_cuts(std::span<const double> cuts) const {
   for (std::size_t k = 0; k < cuts.size(); ++k) {
     if (!std::isfinite(cuts[k]))
       throw Error(fmt::format("slab decomposition: cut {} is not finite", k));
-    if (k > 0 && cuts[k] - cuts[k - 1] < settings_.halo_width_m) {
+    if (k > 0 && cuts[k] - cuts[k - 1] < settings_.min_cut_spacing_m()) {
       throw Error(fmt::format("slab decomposition: cuts {} and {} ({} m, {} m) are closer than the "
-                              "halo width {} m: a rank would need ghosts from beyond its "
-                              "neighbours (use fewer ranks)",
-                              k - 1, k, cuts[k - 1], cuts[k], settings_.halo_width_m));
+                              "halo width or minimum slab width {} m: a rank would need ghosts "
+                              "from beyond its neighbours (use fewer ranks)",
+                              k - 1, k, cuts[k - 1], cuts[k], settings_.min_cut_spacing_m()));
     }
   }
 }
@@ -112,10 +116,11 @@ void SlabDecomposition::set_cuts(std::vector<double> cuts_m) {
 }
 
 void SlabDecomposition::spread_cuts() {
+  const double spacing = settings_.min_cut_spacing_m();
   for (std::size_t k = 1; k < cuts_.size(); ++k) {
-    cuts_[k] = std::max(cuts_[k], cuts_[k - 1] + settings_.halo_width_m);
-    // The sum rounds: step up until the spacing as computed is one halo width.
-    while (cuts_[k] - cuts_[k - 1] < settings_.halo_width_m)
+    cuts_[k] = std::max(cuts_[k], cuts_[k - 1] + spacing);
+    // The sum rounds: step up until the spacing as computed is the minimum.
+    while (cuts_[k] - cuts_[k - 1] < spacing)
       cuts_[k] = std::nextafter(cuts_[k], infinity);
   }
 }

@@ -4,6 +4,7 @@
 
 #include "granudrum/core/vec3.hpp"
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -51,6 +52,12 @@ struct SlabSettings {
   SlabAxis axis = SlabAxis::z;
   /// Rebalance when max count / mean count exceeds this.
   double rebalance_threshold = 1.1;
+  /// Inner slabs are at least this wide (m), and always at least one halo width. The distributed
+  /// step asks for two halo widths, so that no particle interacts across both of its slab's
+  /// cuts (docs/mpi.md).
+  double min_slab_width_m = 0.0;
+  /// The smallest distance between two cuts (m).
+  double min_cut_spacing_m() const { return std::max(halo_width_m, min_slab_width_m); }
 };
 
 /// Rank r owns the coordinates [cut_{r-1}, cut_r) along the axis, with cut_{-1} = -inf and

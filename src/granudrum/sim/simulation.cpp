@@ -88,6 +88,8 @@ StabilityInputs Simulation::stability_inputs() const {
 double Simulation::wet_range() const {
   if (!params_.liquid.enabled)
     return 0.0;
+  if (fixed_wet_range_)
+    return *fixed_wet_range_;
   // Any bridge holds at most twice the largest particle liquid in both modes: in global mode
   // the bridged particles number at most twice the bridges, in local mode V_b <= V_li + V_lj.
   double v_max = 0.0, r_min = 0.0;
@@ -104,8 +106,68 @@ double Simulation::wet_range() const {
 }
 
 LiquidBalance Simulation::liquid_balance() const {
-  return granudrum::liquid_balance(wet_slots_, pair_history_, particles_.wet(),
-                                   particles_.liquid_volume());
+  if (!distributed_) {
+    return granudrum::liquid_balance(wet_slots_, pair_history_, particles_.wet(),
+                                     particles_.liquid_volume());
+  }
+  // This rank's share: the bridges it owns (owner row owned), and its owned wet particles
+  // without a bridge (a bridge to a ghost counts).
+  LiquidBalance b;
+  std::vector<std::uint8_t> bridged(particles_.size(), 0);
+  for (const WetSlot& w : wet_slots_) {
+    if (!pair_history_[w.slot].bridged())
+      continue;
+    bridged[w.i] = bridged[w.j] = 1;
+    if (w.i < owned_) {
+      b.in_bridges += pair_history_[w.slot].bridge_volume;
+      ++b.bridges;
+    }
+  }
+  const auto wet = particles_.wet();
+  for (std::size_t k = 0; k < owned_; ++k) {
+    if (wet[k] && !bridged[k])
+      b.on_particles += particles_.liquid_volume()[k];
+  }
+  return b;
+}
+
+LiquidShare Simulation::liquid_share() {
+  bridge_count_.assign(particles_.size(), 0);
+  LiquidShare share;
+  for (const WetSlot& w : wet_slots_) {
+    if (!pair_history_[w.slot].bridged())
+      continue;
+    ++bridge_count_[w.i];
+    ++bridge_count_[w.j];
+    if (w.i < owned_count())
+      ++share.bridges;
+  }
+  const auto liquid = particles_.liquid_volume();
+  for (std::size_t k = 0; k < owned_count(); ++k) {
+    if (bridge_count_[k] > 0)
+      share.pool_m3 += liquid[k];
+  }
+  return share;
+}
+
+void Simulation::set_bridge_volume(double v_b_m3) {
+  for (const WetSlot& w : wet_slots_) {
+    if (pair_history_[w.slot].bridged())
+      pair_history_[w.slot].bridge_volume = v_b_m3;
+  }
+  liquid_dirty_ = false;
+}
+
+void Simulation::set_local_bridge_volumes(std::span<const double> counts) {
+  if (counts.size() != particles_.size())
+    throw Error("set_local_bridge_volumes: one bridge count per particle needed");
+  const auto liquid = particles_.liquid_volume();
+  for (const WetSlot& w : wet_slots_) { // V_b = V_li/n_i + V_lj/n_j, as redistribute_liquid
+    ContactState& h = pair_history_[w.slot];
+    if (h.bridged())
+      h.bridge_volume = liquid[w.i] / counts[w.i] + liquid[w.j] / counts[w.j];
+  }
+  liquid_dirty_ = false;
 }
 
 namespace {
@@ -131,6 +193,8 @@ double Simulation::wall_displacement_since_build() const {
 }
 
 void Simulation::prepare() {
+  if (distributed_)
+    throw Error("a simulation with ghosts is prepared by its DistributedSimulation");
   if (particles_.empty())
     throw Error("the simulation has no particles");
   stability().require_stable();
@@ -144,6 +208,17 @@ void Simulation::run(std::uint64_t steps) {
     step();
 }
 
+void Simulation::set_owned_count(std::size_t owned) {
+  if (owned > particles_.size()) {
+    throw Error(fmt::format("set_owned_count: {} owned particles of {}", owned, particles_.size()));
+  }
+  if (params_.scheme != DissipationScheme::Implicit)
+    throw Error("a simulation with ghosts needs the implicit dissipative scheme");
+  distributed_ = true;
+  owned_ = owned;
+  lists_valid_ = false;
+}
+
 Simulation::Kick Simulation::kicker() {
   return {particles_.velocity(), particles_.angular_velocity(), particles_.force(),
           particles_.torque(),   particles_.inv_mass(),         particles_.inv_inertia()};
@@ -151,43 +226,22 @@ Simulation::Kick Simulation::kicker() {
 
 void Simulation::kick(double half_dt) {
   const Kick kick_one = kicker();
-  const auto n = static_cast<std::ptrdiff_t>(particles_.size());
+  const auto n = static_cast<std::ptrdiff_t>(owned_count());
 #pragma omp parallel for num_threads(thread_count()) schedule(static)
   for (std::ptrdiff_t i = 0; i < n; ++i)
     kick_one(static_cast<std::size_t>(i), half_dt);
 }
 
 void Simulation::step() {
+  if (distributed_)
+    throw Error("a simulation with ghosts is stepped by its DistributedSimulation");
   if (!prepared_ || !lists_valid_)
     prepare();
   const double dt = params_.dt;
-  double max_d2 = 0.0; // largest squared displacement since the last neighbour build (m^2)
-  const auto reference = list_.positions_at_build();
-  const bool have_reference = reference.size() == particles_.size();
-  {
-    // First half-kick and drift in one pass, with the displacement test of the neighbour list.
-    auto scope = timers_.scope(Phase::Integrate);
-    auto x = particles_.position();
-    const auto v = particles_.velocity();
-    const Kick kick_one = kicker();
-    const auto n = static_cast<std::ptrdiff_t>(particles_.size());
-#pragma omp parallel for num_threads(thread_count()) schedule(static) reduction(max : max_d2)
-    for (std::ptrdiff_t i = 0; i < n; ++i) {
-      const auto k = static_cast<std::size_t>(i);
-      kick_one(k, 0.5 * dt);
-      x[k] += v[k] * dt;
-      if (have_reference)
-        max_d2 = std::max(max_d2, norm2(x[k] - reference[k]));
-    }
-    for (Wall& wall : walls_)
-      wall.motion.advance(dt);
-    time_ += dt;
-    ++step_;
-  }
+  const double max_displacement = kick_and_drift();
   {
     auto scope = timers_.scope(Phase::Neighbor);
-    if (!lists_valid_ || !have_reference ||
-        list_.needs_rebuild_for(std::sqrt(max_d2), wall_displacement_since_build()))
+    if (needs_rebuild(max_displacement))
       rebuild_lists();
   }
   compute_forces(dt);
@@ -201,12 +255,66 @@ void Simulation::step() {
   check_state();
 }
 
+double Simulation::kick_and_drift() {
+  const double dt = params_.dt;
+  double max_d2 = 0.0; // largest squared displacement since the last neighbour build (m^2)
+  const auto reference = list_.positions_at_build();
+  const bool have_reference = reference.size() == particles_.size();
+  // First half-kick and drift in one pass, with the displacement test of the neighbour list.
+  auto scope = timers_.scope(Phase::Integrate);
+  auto x = particles_.position();
+  const auto v = particles_.velocity();
+  const Kick kick_one = kicker();
+  const auto n = static_cast<std::ptrdiff_t>(owned_count());
+#pragma omp parallel for num_threads(thread_count()) schedule(static) reduction(max : max_d2)
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    kick_one(k, 0.5 * dt);
+    x[k] += v[k] * dt;
+    if (have_reference)
+      max_d2 = std::max(max_d2, norm2(x[k] - reference[k]));
+  }
+  for (Wall& wall : walls_)
+    wall.motion.advance(dt);
+  time_ += dt;
+  ++step_;
+  return have_reference ? std::sqrt(max_d2) : std::numeric_limits<double>::infinity();
+}
+
+bool Simulation::needs_rebuild(double max_displacement_m) const {
+  return !lists_valid_ || list_.positions_at_build().size() != particles_.size() ||
+         list_.needs_rebuild_for(max_displacement_m, wall_displacement_since_build());
+}
+
+void Simulation::second_kick() {
+  auto scope = timers_.scope(Phase::Integrate);
+  kick(0.5 * params_.dt);
+}
+
+void Simulation::dissipate() {
+  auto scope = timers_.scope(Phase::Dissipative);
+  const DissipativeState state{particles_.velocity(), particles_.angular_velocity(),
+                               particles_.inv_mass(), particles_.inv_inertia()};
+  // Owned-ghost pairs first, in the order of their ids: both ranks of such a pair sweep the same
+  // pairs in the same order from the same velocities, so each applies the same impulses (and
+  // writes the same history) as the other; then the pairs of owned particles, as in kick_and_
+  // dissipate. The whole is one Gauss-Seidel sweep of all pairs in one order (docs/mpi.md).
+  apply_dissipation(cross_pairs_, state, params_.dt);
+  const int nt = static_cast<int>(work_.size());
+#pragma omp parallel for num_threads(nt) schedule(static, 1)
+  for (int k = 0; k < nt; ++k)
+    apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, params_.dt);
+  for (const ThreadWork& work : work_)
+    apply_dissipation(work.boundary, state, params_.dt);
+}
+
 void Simulation::check_state() {
   // Cheap every-step guards: non-finite velocities, runaway overlaps, lost particles.
   const auto x = particles_.position();
   const auto v = particles_.velocity();
   const auto r = particles_.radius();
-  const auto n = static_cast<std::ptrdiff_t>(particles_.size());
+  const std::size_t owned = owned_count();
+  const auto n = static_cast<std::ptrdiff_t>(owned);
   double sum = 0.0;
   bool outside = false;
   const SimulationParameters::Container* c = params_.container ? &*params_.container : nullptr;
@@ -228,7 +336,7 @@ void Simulation::check_state() {
   };
   if (!std::isfinite(sum)) {
     std::vector<std::size_t> bad;
-    for (std::size_t i = 0; i < particles_.size() && bad.size() < 10; ++i) {
+    for (std::size_t i = 0; i < owned && bad.size() < 10; ++i) {
       if (!is_finite(x[i]) || !is_finite(v[i]))
         bad.push_back(i);
     }
@@ -255,7 +363,7 @@ void Simulation::check_state() {
   }
   if (outside) {
     std::vector<std::size_t> lost;
-    for (std::size_t i = 0; i < particles_.size() && lost.size() < 10; ++i) {
+    for (std::size_t i = 0; i < owned && lost.size() < 10; ++i) {
       const double reach = c->radius + r[i];
       if (x[i].x * x[i].x + x[i].y * x[i].y > reach * reach || x[i].z < c->z_min - r[i] ||
           x[i].z > c->z_max + r[i]) {
@@ -306,20 +414,24 @@ std::string Diagnostic::to_json_text() const {
   return s;
 }
 
+void Simulation::build_pair_list() {
+  // The periodic spatial sort, then the list of the current positions with an empty history.
+  if (params_.sort_every_rebuilds > 0 && list_.builds() % params_.sort_every_rebuilds == 0)
+    sort_particles();
+  NeighborRange range;
+  range.skin = params_.skin;
+  range.wet_range = wet_range();
+  list_.build(particles_, range, thread_count(), owned_count());
+  pair_history_.assign(list_.size(), ContactState{});
+}
+
 void Simulation::rebuild_lists() {
   // Keep the old list and its history so that the history can follow the pairs by id.
   old_offsets_.assign(list_.offsets().begin(), list_.offsets().end());
   old_neighbors_.assign(list_.neighbors().begin(), list_.neighbors().end());
   old_ids_.assign(list_.ids_at_build().begin(), list_.ids_at_build().end());
   old_pair_history_.swap(pair_history_);
-  if (params_.sort_every_rebuilds > 0 && list_.builds() % params_.sort_every_rebuilds == 0)
-    sort_particles();
-
-  NeighborRange range;
-  range.skin = params_.skin;
-  range.wet_range = wet_range();
-  list_.build(particles_, range, thread_count());
-  pair_history_.assign(list_.size(), ContactState{});
+  build_pair_list();
 
   // Remap: the owner of a pair never changes, so each active old slot is looked up in the new
   // row of the same owner. Rows are short (about ten), so a scan beats any hash. Each old row
@@ -350,6 +462,69 @@ void Simulation::rebuild_lists() {
   }
   rebuild_wet_slots();
   rebuild_wall_list();
+  split_rows();
+  lists_valid_ = true;
+}
+
+void Simulation::collect_history(std::vector<PairHistoryRecord>& pairs,
+                                 std::vector<WallHistoryRecord>& walls) const {
+  pairs.clear();
+  walls.clear();
+  const auto ids = particles_.id();
+  const std::size_t owned = std::min(owned_count(), list_.rows());
+  const auto offsets = list_.offsets();
+  const auto nbr = list_.neighbors();
+  for (std::size_t i = 0; i < owned; ++i) {
+    for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
+      if (pair_history_[s].active())
+        pairs.push_back({ids[i], ids[nbr[s]], pair_history_[s]});
+    }
+  }
+  const std::size_t wall_rows = wall_offsets_.empty() ? 0 : wall_offsets_.size() - 1;
+  for (std::size_t i = 0; i < std::min(owned, wall_rows); ++i) {
+    for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
+      if (wall_history_[s].active())
+        walls.push_back({ids[i], wall_slots_[s].wall, wall_slots_[s].facet, wall_history_[s]});
+    }
+  }
+}
+
+void Simulation::rebuild_lists_from(std::span<const PairHistoryRecord> pairs,
+                                    std::span<const PairHistoryRecord> ghost_pairs,
+                                    std::span<const WallHistoryRecord> walls) {
+  auto scope = timers_.scope(Phase::Neighbor);
+  build_pair_list();
+  // Each record into the row of its owner (rows are short: a scan, as in rebuild_lists).
+  const auto offsets = list_.offsets();
+  const auto nbr = list_.neighbors();
+  const auto ids = particles_.id();
+  const std::size_t n = particles_.size();
+  for (const auto records : {pairs, ghost_pairs}) {
+    for (const PairHistoryRecord& r : records) {
+      const std::size_t owner = particles_.index_of(r.owner);
+      if (owner >= n)
+        continue;
+      for (std::uint32_t k = offsets[owner]; k < offsets[owner + 1]; ++k) {
+        if (ids[nbr[k]] == r.other) {
+          pair_history_[k] = r.state;
+          break;
+        }
+      }
+    }
+  }
+  rebuild_wet_slots();
+  rebuild_wall_list(false);
+  for (const WallHistoryRecord& r : walls) {
+    const std::size_t i = particles_.index_of(r.particle);
+    if (i >= owned_count())
+      continue;
+    for (std::uint32_t k = wall_offsets_[i]; k < wall_offsets_[i + 1]; ++k) {
+      if (wall_slots_[k].wall == r.wall && wall_slots_[k].facet == r.facet) {
+        wall_history_[k] = r.state;
+        break;
+      }
+    }
+  }
   split_rows();
   lists_valid_ = true;
 }
@@ -391,6 +566,8 @@ constexpr std::uint32_t state_version = 2;        // 2: ContactState without cac
 } // namespace
 
 void Simulation::save_state(BinaryWriter& out) const {
+  if (distributed_)
+    throw Error("the state of one rank of a distributed run cannot be saved (not supported yet)");
   out.put(state_magic);
   out.put(state_version);
   out.put(params_.dt);
@@ -474,8 +651,9 @@ void Simulation::load_state(BinaryReader& in) {
 void Simulation::sort_particles() {
   // Storage order along the cells of a grid a few particles wide, so that neighbours in space
   // are neighbours in memory: the pair, wall and dissipative loops then stream through caches.
-  const auto x = particles_.position();
-  const std::size_t n = particles_.size();
+  // With ghosts only the owned particles are sorted; the ghosts stay where they are.
+  const auto x = particles_.position().first(owned_count());
+  const std::size_t n = x.size();
   if (n < 2)
     return;
   Vec3 lo = x[0], hi = x[0];
@@ -494,15 +672,18 @@ void Simulation::sort_particles() {
     keys[i] = {(iz * ny + iy) * nx + ix, i};
   }
   std::sort(keys.begin(), keys.end());
-  std::vector<std::size_t> order(n);
+  std::vector<std::size_t> order(particles_.size());
   for (std::size_t k = 0; k < n; ++k)
     order[k] = keys[k].second;
+  for (std::size_t k = n; k < order.size(); ++k)
+    order[k] = k;
   particles_.permute(order);
   ++sorts_;
 }
 
-void Simulation::rebuild_wall_list() {
+void Simulation::rebuild_wall_list(bool remap_old_history) {
   const std::size_t n = particles_.size();
+  const std::size_t owned = owned_count(); // ghosts have no facet contacts here
   std::vector<std::uint32_t> old_offsets = std::move(wall_offsets_);
   std::vector<WallSlot> old_slots = std::move(wall_slots_);
   std::vector<ContactState> old_history = std::move(wall_history_);
@@ -523,7 +704,7 @@ void Simulation::rebuild_wall_list() {
     block.slots.clear();
     for (std::size_t i = block_first(b); i < block_first(b + 1); ++i) {
       const double search = rad[i] + params_.skin;
-      for (std::uint32_t wi = 0; wi < walls_.size(); ++wi) {
+      for (std::uint32_t wi = 0; i < owned && wi < walls_.size(); ++wi) {
         const Wall& w = walls_[wi];
         const Vec3 body = w.motion.to_body(pos[i]);
         block.candidates.clear();
@@ -553,8 +734,8 @@ void Simulation::rebuild_wall_list() {
   wall_points_.resize(wall_slots_.size());
   // Remap the wall history by particle id and (wall, facet); each old row writes only into the
   // new row of its particle.
-  const auto old_rows =
-      static_cast<std::ptrdiff_t>(old_offsets.empty() ? 0 : old_offsets.size() - 1);
+  const auto old_rows = static_cast<std::ptrdiff_t>(
+      old_offsets.empty() || !remap_old_history ? 0 : old_offsets.size() - 1);
 #pragma omp parallel for num_threads(thread_count()) schedule(static) if (old_rows > 2048)
   for (std::ptrdiff_t row = 0; row < old_rows; ++row) {
     const auto o = static_cast<std::size_t>(row);
@@ -624,6 +805,10 @@ void Simulation::set_contact_damping(DissipativePair& p, const ContactLaw& law) 
 }
 
 void Simulation::push_dissipative(ThreadWork& work, const DissipativePair& p) const {
+  if (distributed_ && (p.i >= owned_ || (p.j != DissipativePair::wall_partner && p.j >= owned_))) {
+    work.cross.push_back(p); // an owned particle and a ghost: swept first, in id order
+    return;
+  }
   const bool internal =
       p.j == DissipativePair::wall_partner || (p.j >= work.row_begin && p.j < work.row_end);
   (internal ? work.internal : work.boundary).push_back(p);
@@ -640,6 +825,7 @@ void Simulation::compute_forces(double spring_dt) {
   for (ThreadWork& w : work_) {
     w.internal.clear();
     w.boundary.clear();
+    w.cross.clear();
     w.contacts = w.wall_contacts = 0;
     w.formed = w.ruptured = 0;
     w.liquid_dirty = false;
@@ -711,7 +897,7 @@ void Simulation::compute_forces(double spring_dt) {
         contacts += w.contacts;
       }
       pair_contacts_ = contacts;
-      if (liquid_dirty_) {
+      if (liquid_dirty_ && !distributed_) { // with ghosts the driver redistributes (collective)
         auto scope = timers_.scope(Phase::Liquid);
         redistribute_liquid(params_.liquid.mode, wet_slots_, pair_history_,
                             particles_.liquid_volume(), bridge_count_);
@@ -727,6 +913,17 @@ void Simulation::compute_forces(double spring_dt) {
   for (const ThreadWork& w : work_)
     wall_contacts += w.wall_contacts;
   wall_contacts_ = wall_contacts;
+  if (distributed_) {
+    // The owned-ghost pairs in the order of their (owner id, other id): the same on both ranks.
+    cross_pairs_.clear();
+    for (const ThreadWork& w : work_)
+      cross_pairs_.insert(cross_pairs_.end(), w.cross.begin(), w.cross.end());
+    const auto ids = particles_.id();
+    std::sort(cross_pairs_.begin(), cross_pairs_.end(),
+              [ids](const DissipativePair& a, const DissipativePair& b) {
+                return ids[a.i] != ids[b.i] ? ids[a.i] < ids[b.i] : ids[a.j] < ids[b.j];
+              });
+  }
   if (params_.scheme == DissipationScheme::Explicit) {
     for (const ThreadWork& w : work_) {
       add_explicit_damping(w.internal, particles_.velocity(), particles_.angular_velocity(), f, t);
@@ -769,7 +966,10 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
   const bool coulomb_capillary = params_.liquid.coulomb_includes_capillary;
   const bool implicit_tangential = params_.scheme == DissipationScheme::Implicit;
   std::size_t contacts = 0;
+  const std::size_t owned = owned_count();
   for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
+    // Counters count a pair once over the ranks: on the rank that owns its owner particle.
+    const std::uint64_t counted = i < owned ? 1 : 0;
     for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
       const std::uint32_t j = nbr[s];
       ContactState& h = pair_history_[s];
@@ -803,12 +1003,12 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
         if (touching && !h.bridged()) {
           h.flags |= ContactState::has_bridge;
           h.bridge_age = 0.0;
-          ++work.formed;
+          work.formed += counted;
           work.liquid_dirty = true;
         } else if (!touching && g.gap > capillary->rupture_distance(h.bridge_volume, r[i], r[j])) {
           h.flags &= static_cast<std::uint8_t>(~ContactState::has_bridge);
           h.bridge_volume = 0.0;
-          ++work.ruptured;
+          work.ruptured += counted;
           work.liquid_dirty = true;
           continue;
         }
@@ -865,7 +1065,7 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
       // Branch lengths at zero overlap: the tangential inertia changes by O(overlap/R) only.
       set_contact_damping(p, law);
       push_dissipative(work, p);
-      ++contacts;
+      contacts += counted;
     }
   }
   work.contacts = contacts;
@@ -1007,7 +1207,8 @@ Energies Simulation::energies() const {
   const auto m = particles_.mass();
   const auto ii = particles_.inv_inertia();
   const auto x = particles_.position();
-  for (std::size_t i = 0; i < particles_.size(); ++i) {
+  const std::size_t owned = owned_count(); // with ghosts: this rank's share
+  for (std::size_t i = 0; i < owned; ++i) {
     e.translational += 0.5 * m[i] * norm2(v[i]);
     if (ii[i] > 0.0)
       e.rotational += 0.5 * norm2(w[i]) / ii[i];
@@ -1016,7 +1217,7 @@ Energies Simulation::energies() const {
   const auto r = particles_.radius();
   const auto offsets = list_.offsets();
   const auto nbr = list_.neighbors();
-  for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
+  for (std::size_t i = 0; i + 1 < offsets.size() && i < owned; ++i) {
     for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
       const double overlap = r[i] + r[nbr[s]] - norm(x[i] - x[nbr[s]]);
       if (overlap > 0.0)

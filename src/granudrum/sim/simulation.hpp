@@ -11,6 +11,7 @@
 #include "granudrum/models/linear_normal.hpp"
 #include "granudrum/models/linear_tangential.hpp"
 #include "granudrum/neighbor/verlet_list.hpp"
+#include "granudrum/parallel/history_record.hpp"
 #include "granudrum/particles/particle_store.hpp"
 #include "granudrum/walls/wall.hpp"
 
@@ -77,6 +78,13 @@ struct Energies {
   double total() const { return translational + rotational + gravitational + elastic; }
 };
 
+/// One rank's share of the global liquid distribution (docs/mpi.md): the liquid of its owned wet
+/// particles that hold at least one bridge, and the bridges it owns (VerletList::owns).
+struct LiquidShare {
+  double pool_m3 = 0.0;
+  std::uint64_t bridges = 0;
+};
+
 /// A particle-facet slot of the wall list.
 struct WallSlot {
   std::uint32_t wall = 0;
@@ -140,9 +148,74 @@ public:
   /// Largest gap at which the neighbour list keeps a wet-wet pair beyond contact (m).
   double wet_range() const;
 
+  // ---- Ghosts: one MPI rank's part of a distributed run (docs/mpi.md) --------------------------
+  // Without a call to set_owned_count every particle is owned and none of this is used: step()
+  // is the one-process step. DistributedSimulation (parallel/mpi/) drives the phases below and
+  // does the communication between them.
+
+  /// Particles [0, owned) are owned here, [owned, size) are ghosts (copies of other ranks'
+  /// particles, refreshed by the driver). From this call on: the integration, the state checks,
+  /// the wall list and the counters see the owned particles only; the neighbour list leaves out
+  /// pairs of two ghosts; a pair of an owned particle and a ghost is computed on both ranks,
+  /// each keeping the force on its own particle; the liquid is redistributed by the driver.
+  /// step() then refuses to run (the driver steps). Invalidates the lists.
+  void set_owned_count(std::size_t owned);
+  std::size_t owned_count() const { return distributed_ ? owned_ : particles_.size(); }
+  bool distributed() const { return distributed_; }
+  /// Fixes the wet range of the neighbour list (m) instead of deriving it from the particles
+  /// here: every rank must use the same one.
+  void set_wet_range(double wet_range_m) { fixed_wet_range_ = wet_range_m; }
+
+  /// Phase 1 of a step: first half-kick and drift of the owned particles, wall motion, time.
+  /// Returns the largest displacement of an owned particle since the last build (m; infinite
+  /// when the list does not match the particles).
+  double kick_and_drift();
+  /// Whether the lists must be rebuilt before the forces, given the largest displacement of
+  /// any particle since the last build (m).
+  bool needs_rebuild(double max_displacement_m) const;
+  /// The active history of the pairs owned here (owner particle owned) and of the owned
+  /// particles' facet contacts, keyed by particle ids; `pairs` and `walls` are replaced.
+  void collect_history(std::vector<PairHistoryRecord>& pairs,
+                       std::vector<WallHistoryRecord>& walls) const;
+  /// Rebuilds the lists of the current particles (ghosts included) and puts the history back
+  /// from records: those of the pairs owned here, those of the pairs the ghosts own and the
+  /// facet contacts of the owned particles. Records of pairs not in the new list are dropped.
+  void rebuild_lists_from(std::span<const PairHistoryRecord> pairs,
+                          std::span<const PairHistoryRecord> ghost_pairs,
+                          std::span<const WallHistoryRecord> walls);
+  /// The forces of a step (spring_dt = dt) or of a preparation (0: springs not advanced).
+  void compute_step_forces(double spring_dt) { compute_forces(spring_dt); }
+  /// Marks the simulation prepared (the driver built the lists and computed the forces).
+  void mark_prepared() { prepared_ = true; }
+  /// Second half-kick of the owned particles.
+  void second_kick();
+  /// The dissipative sweep with ghosts: the pairs of an owned particle and a ghost first, in
+  /// the order of their particle ids (the same order, inputs and results on both ranks, the
+  /// ghost's velocity updated locally), then the pairs of owned particles. Needs the ghosts'
+  /// velocities after their owner's second half-kick.
+  void dissipate();
+  /// Stops the run (SimulationError, with a diagnostic) when the state is invalid.
+  void check_state();
+
+  /// A bridge formed or broke (or the lists were rebuilt) since the last redistribution.
+  bool liquid_pending() const { return liquid_dirty_; }
+  /// This rank's share of the global distribution; also counts each particle's bridges here.
+  LiquidShare liquid_share();
+  /// Global mode: every bridge here gets V_b (m^3), the global pool / the global bridge count.
+  void set_bridge_volume(double v_b_m3);
+  /// Local mode: V_b = V_li/n_i + V_lj/n_j with each particle's bridge count (`counts`, by
+  /// storage index: bridge_counts() after liquid_share(), the ghosts' entries from their owners).
+  void set_local_bridge_volumes(std::span<const double> counts);
+  /// Each particle's bridges in this rank's list (of the last liquid_share()).
+  std::span<const std::uint32_t> bridge_counts() const { return bridge_count_; }
+
 private:
   void rebuild_lists();
-  void rebuild_wall_list();
+  /// Sort if due, build the pair list, clear its history (the remaps fill it afterwards).
+  void build_pair_list();
+  /// The facet list of the owned particles (ghost rows empty); the history follows by id from
+  /// the old list unless the caller puts it back from records.
+  void rebuild_wall_list(bool remap_old_history = true);
   void sort_particles();
   void ensure_wall_grids();
   void rebuild_wet_slots();
@@ -158,6 +231,7 @@ private:
     std::vector<DissipativePair>
         internal; ///< pairs whose particles are all in this range (or a wall)
     std::vector<DissipativePair> boundary; ///< pairs reaching into another thread's range
+    std::vector<DissipativePair> cross;    ///< with ghosts: pairs of an owned particle and a ghost
     std::size_t contacts = 0, wall_contacts = 0;
     std::uint64_t formed = 0, ruptured = 0;
     double worst_overlap = 0.0; ///< largest overlap / smaller radius of the pair contacts
@@ -173,23 +247,16 @@ private:
     Vec3* ghost_torque;
     std::size_t row_begin, row_end;
     std::size_t ghost_lo, ghost_hi;
-    void add(std::size_t k, const Vec3& f) {
+    void add(std::size_t k, const Vec3& f) { add_to(force, ghost_force, k, f); }
+    void add_torque(std::size_t k, const Vec3& t) { add_to(torque, ghost_torque, k, t); }
+    void add_to(Vec3* own, Vec3* ghost, std::size_t k, const Vec3& value) {
       if (k >= row_begin && k < row_end) {
-        force[k] += f;
+        own[k] += value;
         return;
       }
       ghost_lo = std::min(ghost_lo, k);
       ghost_hi = std::max(ghost_hi, k + 1);
-      ghost_force[k] += f;
-    }
-    void add_torque(std::size_t k, const Vec3& t) {
-      if (k >= row_begin && k < row_end) {
-        torque[k] += t;
-        return;
-      }
-      ghost_lo = std::min(ghost_lo, k);
-      ghost_hi = std::max(ghost_hi, k + 1);
-      ghost_torque[k] += t;
+      ghost[k] += value;
     }
   };
   template <class Capillary>
@@ -201,7 +268,6 @@ private:
   int thread_count() const;
   void split_rows();
   void kick_and_dissipate(double half_dt);
-  void check_state();
   [[noreturn]] void fail(std::string kind, std::string detail, std::vector<std::size_t> indices);
   /// The half-kick of one particle: v += f dt/2 / m, omega += tau dt/2 / I.
   struct Kick {
@@ -247,6 +313,10 @@ private:
   std::uint64_t step_ = 0;
   bool prepared_ = false;
   bool lists_valid_ = false;
+  bool distributed_ = false; ///< set_owned_count was called: particles [owned_, size) are ghosts
+  std::size_t owned_ = 0;
+  std::optional<double> fixed_wet_range_;
+  std::vector<DissipativePair> cross_pairs_; ///< with ghosts: the cross pairs in id order
   PhaseTimers timers_;
 };
 

@@ -148,16 +148,51 @@ void SlabExchange::exchange_ghosts(LocalDomain& domain, const SlabDecomposition&
   agree(comm_, rank_, size_, failure, "exchange_ghosts");
 }
 
+void SlabExchange::exchange_ghost_list(const LocalDomain& domain, std::size_t item_bytes) {
+  const auto expected = [item_bytes](std::size_t ghosts) {
+    return ghosts == 0 ? std::size_t{0} : pack_header_bytes + ghosts * item_bytes;
+  };
+  exchange_payloads(send_below_, send_above_, expected(domain.ghosts_from_below()),
+                    expected(domain.ghosts_from_above()));
+}
+
 void SlabExchange::update_ghosts(LocalDomain& domain) {
   // Nothing here can fail on one rank only: the lists were made together by exchange_ghosts
   // and hold ids, which a reordering of the storage keeps valid.
   domain.pack_ghost_update(send_below_, send_above_);
-  const auto expected = [](std::size_t ghosts) {
-    return ghosts == 0 ? std::size_t{0} : 16 + ghosts * packed_ghost_update_bytes;
-  };
-  exchange_payloads(send_below_, send_above_, expected(domain.ghosts_from_below()),
-                    expected(domain.ghosts_from_above()));
+  exchange_ghost_list(domain, packed_ghost_update_bytes);
   domain.unpack_ghost_update(recv_below_, recv_above_);
+}
+
+void SlabExchange::update_ghost_velocities(LocalDomain& domain) {
+  domain.pack_ghost_velocities(send_below_, send_above_);
+  exchange_ghost_list(domain, packed_ghost_velocity_bytes);
+  domain.unpack_ghost_velocities(recv_below_, recv_above_);
+}
+
+void SlabExchange::update_ghost_values(LocalDomain& domain, std::span<double> values) {
+  domain.pack_ghost_values(values, send_below_, send_above_);
+  exchange_ghost_list(domain, packed_ghost_value_bytes);
+  domain.unpack_ghost_values(recv_below_, recv_above_, values);
+}
+
+void SlabExchange::exchange_ghost_records(LocalDomain& domain) {
+  std::exception_ptr failure;
+  try {
+    domain.pack_ghost_records(send_below_, send_above_);
+    check_message_size(send_below_);
+    check_message_size(send_above_);
+  } catch (...) {
+    failure = std::current_exception();
+  }
+  agree(comm_, rank_, size_, failure, "exchange_ghost_records");
+  exchange(send_below_, send_above_);
+  try {
+    domain.unpack_ghost_records(recv_below_, recv_above_);
+  } catch (...) {
+    failure = std::current_exception();
+  }
+  agree(comm_, rank_, size_, failure, "exchange_ghost_records");
 }
 
 std::span<const std::size_t> SlabExchange::owned_counts(const LocalDomain& domain) {

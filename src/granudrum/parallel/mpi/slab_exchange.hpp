@@ -53,6 +53,14 @@ public:
   /// Refreshes position, velocity and angular velocity of the same ghosts (every step); one
   /// message each way, no counts (both sides know the lists).
   void update_ghosts(LocalDomain& domain);
+  /// Refreshes velocity and angular velocity of the same ghosts (after the second half-kick).
+  void update_ghost_velocities(LocalDomain& domain);
+  /// Sends one value per owned particle sent as a ghost (`values` by storage index) and writes
+  /// the neighbours' values into `values` at the ghosts' indices.
+  void update_ghost_values(LocalDomain& domain, std::span<double> values);
+  /// Sends the pair records owned by the ghosts of the last exchange_ghosts to the ranks that
+  /// hold them (LocalDomain::ghost_pair_history), after exchange_ghosts.
+  void exchange_ghost_records(LocalDomain& domain);
 
   /// Owned particle count of every rank, in rank order.
   std::span<const std::size_t> owned_counts(const LocalDomain& domain);
@@ -74,6 +82,9 @@ private:
   void exchange_payloads(const BinaryWriter& to_below, const BinaryWriter& to_above,
                          std::size_t from_below_bytes, std::size_t from_above_bytes);
   void check_ranks(const SlabDecomposition& slabs) const;
+  /// The payload exchange of a per-ghost buffer of `item_bytes` per ghost (both sides know
+  /// the sizes).
+  void exchange_ghost_list(const LocalDomain& domain, std::size_t item_bytes);
 
   MPI_Comm comm_;
   int rank_ = 0;

@@ -1,0 +1,107 @@
+// DistributedSimulation: one MPI rank's part of a run cut into slabs along the drum axis: a
+// Simulation of its owned particles and their ghosts, stepped with the messages between ranks.
+#pragma once
+
+#include "granudrum/parallel/local_domain.hpp"
+#include "granudrum/parallel/mpi/slab_exchange.hpp"
+#include "granudrum/parallel/slab_decomposition.hpp"
+#include "granudrum/sim/simulation.hpp"
+
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include <mpi.h>
+
+namespace granudrum {
+
+struct DistributedSettings {
+  SlabAxis axis = SlabAxis::z;      ///< the drum axis
+  double rebalance_threshold = 1.1; ///< rebalance at a rebuild when max / mean owned exceeds it
+  /// The starting cuts (m, ranks - 1 of them); empty: balanced by particle count.
+  std::vector<double> initial_cuts_m;
+};
+
+/// What the distributed run did, as seen from this rank.
+struct DistributedStats {
+  std::uint64_t rebuilds = 0;   ///< collective neighbour rebuilds (each with a migration)
+  std::uint64_t sent = 0;       ///< particles this rank sent in migrations
+  std::uint64_t rebalances = 0; ///< rebuilds at which the cuts were moved
+  double imbalance = 1.0;       ///< max owned / mean owned after the last rebuild
+  double max_imbalance = 1.0;   ///< the largest imbalance met at a rebuild, before rebalancing
+  double comm_seconds = 0.0;    ///< wall time of this rank in messages and collectives (s)
+};
+
+/// Every call but the accessors and add_wall is collective: every rank calls it, in the same
+/// order. The step is the one-process step (docs/models.md) with ghosts, LAMMPS-style "newton
+/// off" (docs/mpi.md): a pair of an owned particle and a ghost is computed on both ranks, each
+/// keeping the force on its own particle; the dissipative sweep handles such pairs first, in id
+/// order, identically on both ranks, so that their history (tangential spring, bridge) stays
+/// the same bits on both and the whole is one Gauss-Seidel sweep of all pairs in another order
+/// than one process's. A failure on one rank becomes an error on every rank.
+class DistributedSimulation {
+public:
+  /// `particles`: this rank's starting share, any split (all on rank 0 and none elsewhere is
+  /// fine); ids must be unique over the ranks. Every rank passes the same parameters. The
+  /// implicit dissipative scheme only.
+  DistributedSimulation(MPI_Comm comm, ParticleStore particles, SimulationParameters params,
+                        DistributedSettings settings = {});
+
+  /// Adds a rigid wall (the same walls on every rank, before the first step); returns its index.
+  std::size_t add_wall(Wall wall) { return sim_.add_wall(std::move(wall)); }
+
+  /// Decomposes, migrates, exchanges the ghosts, builds the lists and computes the first forces
+  /// (done by the first step otherwise; once).
+  void prepare();
+  void step();
+  void run(std::uint64_t steps);
+
+  /// This rank's simulation: particles [0, owned()) are owned here, the rest are ghosts.
+  const Simulation& simulation() const { return sim_; }
+  std::size_t owned() const { return sim_.owned_count(); }
+  int rank() const { return exchange_.rank(); }
+  int size() const { return exchange_.size(); }
+  /// The decomposition (after prepare).
+  const SlabDecomposition& slabs() const;
+  /// The halo width (m): the largest interaction reach, fixed at prepare.
+  double halo_width_m() const { return halo_m_; }
+  const DistributedStats& stats() const { return stats_; }
+
+  // Sums over the ranks (collective), each in rank order, so every rank gets the same bits.
+  std::size_t global_count();
+  /// Liquid in bridges (each bridge once, by the rank owning its owner particle) and on the
+  /// unbridged wet particles.
+  LiquidBalance liquid_balance();
+  Energies energies();
+  /// Total linear momentum sum m v of the owned particles (kg m/s).
+  Vec3 momentum();
+  /// Overlapping pairs (each once).
+  std::size_t pair_contacts();
+
+private:
+  /// Runs `f` with the particle store lent to the domain (a swap of vectors, no copy).
+  template <class F>
+  void with_domain(F&& f);
+  /// Runs `f` on every rank; a throw on any rank becomes an error on all (the thrower's own).
+  template <class F>
+  void agreed(const char* what, F&& f);
+  void rebuild();
+  void redistribute_liquid();
+  /// The state checks of the end of a step, agreed with the liquid redistribution decision.
+  void finish_step();
+  std::vector<double> gather_sum(std::span<const double> mine);
+
+  MPI_Comm comm_;
+  SlabExchange exchange_;
+  Simulation sim_;
+  LocalDomain domain_;
+  DistributedSettings settings_;
+  std::optional<SlabDecomposition> slabs_;
+  double halo_m_ = 0.0;
+  bool prepared_ = false;
+  DistributedStats stats_;
+  std::vector<double> values_; ///< scratch of the ghost value exchange
+};
+
+} // namespace granudrum
