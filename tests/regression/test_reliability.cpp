@@ -232,6 +232,30 @@ TEST(Threads, SameThreadCountIsBitIdenticalAndTwoThreadsAgreeWithOne) {
   }
 }
 
+TEST(Threads, TheSameRunWritesTheSameCheckpointBytes) {
+  // A checkpoint is the state as bytes, padding included: two runs of the same configuration
+  // must write the same bytes (no uninitialised memory in the file), so that saved states can
+  // be compared with cmp.
+  const Config config = quick_wet();
+  const Bed& bed = shared_bed();
+  const auto state_after = [&](int steps) {
+    Simulation sim(bed.particles, simulation_parameters(config, bed.particles));
+    DrumGeometry d;
+    d.diameter_m = bed.drum_diameter_m;
+    d.length_m = bed.drum_length_m;
+    d.n_facets = bed.drum_n_facets;
+    d.omega_rad_s = 111.0;
+    sim.add_wall(make_drum_wall(d));
+    sim.run(static_cast<std::uint64_t>(steps));
+    BinaryWriter out;
+    sim.save_state(out);
+    return out.take();
+  };
+  const std::string a = state_after(400);
+  EXPECT_GT(a.size(), 1000u);
+  EXPECT_TRUE(a == state_after(400)) << "two identical runs saved different bytes";
+}
+
 TEST(Diagnostics, RunawayOverlapStopsWithADiagnostic) {
   Bed bed = shared_bed();
   // Push particle 1 half into particle 0: an overlap no stable run produces.

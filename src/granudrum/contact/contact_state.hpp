@@ -23,6 +23,10 @@ struct ContactState {
   /// the dissipative step; zero when not touching.
   Vec3 contact_force{};
   std::uint8_t flags = 0;
+  /// The struct's tail padding, named and zeroed: checkpoints store the table as raw bytes, and
+  /// unnamed padding would carry whatever the memory held (two identical runs would write
+  /// different files).
+  std::uint8_t reserved[7] = {};
 
   static constexpr std::uint8_t in_contact = 1;
   static constexpr std::uint8_t has_bridge = 2;
@@ -32,5 +36,7 @@ struct ContactState {
   /// Holds history worth keeping.
   bool active() const { return (flags & (in_contact | has_bridge)) != 0; }
 };
+
+static_assert(sizeof(ContactState) == 72, "the checkpoint stores ContactState as 72 raw bytes");
 
 } // namespace granudrum
