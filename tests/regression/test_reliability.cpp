@@ -53,6 +53,16 @@ const Bed& shared_bed() {
   return bed;
 }
 
+// The drum of the bed, turning at 111 rad/s, as the wall of a bare Simulation.
+void add_bed_drum(Simulation& sim, const Bed& bed) {
+  DrumGeometry d;
+  d.diameter_m = bed.drum_diameter_m;
+  d.length_m = bed.drum_length_m;
+  d.n_facets = bed.drum_n_facets;
+  d.omega_rad_s = 111.0;
+  sim.add_wall(make_drum_wall(d));
+}
+
 fs::path fresh_dir(const std::string& name) {
   const fs::path d = fs::temp_directory_path() /
                      ("granudrum-reliability-" + name + "-" + std::to_string(getpid()));
@@ -204,12 +214,7 @@ TEST(Threads, SameThreadCountIsBitIdenticalAndTwoThreadsAgreeWithOne) {
     SimulationParameters p = simulation_parameters(config, bed.particles);
     p.threads = threads;
     Simulation sim(bed.particles, p);
-    DrumGeometry d;
-    d.diameter_m = bed.drum_diameter_m;
-    d.length_m = bed.drum_length_m;
-    d.n_facets = bed.drum_n_facets;
-    d.omega_rad_s = 111.0;
-    sim.add_wall(make_drum_wall(d));
+    add_bed_drum(sim, bed);
     sim.run(static_cast<std::uint64_t>(steps));
     std::vector<Vec3> x(sim.particles().size());
     for (std::size_t i = 0; i < x.size(); ++i)
@@ -240,12 +245,7 @@ TEST(Threads, TheSameRunWritesTheSameCheckpointBytes) {
   const Bed& bed = shared_bed();
   const auto state_after = [&](int steps) {
     Simulation sim(bed.particles, simulation_parameters(config, bed.particles));
-    DrumGeometry d;
-    d.diameter_m = bed.drum_diameter_m;
-    d.length_m = bed.drum_length_m;
-    d.n_facets = bed.drum_n_facets;
-    d.omega_rad_s = 111.0;
-    sim.add_wall(make_drum_wall(d));
+    add_bed_drum(sim, bed);
     sim.run(static_cast<std::uint64_t>(steps));
     BinaryWriter out;
     sim.save_state(out);
