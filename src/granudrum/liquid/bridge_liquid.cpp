@@ -3,32 +3,40 @@
 
 namespace granudrum {
 
-void redistribute_liquid(LiquidMode mode, std::span<const WetSlot> wet_slots, std::span<ContactState> history,
-                         std::span<const double> liquid_volume, std::vector<std::uint32_t>& bridge_count) {
-  bridge_count.assign(liquid_volume.size(), 0);
+std::size_t count_bridges(std::span<const WetSlot> wet_slots, std::span<const ContactState> history,
+                          std::size_t particle_count, std::vector<std::uint32_t>& bridge_count,
+                          std::size_t owner_limit) {
+  bridge_count.assign(particle_count, 0);
   std::size_t bridges = 0;
   for (const WetSlot& w : wet_slots) {
     if (!history[w.slot].bridged()) continue;
     ++bridge_count[w.i];
     ++bridge_count[w.j];
-    ++bridges;
+    if (w.i < owner_limit) ++bridges;
   }
+  return bridges;
+}
+
+void set_global_bridge_volume(std::span<const WetSlot> wet_slots, std::span<ContactState> history,
+                              double v_b_m3) {
+  for (const WetSlot& w : wet_slots) {
+    if (history[w.slot].bridged()) history[w.slot].bridge_volume = v_b_m3;
+  }
+}
+
+void redistribute_liquid(LiquidMode mode, std::span<const WetSlot> wet_slots, std::span<ContactState> history,
+                         std::span<const double> liquid_volume, std::vector<std::uint32_t>& bridge_count) {
+  const std::size_t bridges = count_bridges(wet_slots, history, liquid_volume.size(), bridge_count);
   if (bridges == 0) return;
   if (mode == LiquidMode::Global) {
     double pool = 0.0; // liquid of every wet particle that holds at least one bridge
     for (std::size_t k = 0; k < liquid_volume.size(); ++k) {
       if (bridge_count[k] > 0) pool += liquid_volume[k];
     }
-    const double v_b = pool / static_cast<double>(bridges);
-    for (const WetSlot& w : wet_slots) {
-      if (history[w.slot].bridged()) history[w.slot].bridge_volume = v_b;
-    }
+    set_global_bridge_volume(wet_slots, history, pool / static_cast<double>(bridges));
     return;
   }
-  for (const WetSlot& w : wet_slots) { // V_b = V_li/n_i + V_lj/n_j
-    ContactState& h = history[w.slot];
-    if (h.bridged()) h.bridge_volume = liquid_volume[w.i] / bridge_count[w.i] + liquid_volume[w.j] / bridge_count[w.j];
-  }
+  set_local_bridge_volumes(wet_slots, history, liquid_volume, std::span<const std::uint32_t>(bridge_count));
 }
 
 LiquidBalance liquid_balance(std::span<const WetSlot> wet_slots, std::span<const ContactState> history,

@@ -132,16 +132,9 @@ LiquidBalance Simulation::liquid_balance() const {
 }
 
 LiquidShare Simulation::liquid_share() {
-  bridge_count_.assign(particles_.size(), 0);
   LiquidShare share;
-  for (const WetSlot& w : wet_slots_) {
-    if (!pair_history_[w.slot].bridged())
-      continue;
-    ++bridge_count_[w.i];
-    ++bridge_count_[w.j];
-    if (w.i < owned_count())
-      ++share.bridges;
-  }
+  share.bridges =
+      count_bridges(wet_slots_, pair_history_, particles_.size(), bridge_count_, owned_count());
   const auto liquid = particles_.liquid_volume();
   for (std::size_t k = 0; k < owned_count(); ++k) {
     if (bridge_count_[k] > 0)
@@ -151,22 +144,15 @@ LiquidShare Simulation::liquid_share() {
 }
 
 void Simulation::set_bridge_volume(double v_b_m3) {
-  for (const WetSlot& w : wet_slots_) {
-    if (pair_history_[w.slot].bridged())
-      pair_history_[w.slot].bridge_volume = v_b_m3;
-  }
+  set_global_bridge_volume(wet_slots_, pair_history_, v_b_m3);
   liquid_dirty_ = false;
 }
 
 void Simulation::set_local_bridge_volumes(std::span<const double> counts) {
   if (counts.size() != particles_.size())
     throw Error("set_local_bridge_volumes: one bridge count per particle needed");
-  const auto liquid = particles_.liquid_volume();
-  for (const WetSlot& w : wet_slots_) { // V_b = V_li/n_i + V_lj/n_j, as redistribute_liquid
-    ContactState& h = pair_history_[w.slot];
-    if (h.bridged())
-      h.bridge_volume = liquid[w.i] / counts[w.i] + liquid[w.j] / counts[w.j];
-  }
+  granudrum::set_local_bridge_volumes(wet_slots_, std::span<ContactState>(pair_history_),
+                                      particles_.liquid_volume(), counts);
   liquid_dirty_ = false;
 }
 
