@@ -51,6 +51,8 @@ if(GRANUDRUM_MPI)
     add_executable(mpi_${name} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/mpi/mpi_test_main.cpp)
     target_link_libraries(mpi_${name} PRIVATE granudrum_mpi GTest::gtest)
     target_include_directories(mpi_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_compile_definitions(mpi_${name} PRIVATE GRANUDRUM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                                   GRANUDRUM_BINARY_DIR="${PROJECT_BINARY_DIR}")
     granudrum_set_warnings(mpi_${name})
     add_test(NAME mpi_${name}
              COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${mpi_ranks} ${mpi_flags}

@@ -9,6 +9,7 @@
 #include "granudrum/sweep/sweep_results.hpp"
 #include "granudrum/sweep/sweep_runner.hpp"
 #include "granudrum/sweep/sweep_spec.hpp"
+#include "parallel_launch.hpp"
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
@@ -89,6 +90,16 @@ std::filesystem::path tools_dir(const char* argv0) {
 } // namespace
 
 int main(int argc, char** argv) {
+  // First: MPI_Init (under an MPI launcher) may take its own arguments out of argv.
+  std::optional<ParallelLaunch> launch;
+  try {
+    launch.emplace(argc, argv);
+  } catch (const granudrum::Error& e) {
+    std::fprintf(stderr, "granudrum: error: %s\n", e.what());
+    return 1;
+  }
+  const int rank = launch->rank();
+  RunComm& processes = launch->run_comm();
   CLI::App app{"granudrum " GRANUDRUM_VERSION
                " - DEM simulation of wet granulation in a rotating drum.\n\n"
                "Typical use:\n"
@@ -174,12 +185,18 @@ int main(int argc, char** argv) {
 
   CLI11_PARSE(app, argc, argv);
 
-  ProgressPrinter printer(quiet);
+  // On MPI ranks only rank 0 reports; the others print only their own errors.
+  ProgressPrinter printer(quiet || rank != 0);
   const auto progress = [&](const Progress& p) { printer(p); };
   const auto log = [&](const std::string& s) {
-    if (!quiet) std::fprintf(stderr, "%s%s", s.c_str(), s.ends_with('\n') ? "" : "\n");
+    if (!quiet && rank == 0) std::fprintf(stderr, "%s%s", s.c_str(), s.ends_with('\n') ? "" : "\n");
   };
   try {
+    if (launch->distributed() && (sweep_cmd->parsed() || fit->parsed())) {
+      throw Error(fmt::format("'granudrum {}' runs on one process; start it without mpirun (a sweep on a cluster: "
+                              "--part K/N in an array job, docs/sweeps.md)",
+                              sweep_cmd->parsed() ? "sweep" : "fit"));
+    }
     if (fit->parsed()) {
       const KineticFit f = fit_outdir(fit_dir);
       std::printf("k+ = %.6g +- %.3g per rotation\nk- = %.6g +- %.3g per rotation\n"
@@ -276,6 +293,7 @@ int main(int argc, char** argv) {
       options.progress = progress;
       options.log = log;
       options.stop_requested = &stop_requested;
+      options.comm = &processes;
       const RunResult r = resume_drum(options);
       log(fmt::format("{}: {} steps, {:.3f} rotations; results in {}", r.completed ? "done" : "stopped", r.steps,
                       r.simulated_rotations, resume_dir));
@@ -283,45 +301,70 @@ int main(int argc, char** argv) {
     }
     if (config_path.empty()) throw Error("give a configuration file (granudrum run CONFIG -o OUTDIR), or --resume OUTDIR");
     if (run->parsed() && out_path.empty()) throw Error("give the output folder with -o OUTDIR");
-    const Config config = load_config(config_path, overrides);
+    // On MPI ranks rank 0 reads the inputs (and fills the drum) and the others parse the same text
+    // (both formats round-trip exactly): an input error is reported once.
+    std::optional<Config> config;
+    std::string config_text;
+    processes.on_writer([&] {
+      config = load_config(config_path, overrides);
+      if (processes.ranks() > 1) config_text = to_toml(*config);
+    });
+    processes.broadcast(config_text);
+    if (!config) config = parse_config(config_text, config_path);
     if (fill->parsed()) {
-      if (std::filesystem::exists(bed_path) && !force) {
-        throw Error(fmt::format("bed file '{}' already exists; choose another -o or pass --force", bed_path));
-      }
-      const Bed bed = make_bed(config, progress);
-      printer.end_line();
-      write_bed(bed_path, bed);
-      log(fmt::format("bed: {} particles in a drum of d_c = {:.6g} m, L = {:.6g} m; fill level s_f = {:.4f}, "
-                      "packing fraction {:.4f}; written to {}",
-                      bed.particles.size(), bed.drum_diameter_m, bed.drum_length_m, bed.fill_level,
-                      bed.packing_fraction, bed_path));
+      processes.on_writer([&] { // the fill runs on one process
+        if (std::filesystem::exists(bed_path) && !force) {
+          throw Error(fmt::format("bed file '{}' already exists; choose another -o or pass --force", bed_path));
+        }
+        const Bed bed = make_bed(*config, progress);
+        printer.end_line();
+        write_bed(bed_path, bed);
+        log(fmt::format("bed: {} particles in a drum of d_c = {:.6g} m, L = {:.6g} m; fill level s_f = {:.4f}, "
+                        "packing fraction {:.4f}; written to {}",
+                        bed.particles.size(), bed.drum_diameter_m, bed.drum_length_m, bed.fill_level,
+                        bed.packing_fraction, bed_path));
+      });
       return 0;
     }
-    Bed bed;
-    if (bed_path.empty()) {
-      log("no --bed given: filling the drum first");
-      bed = make_bed(config, progress);
-      printer.end_line();
-      log(fmt::format("bed: fill level s_f = {:.4f}, packing fraction {:.4f}", bed.fill_level, bed.packing_fraction));
-    } else {
-      bed = read_bed(bed_path);
-    }
+    std::optional<Bed> bed;
+    std::string bed_text;
+    processes.on_writer([&] {
+      if (bed_path.empty()) {
+        log(processes.ranks() > 1 ? "no --bed given: filling the drum first (on rank 0)"
+                                  : "no --bed given: filling the drum first");
+        bed = make_bed(*config, progress);
+        printer.end_line();
+        log(fmt::format("bed: fill level s_f = {:.4f}, packing fraction {:.4f}", bed->fill_level,
+                        bed->packing_fraction));
+      } else {
+        bed = read_bed(bed_path);
+      }
+      if (processes.ranks() > 1) bed_text = format_bed(*bed);
+    });
+    processes.broadcast(bed_text);
+    if (!bed) bed = parse_bed(bed_text, bed_path.empty() ? "the bed of rank 0" : bed_path);
     RunOptions options;
+    options.comm = &processes;
     options.outdir = out_path;
     options.force = force;
     options.tools_dir = tools_dir(argv[0]);
     options.progress = progress;
     options.log = log;
     options.stop_requested = &stop_requested;
-    const RunResult r = run_drum(config, bed, options);
+    const RunResult r = run_drum(*config, *bed, options);
     if (!r.completed) return 3;
     log(fmt::format("done: {} steps, {:.3f} rotations in {:.1f} s ({:.1f} ns per particle-step); results in {}{}",
                     r.steps, r.simulated_rotations, r.wall_seconds, r.ns_per_particle_step, out_path,
                     r.picture_written ? " (pictures: cross_section.png and others)" : ""));
     return 0;
+  } catch (const granudrum::PeerStopped&) {
+    return 1; // rank 0 stopped the run and said why
   } catch (const granudrum::Error& e) {
     printer.end_line();
-    std::fprintf(stderr, "granudrum: error: %s\n", e.what());
+    if (launch->distributed())
+      std::fprintf(stderr, "granudrum: rank %d: error: %s\n", rank, e.what());
+    else
+      std::fprintf(stderr, "granudrum: error: %s\n", e.what());
     return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "granudrum: internal error: %s\n", e.what());

@@ -19,4 +19,11 @@ public:
   using Error::Error;
 };
 
+/// Another process of a distributed run stopped (that process reports why): this one stops too,
+/// without a message of its own.
+class PeerStopped : public Error {
+public:
+  using Error::Error;
+};
+
 } // namespace granudrum

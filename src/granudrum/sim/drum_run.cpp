@@ -11,6 +11,7 @@
 #include "granudrum/io/snapshot_csv.hpp"
 #include "granudrum/io/vtk_writer.hpp"
 #include "granudrum/liquid/wetting.hpp"
+#include "granudrum/sim/drum_engine.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
 
 #include <algorithm>
@@ -282,11 +283,10 @@ struct RunState {
 
 class DrumRun {
 public:
-  DrumRun(const Config& config, const Bed& bed, const RunOptions& options)
-      : config_(config), options_(options), drum_(run_drum_geometry(config, bed)),
-        params_(contained(simulation_parameters(config, bed.particles), drum_)),
-        sim_(bed.particles, params_), bed_(bed) {
-    sim_.add_wall(make_drum_wall(drum_));
+  DrumRun(const Config& config, const Bed& bed, const RunOptions& options, RunComm& comm)
+      : config_(config), options_(options), comm_(comm), drum_(run_drum_geometry(config, bed)),
+        params_(contained(simulation_parameters(config, bed.particles), drum_)), bed_(bed) {
+    engine_ = comm_.make_engine(bed.particles, params_, make_drum_wall(drum_));
     period_s_ = 2.0 * pi / std::abs(drum_.omega_rad_s);
     total_steps_ =
         static_cast<std::uint64_t>(std::llround(config_.run.rotations * period_s_ / params_.dt));
@@ -297,18 +297,21 @@ public:
   }
 
   void start_fresh() {
-    prepare_outdir(options_.outdir, options_.force);
-    write_file_atomic(options_.outdir / "config.toml", to_toml(config_));
-    write_file_atomic(options_.outdir / "bed.txt", format_bed(bed_)); // OutputError on failure
+    comm_.on_writer([&] {
+      prepare_outdir(options_.outdir, options_.force);
+      write_file_atomic(options_.outdir / "config.toml", to_toml(config_));
+      write_file_atomic(options_.outdir / "bed.txt", format_bed(bed_)); // OutputError on failure
+    });
     if (config_.granulation.enabled && config_.granulation.wet_after_rotations <= 0.0)
       wet_now();
     report_start();
-    check_particles_inside(sim_.particles(), drum_);
-    series_.emplace(options_.outdir / "timeseries.csv", series_columns(), false);
-    sim_.prepare();
+    check_particles_inside(bed_.particles, drum_); // the engine's particles, on every process
+    comm_.on_writer(
+        [&] { series_.emplace(options_.outdir / "timeseries.csv", series_columns(), false); });
+    engine_->prepare();
     state_.next_snapshot = snapshot_every_;
     state_.next_checkpoint = checkpoint_every_;
-    sample();
+    sample(false);
     snapshot();
     // A checkpoint at step 0: a run whose output fails before its first periodic checkpoint
     // (a full disk) can still be resumed instead of started again.
@@ -317,10 +320,12 @@ public:
 
   void start_resumed() {
     const std::filesystem::path path = options_.outdir / "checkpoint.bin";
-    const std::string payload = read_checkpoint_payload(path);
+    std::string payload;
+    comm_.on_writer([&] { payload = read_checkpoint_payload(path); });
+    comm_.broadcast(payload);
     const std::string what = fmt::format("checkpoint '{}'", path.string());
     BinaryReader r(payload, what);
-    sim_.load_state(r);
+    engine_->load_state(r);
     state_.frame = r.get<int>();
     state_.next_snapshot = r.get<std::uint64_t>();
     state_.next_checkpoint = r.get<std::uint64_t>();
@@ -336,14 +341,17 @@ public:
       r.fail("trailing data");
     if (!state_.tracker.empty())
       tracker_ = GranuleTracker::deserialize(state_.tracker);
-    last_checkpoint_step_ = sim_.step_count();
-    last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, sim_.time());
-    for (std::size_t k = 0; k < state_.frame_times.size(); ++k)
-      add_frame_to_pvd(static_cast<int>(k), state_.frame_times[k]);
-    truncate_series_after(sim_.step_count());
-    series_.emplace(options_.outdir / "timeseries.csv", series_columns(), true);
-    log(fmt::format("resumed from step {} (N_r = {:.4f})", sim_.step_count(),
-                    rotations(drum_.omega_rad_s, sim_.time())));
+    last_checkpoint_step_ = engine_->step_count();
+    last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, engine_->time());
+    comm_.on_writer([&] {
+      for (std::size_t k = 0; k < state_.frame_times.size(); ++k)
+        add_frame_to_pvd(static_cast<int>(k), state_.frame_times[k]);
+      truncate_series_after(engine_->step_count());
+      series_.emplace(options_.outdir / "timeseries.csv", series_columns(), true);
+    });
+    log(fmt::format("resumed from step {} (N_r = {:.4f}){}", engine_->step_count(),
+                    rotations(drum_.omega_rad_s, engine_->time()),
+                    comm_.ranks() > 1 ? fmt::format(" on {} ranks", comm_.ranks()) : ""));
     report_start();
   }
 
@@ -351,47 +359,47 @@ public:
     const auto wall_start = std::chrono::steady_clock::now();
     auto last_report = wall_start;
     RunResult result;
-    while (sim_.step_count() < total_steps_) {
-      if (options_.stop_requested && options_.stop_requested->load()) {
+    while (engine_->step_count() < total_steps_) {
+      // Every process stops at the same chunk: a signal may reach them at different moments.
+      if (comm_.any(options_.stop_requested && options_.stop_requested->load())) {
         state_.wall_seconds += seconds_since(wall_start);
         checkpoint();
         log(fmt::format("stopped on request at step {}; continue with: granudrum run --resume {}",
-                        sim_.step_count(), options_.outdir.string()));
+                        engine_->step_count(), options_.outdir.string()));
         result.completed = false;
         break;
       }
-      const std::uint64_t chunk = std::min(sample_every_ - sim_.step_count() % sample_every_,
-                                           total_steps_ - sim_.step_count());
+      const std::uint64_t chunk = std::min(sample_every_ - engine_->step_count() % sample_every_,
+                                           total_steps_ - engine_->step_count());
       try {
-        sim_.run(chunk);
+        engine_->run(chunk);
       } catch (const SimulationError& e) {
         state_.wall_seconds += seconds_since(wall_start);
         record_failure(e);
         throw;
       }
       if (config_.granulation.enabled && !state_.wetted &&
-          rotations(drum_.omega_rad_s, sim_.time()) >= config_.granulation.wet_after_rotations) {
+          rotations(drum_.omega_rad_s, engine_->time()) >=
+              config_.granulation.wet_after_rotations) {
         wet_now();
       }
-      if (sim_.step_count() % sample_every_ == 0 || sim_.step_count() == total_steps_) {
-        check_particles_inside(sim_.particles(), drum_);
-        sample();
-      }
-      if (snapshot_every_ > 0 && sim_.step_count() >= state_.next_snapshot) {
+      if (engine_->step_count() % sample_every_ == 0 || engine_->step_count() == total_steps_)
+        sample(true);
+      if (snapshot_every_ > 0 && engine_->step_count() >= state_.next_snapshot) {
         snapshot();
         state_.next_snapshot += snapshot_every_;
       }
-      if (checkpoint_every_ > 0 && sim_.step_count() >= state_.next_checkpoint &&
-          sim_.step_count() < total_steps_) {
+      if (checkpoint_every_ > 0 && engine_->step_count() >= state_.next_checkpoint &&
+          engine_->step_count() < total_steps_) {
         state_.next_checkpoint += checkpoint_every_;
         checkpoint();
       }
       const auto now = std::chrono::steady_clock::now();
       if (options_.progress && (now - last_report > std::chrono::milliseconds(250) ||
-                                sim_.step_count() == total_steps_)) {
+                                engine_->step_count() == total_steps_)) {
         last_report = now;
         const double wall = seconds_since(wall_start);
-        const double done = rotations(drum_.omega_rad_s, sim_.time());
+        const double done = rotations(drum_.omega_rad_s, engine_->time());
         const double start_rot = rotations(drum_.omega_rad_s, start_time_);
         const double rate = wall > 0.0 ? (done - start_rot) / wall * 3600.0 : 0.0;
         options_.progress({"run", done, config_.run.rotations, rate,
@@ -401,19 +409,21 @@ public:
     if (result.completed) {
       state_.wall_seconds += seconds_since(wall_start);
       if (snapshot_every_ == 0 || state_.frame_times.empty() ||
-          state_.frame_times.back() != sim_.time())
+          state_.frame_times.back() != engine_->time())
         snapshot();
-      state_.profile.write(options_.outdir / "velocity_profile.csv");
+      comm_.on_writer([&] { state_.profile.write(options_.outdir / "velocity_profile.csv"); });
       checkpoint();
-      write_summary();
-      const KineticFit fit = fit_outdir(options_.outdir);
-      (void)fit;
-      result.picture_written = make_pictures();
+      write_summary(true);
+      comm_.on_writer([&] {
+        const KineticFit fit = fit_outdir(options_.outdir);
+        (void)fit;
+        result.picture_written = make_pictures();
+      });
     } else {
-      write_summary();
+      write_summary(true);
     }
-    result.steps = sim_.step_count();
-    result.simulated_rotations = rotations(drum_.omega_rad_s, sim_.time());
+    result.steps = engine_->step_count();
+    result.simulated_rotations = rotations(drum_.omega_rad_s, engine_->time());
     result.wall_seconds = state_.wall_seconds;
     result.ns_per_particle_step = ns_per_particle_step();
     return result;
@@ -444,7 +454,7 @@ public:
     }
     return OutputError(
         fmt::format("{}\nthe run stopped at step {} because an output could not be written. {}",
-                    e.what(), sim_.step_count(), next),
+                    e.what(), engine_->step_count(), next),
         e.path(), err);
   }
 
@@ -455,9 +465,13 @@ private:
   }
 
   // The run left its valid state: keep the last good checkpoint, add the failed state and the
-  // diagnostic next to it, and let the error (which says what to change) reach the user.
+  // diagnostic next to it, and let the error (which says what to change) reach the user. Every
+  // process of a distributed run gets here together, but no collective call is made (the
+  // writer writes what it has: the diagnostic is the failing rank's, printed by that rank).
   void record_failure(const SimulationError& e) {
-    const std::optional<Diagnostic>& d = sim_.diagnostic();
+    if (!comm_.writer())
+      return;
+    const std::optional<Diagnostic>& d = engine_->diagnostic();
     std::string text = d ? d->to_json_text() : fmt::format("{{\"detail\": \"{}\"}}\n", e.what());
     // The simulation error is the one to report: a write that fails here (a full disk) is only
     // noted, so that it does not hide why the run stopped.
@@ -471,10 +485,10 @@ private:
     noted([&] { write_file_atomic(options_.outdir / "diagnostic.json", text); });
     noted([&] {
       BinaryWriter w;
-      sim_.save_state(w);
-      write_file_atomic(options_.outdir / "failed_state.bin", w.bytes());
+      if (engine_->save_failed_state(w))
+        write_file_atomic(options_.outdir / "failed_state.bin", w.bytes());
     });
-    noted([&] { write_summary(); });
+    noted([&] { write_summary(false); });
     log(fmt::format("the run stopped: diagnostic in {}; the last good checkpoint is {}",
                     (options_.outdir / "diagnostic.json").string(),
                     (options_.outdir / "checkpoint.bin").string()));
@@ -490,37 +504,45 @@ private:
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
   }
   void log(const std::string& s) const {
-    if (options_.log)
+    if (options_.log && comm_.writer())
       options_.log(s);
   }
   double ns_per_particle_step() const {
-    const double steps = static_cast<double>(sim_.step_count() - start_step_);
-    return steps > 0
-               ? state_.wall_seconds * 1e9 / (steps * static_cast<double>(sim_.particles().size()))
-               : 0.0;
+    const double steps = static_cast<double>(engine_->step_count() - start_step_);
+    return steps > 0 ? state_.wall_seconds * 1e9 /
+                           (steps * static_cast<double>(engine_->particle_count()))
+                     : 0.0;
   }
 
   void report_start() {
-    start_step_ = sim_.step_count();
-    start_time_ = sim_.time();
+    start_step_ = engine_->step_count();
+    start_time_ = engine_->time();
     state_.wall_seconds = start_step_ == 0 ? 0.0 : state_.wall_seconds;
-    const StabilityReport stability = sim_.stability();
-    log(stability.to_string());
-    stability.require_stable();
+    stability_ = engine_->stability();
+    log(stability_.to_string());
+    stability_.require_stable();
     log(fmt::format(
         "drum: d_c = {:.6g} m, L = {:.6g} m, {} facets, omega = {:.6g} rad/s (period {:.6g} s); "
-        "{} particles; dt = {:.4g} s; {} steps for {} rotations",
+        "{} particles; dt = {:.4g} s; {} steps for {} rotations{}",
         drum_.diameter_m, drum_.length_m, drum_.n_facets, drum_.omega_rad_s, period_s_,
-        sim_.particles().size(), params_.dt, total_steps_, config_.run.rotations));
+        engine_->particle_count(), params_.dt, total_steps_, config_.run.rotations,
+        comm_.ranks() > 1 ? fmt::format("; {} MPI ranks", comm_.ranks()) : ""));
   }
 
+  // Collective. Before the first step every process wets its own copy of the whole bed (the
+  // same set: wet_particles depends on ids, positions and the seed only); later the writer
+  // wets the gathered particles. The tracker lives where the wetting ran (the writer at least).
   void wet_now() {
     const GranulationConfig& gc = config_.granulation;
-    const WettingResult w = wet_particles(sim_.particles(), gc.n_granule, gc.n_wet,
-                                          config_.liquid.liquid_content, config_.run.seed);
-    sim_.invalidate_lists();
-    sim_.prepare(); // the bridges of the wet particles in contact form now, before any sample
+    std::optional<WettingResult> wetting;
+    engine_->modify_particles([&](ParticleStore& particles) {
+      wetting = wet_particles(particles, gc.n_granule, gc.n_wet, config_.liquid.liquid_content,
+                              config_.run.seed);
+    });
     state_.wetted = true;
+    if (!wetting)
+      return;
+    const WettingResult& w = *wetting;
     tracker_ = GranuleTracker(w.granule, gc.disappear_threshold);
     log(fmt::format(
         "wetting: {} granule particles (probe radius {:.4g} m) and {} free wet particles, "
@@ -528,80 +550,84 @@ private:
         w.granule.size(), w.probe_radius_m, w.free_wet.size(), w.total_liquid_m3));
   }
 
-  void sample() {
-    const ParticleStore& p = sim_.particles();
-    const Energies e = sim_.energies();
-    double speed = 0.0;
-    for (const Vec3& v : p.velocity())
-      speed += norm(v);
-    const double mean_speed = speed / static_cast<double>(std::max<std::size_t>(1, p.size()));
-    const double beta = free_surface_angle(p.position(), p.radius());
-    const LiquidBalance liquid = sim_.liquid_balance();
-    GranuleSample g{};
-    double volume = 0.0, rg = 0.0;
-    Vec3 centre{};
-    if (tracker_) {
-      wet_ids_.clear();
-      bonds_.clear();
-      const auto wet = p.wet();
-      for (std::size_t i = 0; i < p.size(); ++i) {
-        if (wet[i])
-          wet_ids_.push_back(p.id()[i]);
-      }
-      const auto history = sim_.pair_history();
-      for (const WetSlot& w : sim_.wet_slots()) {
-        if (history[w.slot].bridged())
-          bonds_.push_back({p.id()[w.i], p.id()[w.j]});
-      }
-      g = tracker_->update(wet_ids_, bonds_);
-      state_.tracker = tracker_->serialize();
-      // Volume, centre and radius of gyration of the granule's particles.
-      double total = 0.0;
-      for (ParticleId id : tracker_->members()) {
-        const std::size_t i = p.index_of(id);
-        const double v = 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3);
-        volume += v;
-        centre += p.position()[i] * v;
-        total += v;
-      }
-      if (total > 0.0) {
-        centre = centre / total;
+  // Collective: the sums and the gathered particles and bridges, then the writer's analysis.
+  void sample(bool check_inside) {
+    const ParticleStore* all = engine_->gather_particles();
+    const Energies e = engine_->energies();
+    const LiquidBalance liquid = engine_->liquid_balance();
+    const std::size_t contacts = engine_->pair_contacts();
+    const std::size_t wall_contacts = engine_->wall_contacts();
+    if (state_.wetted)
+      engine_->gather_bonds(bonds_);
+    comm_.on_writer([&] {
+      const ParticleStore& p = *all;
+      if (check_inside)
+        check_particles_inside(p, drum_);
+      double speed = 0.0;
+      for (const Vec3& v : p.velocity())
+        speed += norm(v);
+      const double mean_speed = speed / static_cast<double>(std::max<std::size_t>(1, p.size()));
+      const double beta = free_surface_angle(p.position(), p.radius());
+      GranuleSample g{};
+      double volume = 0.0, rg = 0.0;
+      Vec3 centre{};
+      if (tracker_) {
+        wet_ids_.clear();
+        const auto wet = p.wet();
+        for (std::size_t i = 0; i < p.size(); ++i) {
+          if (wet[i])
+            wet_ids_.push_back(p.id()[i]);
+        }
+        g = tracker_->update(wet_ids_, bonds_);
+        state_.tracker = tracker_->serialize();
+        // Volume, centre and radius of gyration of the granule's particles.
+        double total = 0.0;
         for (ParticleId id : tracker_->members()) {
           const std::size_t i = p.index_of(id);
-          rg += 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3) * norm2(p.position()[i] - centre);
+          const double v = 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3);
+          volume += v;
+          centre += p.position()[i] * v;
+          total += v;
         }
-        rg = std::sqrt(rg / total);
+        if (total > 0.0) {
+          centre = centre / total;
+          for (ParticleId id : tracker_->members()) {
+            const std::size_t i = p.index_of(id);
+            rg += 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3) * norm2(p.position()[i] - centre);
+          }
+          rg = std::sqrt(rg / total);
+        }
       }
-    }
-    const double n_r = rotations(drum_.omega_rad_s, sim_.time());
-    const double row[] = {static_cast<double>(sim_.step_count()),
-                          sim_.time(),
-                          n_r,
-                          e.translational + e.rotational,
-                          mean_speed,
-                          beta * 180.0 / pi,
-                          static_cast<double>(sim_.pair_contacts()),
-                          static_cast<double>(sim_.wall_contacts()),
-                          static_cast<double>(liquid.bridges),
-                          liquid.total(),
-                          static_cast<double>(g.size),
-                          static_cast<double>(g.accreted_total),
-                          static_cast<double>(g.eroded_total),
-                          volume,
-                          centre.x,
-                          centre.y,
-                          centre.z,
-                          rg,
-                          static_cast<double>(g.free_wet),
-                          static_cast<double>(g.clusters)};
-    series_->row(row);
-    series_->flush();
-    if (n_r >= 0.5 * config_.run.rotations) {
-      state_.beta_sum += beta * 180.0 / pi;
-      state_.speed_sum += mean_speed;
-      ++state_.late_samples;
-      state_.profile.add(p, beta, 0.25 * drum_.diameter_m * 0.5);
-    }
+      const double n_r = rotations(drum_.omega_rad_s, engine_->time());
+      const double row[] = {static_cast<double>(engine_->step_count()),
+                            engine_->time(),
+                            n_r,
+                            e.translational + e.rotational,
+                            mean_speed,
+                            beta * 180.0 / pi,
+                            static_cast<double>(contacts),
+                            static_cast<double>(wall_contacts),
+                            static_cast<double>(liquid.bridges),
+                            liquid.total(),
+                            static_cast<double>(g.size),
+                            static_cast<double>(g.accreted_total),
+                            static_cast<double>(g.eroded_total),
+                            volume,
+                            centre.x,
+                            centre.y,
+                            centre.z,
+                            rg,
+                            static_cast<double>(g.free_wet),
+                            static_cast<double>(g.clusters)};
+      series_->row(row);
+      series_->flush();
+      if (n_r >= 0.5 * config_.run.rotations) {
+        state_.beta_sum += beta * 180.0 / pi;
+        state_.speed_sum += mean_speed;
+        ++state_.late_samples;
+        state_.profile.add(p, beta, 0.25 * drum_.diameter_m * 0.5);
+      }
+    });
   }
 
   void add_frame_to_pvd(int frame, double time) {
@@ -612,51 +638,59 @@ private:
     drum_pvd_.add(time, std::filesystem::path("snapshots") / ("drum_" + stem + ".vtu"));
   }
 
+  // Collective.
   void snapshot() {
-    const std::string stem = fmt::format("frame_{:06d}", state_.frame);
-    std::vector<std::int32_t> labels(sim_.particles().size(), -1);
-    if (tracker_) {
-      for (ParticleId id : tracker_->members())
-        labels[sim_.particles().index_of(id)] = 0;
-    }
-    write_snapshot_csv(options_.outdir / "snapshots" / (stem + ".csv"), sim_.particles(), labels);
-    if (config_.output.vtk) {
-      write_particles_vtu(options_.outdir / "snapshots" / (stem + ".vtu"), sim_.particles(), labels,
-                          "granule");
-      write_mesh_vtu(options_.outdir / "snapshots" / ("drum_" + stem + ".vtu"),
-                     sim_.walls()[0].mesh, sim_.walls()[0].motion);
-    }
-    add_frame_to_pvd(state_.frame, sim_.time());
-    state_.frame_times.push_back(sim_.time());
+    const ParticleStore* all = engine_->gather_particles();
+    comm_.on_writer([&] {
+      const std::string stem = fmt::format("frame_{:06d}", state_.frame);
+      std::vector<std::int32_t> labels(all->size(), -1);
+      if (tracker_) {
+        for (ParticleId id : tracker_->members())
+          labels[all->index_of(id)] = 0;
+      }
+      write_snapshot_csv(options_.outdir / "snapshots" / (stem + ".csv"), *all, labels);
+      if (config_.output.vtk) {
+        const Wall& wall = engine_->drum_wall();
+        write_particles_vtu(options_.outdir / "snapshots" / (stem + ".vtu"), *all, labels,
+                            "granule");
+        write_mesh_vtu(options_.outdir / "snapshots" / ("drum_" + stem + ".vtu"), wall.mesh,
+                       wall.motion);
+      }
+      add_frame_to_pvd(state_.frame, engine_->time());
+    });
+    state_.frame_times.push_back(engine_->time());
     ++state_.frame;
   }
 
+  // Collective.
   void checkpoint() {
     auto scope_start = std::chrono::steady_clock::now();
     BinaryWriter w;
-    sim_.save_state(w);
-    w.put(state_.frame);
-    w.put(state_.next_snapshot);
-    w.put(state_.next_checkpoint);
-    w.put<std::uint8_t>(state_.wetted ? 1 : 0);
-    w.put(state_.beta_sum);
-    w.put(state_.speed_sum);
-    w.put(state_.late_samples);
-    w.put_vector(state_.frame_times);
-    w.put_string(state_.tracker);
-    state_.profile.save(w);
-    w.put(state_.wall_seconds);
-    const std::string payload = w.take();
-    BinaryWriter head;
-    head.put(checkpoint_version);
-    head.put<std::uint64_t>(payload.size());
-    head.put(fnv1a64(payload));
-    std::string file(checkpoint_magic);
-    file += head.bytes();
-    file += payload;
-    write_file_atomic(options_.outdir / "checkpoint.bin", file);
-    last_checkpoint_step_ = sim_.step_count();
-    last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, sim_.time());
+    engine_->save_state(w);
+    comm_.on_writer([&] {
+      w.put(state_.frame);
+      w.put(state_.next_snapshot);
+      w.put(state_.next_checkpoint);
+      w.put<std::uint8_t>(state_.wetted ? 1 : 0);
+      w.put(state_.beta_sum);
+      w.put(state_.speed_sum);
+      w.put(state_.late_samples);
+      w.put_vector(state_.frame_times);
+      w.put_string(state_.tracker);
+      state_.profile.save(w);
+      w.put(state_.wall_seconds);
+      const std::string payload = w.take();
+      BinaryWriter head;
+      head.put(checkpoint_version);
+      head.put<std::uint64_t>(payload.size());
+      head.put(fnv1a64(payload));
+      std::string file(checkpoint_magic);
+      file += head.bytes();
+      file += payload;
+      write_file_atomic(options_.outdir / "checkpoint.bin", file);
+    });
+    last_checkpoint_step_ = engine_->step_count();
+    last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, engine_->time());
     checkpoint_seconds_ += seconds_since(scope_start);
   }
 
@@ -692,56 +726,67 @@ private:
     write_file_atomic(path, kept);
   }
 
-  void write_summary() {
-    nlohmann::json summary;
-    summary["version"] = GRANUDRUM_VERSION;
-    summary["config"] = to_json(config_);
-    summary["seed"] = config_.run.seed;
-    summary["bed"] = {{"fill_level", bed_.fill_level},
-                      {"packing_fraction", bed_.packing_fraction},
-                      {"seed", bed_.seed},
-                      {"particles", bed_.particles.size()}};
-    summary["drum"] = {{"diameter_m", drum_.diameter_m},
-                       {"length_m", drum_.length_m},
-                       {"n_facets", drum_.n_facets},
-                       {"omega_rad_s", drum_.omega_rad_s},
-                       {"angle_rad", sim_.walls()[0].motion.angle()}};
-    summary["steps"] = sim_.step_count();
-    summary["completed"] = sim_.step_count() >= total_steps_;
-    summary["dt_s"] = params_.dt;
-    summary["rotations"] = rotations(drum_.omega_rad_s, sim_.time());
-    summary["wall_time_s"] = state_.wall_seconds;
-    summary["ns_per_particle_step"] = ns_per_particle_step();
-    summary["checkpoint_seconds"] = checkpoint_seconds_;
-    // Run means over the second half of the run: null (not 0) until it has started.
-    if (state_.late_samples > 0) {
-      summary["beta_deg"] = state_.beta_sum / static_cast<double>(state_.late_samples);
-      summary["mean_speed_m_s"] = state_.speed_sum / static_cast<double>(state_.late_samples);
-    } else {
-      summary["beta_deg"] = nullptr;
-      summary["mean_speed_m_s"] = nullptr;
-    }
-    nlohmann::json frames = nlohmann::json::array();
-    for (std::size_t k = 0; k < state_.frame_times.size(); ++k) {
-      frames.push_back(
-          {{"file", fmt::format("snapshots/frame_{:06d}.csv", k)},
-           {"N_r", rotations(drum_.omega_rad_s, state_.frame_times[k])},
-           {"angle_rad", std::remainder(drum_.omega_rad_s * state_.frame_times[k], 2.0 * pi)}});
-    }
-    summary["snapshots"] = frames;
-    const StabilityReport stability = sim_.stability();
-    nlohmann::json entries = nlohmann::json::array();
-    for (const auto& e : stability.entries)
-      entries.push_back({{"name", e.name}, {"measure", e.measure}, {"value", e.value}});
-    summary["stability"] = {{"dt_s", stability.dt}, {"entries", entries}};
-    nlohmann::json phases;
-    for (std::size_t k = 0; k < phase_names.size(); ++k) {
-      phases[std::string(phase_names[k])] = sim_.timers().seconds(static_cast<Phase>(k));
-    }
-    summary["phase_seconds"] = phases;
-    summary["neighbor_builds"] = sim_.neighbor_list().builds();
-    summary["granulation_enabled"] = config_.granulation.enabled;
-    write_json_atomic(options_.outdir / "summary.json", summary);
+  // Collective when refresh_stability (the stability report of the current state); else the
+  // writer alone may call it (after a failure) with the report of the start.
+  void write_summary(bool refresh_stability) {
+    if (refresh_stability)
+      stability_ = engine_->stability();
+    const auto write = [&] {
+      nlohmann::json summary;
+      summary["version"] = GRANUDRUM_VERSION;
+      summary["config"] = to_json(config_);
+      summary["seed"] = config_.run.seed;
+      summary["bed"] = {{"fill_level", bed_.fill_level},
+                        {"packing_fraction", bed_.packing_fraction},
+                        {"seed", bed_.seed},
+                        {"particles", bed_.particles.size()}};
+      summary["drum"] = {{"diameter_m", drum_.diameter_m},
+                         {"length_m", drum_.length_m},
+                         {"n_facets", drum_.n_facets},
+                         {"omega_rad_s", drum_.omega_rad_s},
+                         {"angle_rad", engine_->drum_wall().motion.angle()}};
+      summary["steps"] = engine_->step_count();
+      summary["completed"] = engine_->step_count() >= total_steps_;
+      summary["dt_s"] = params_.dt;
+      summary["rotations"] = rotations(drum_.omega_rad_s, engine_->time());
+      summary["wall_time_s"] = state_.wall_seconds;
+      summary["ns_per_particle_step"] = ns_per_particle_step();
+      summary["checkpoint_seconds"] = checkpoint_seconds_;
+      // Run means over the second half of the run: null (not 0) until it has started.
+      if (state_.late_samples > 0) {
+        summary["beta_deg"] = state_.beta_sum / static_cast<double>(state_.late_samples);
+        summary["mean_speed_m_s"] = state_.speed_sum / static_cast<double>(state_.late_samples);
+      } else {
+        summary["beta_deg"] = nullptr;
+        summary["mean_speed_m_s"] = nullptr;
+      }
+      nlohmann::json frames = nlohmann::json::array();
+      for (std::size_t k = 0; k < state_.frame_times.size(); ++k) {
+        frames.push_back(
+            {{"file", fmt::format("snapshots/frame_{:06d}.csv", k)},
+             {"N_r", rotations(drum_.omega_rad_s, state_.frame_times[k])},
+             {"angle_rad", std::remainder(drum_.omega_rad_s * state_.frame_times[k], 2.0 * pi)}});
+      }
+      summary["snapshots"] = frames;
+      nlohmann::json entries = nlohmann::json::array();
+      for (const auto& e : stability_.entries)
+        entries.push_back({{"name", e.name}, {"measure", e.measure}, {"value", e.value}});
+      summary["stability"] = {{"dt_s", stability_.dt}, {"entries", entries}};
+      nlohmann::json phases;
+      for (std::size_t k = 0; k < phase_names.size(); ++k) {
+        phases[std::string(phase_names[k])] = engine_->phase_seconds(static_cast<Phase>(k));
+      }
+      summary["phase_seconds"] = phases;
+      summary["neighbor_builds"] = engine_->neighbor_builds();
+      summary["granulation_enabled"] = config_.granulation.enabled;
+      summary["ranks"] = comm_.ranks();
+      engine_->describe(summary);
+      write_json_atomic(options_.outdir / "summary.json", summary);
+    };
+    if (refresh_stability)
+      comm_.on_writer(write);
+    else if (comm_.writer())
+      write();
   }
 
   bool make_pictures() {
@@ -763,9 +808,10 @@ private:
 
   Config config_;
   RunOptions options_;
+  RunComm& comm_;
   DrumGeometry drum_;
   SimulationParameters params_;
-  Simulation sim_;
+  std::unique_ptr<DrumEngine> engine_;
   Bed bed_;
   double period_s_ = 0.0;
   std::uint64_t total_steps_ = 0, sample_every_ = 1, snapshot_every_ = 0, checkpoint_every_ = 0;
@@ -774,6 +820,7 @@ private:
   double checkpoint_seconds_ = 0.0;
   std::optional<std::uint64_t> last_checkpoint_step_; ///< of the checkpoint.bin on disk, if any
   double last_checkpoint_rotations_ = 0.0;
+  StabilityReport stability_;
   RunState state_;
   std::optional<GranuleTracker> tracker_;
   std::optional<CsvWriter> series_;
@@ -813,7 +860,8 @@ std::string read_checkpoint_payload(const std::filesystem::path& path) {
 }
 
 RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& options) {
-  DrumRun run(config, bed, options);
+  RunComm one_process;
+  DrumRun run(config, bed, options, options.comm ? *options.comm : one_process);
   try {
     run.start_fresh();
     return run.run();
@@ -824,15 +872,32 @@ RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& optio
 
 RunResult resume_drum(const RunOptions& options) {
   namespace fs = std::filesystem;
+  RunComm one_process;
+  RunComm& comm = options.comm ? *options.comm : one_process;
   const fs::path dir = options.outdir;
-  if (!fs::exists(dir / "config.toml") || !fs::exists(dir / "bed.txt")) {
-    throw Error(
-        fmt::format("cannot resume '{}': it holds no config.toml and bed.txt of a granudrum run",
-                    dir.string()));
-  }
-  const Config config = load_config(dir / "config.toml", {});
-  const Bed bed = read_bed(dir / "bed.txt");
-  DrumRun run(config, bed, options);
+  // The writer reads the run's configuration and bed; the other processes parse the same text
+  // (both formats round-trip exactly).
+  std::optional<Config> config;
+  std::optional<Bed> bed;
+  std::string config_text, bed_text;
+  comm.on_writer([&] {
+    if (!fs::exists(dir / "config.toml") || !fs::exists(dir / "bed.txt")) {
+      throw Error(
+          fmt::format("cannot resume '{}': it holds no config.toml and bed.txt of a granudrum run",
+                      dir.string()));
+    }
+    config = load_config(dir / "config.toml", {});
+    bed = read_bed(dir / "bed.txt");
+    config_text = to_toml(*config);
+    bed_text = format_bed(*bed);
+  });
+  comm.broadcast(config_text);
+  comm.broadcast(bed_text);
+  if (!config)
+    config = parse_config(config_text, (dir / "config.toml").string());
+  if (!bed)
+    bed = parse_bed(bed_text, (dir / "bed.txt").string());
+  DrumRun run(*config, *bed, options, comm);
   try {
     run.start_resumed();
     return run.run();

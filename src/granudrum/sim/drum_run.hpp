@@ -14,6 +14,8 @@
 
 namespace granudrum {
 
+class RunComm;
+
 /// Engine parameters of a configuration (contact laws, dt, gravity, skin). dt = "auto" is
 /// resolved from the lightest particle of `particles`.
 SimulationParameters simulation_parameters(const Config& config, const ParticleStore& particles);
@@ -23,8 +25,8 @@ SimulationParameters simulation_parameters(const Config& config, const ParticleS
 DrumGeometry drum_geometry(const Config& config, double solid_volume_m3);
 
 struct Progress {
-  std::string stage;       ///< "fill" or "run"
-  double done = 0.0;       ///< rotations done (run) or simulated time (fill)
+  std::string stage; ///< "fill" or "run"
+  double done = 0.0; ///< rotations done (run) or simulated time (fill)
   double total = 0.0;
   double rate_per_hour = 0.0; ///< simulated rotations per wall-clock hour (run)
   double eta_s = 0.0;
@@ -36,16 +38,18 @@ Bed make_bed(const Config& config, const ProgressCallback& progress = {});
 
 struct RunOptions {
   std::filesystem::path outdir;
-  bool force = false;                 ///< overwrite an existing OUTDIR
+  bool force = false; ///< overwrite an existing OUTDIR
   /// Set (e.g. by a SIGINT/SIGTERM handler) to stop at the next chunk boundary with a checkpoint.
   const std::atomic<bool>* stop_requested = nullptr;
-  std::filesystem::path tools_dir;    ///< where plot_drum.py lives; empty: no picture
+  std::filesystem::path tools_dir; ///< where plot_drum.py lives; empty: no picture
   ProgressCallback progress;
   std::function<void(const std::string&)> log; ///< start-up report and notices
+  /// The processes of the run (an MPI job: parallel/mpi/distributed_drum); null: one process.
+  RunComm* comm = nullptr;
 };
 
 struct RunResult {
-  bool completed = true;              ///< false when stopped on request (resume with --resume)
+  bool completed = true; ///< false when stopped on request (resume with --resume)
   std::uint64_t steps = 0;
   double simulated_rotations = 0.0;
   double wall_seconds = 0.0;
@@ -60,7 +64,8 @@ struct RunResult {
 RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& options);
 
 /// Continues the run in options.outdir from its last checkpoint: the results are bit-identical
-/// to an uninterrupted run (same binary, same thread count).
+/// to an uninterrupted run (same binary, same thread count; on MPI the same rank count). A
+/// checkpoint of one process continues on MPI ranks and the other way round (docs/mpi.md).
 RunResult resume_drum(const RunOptions& options);
 
 /// Reads a checkpoint file and checks its framing (magic, version, size, checksum); returns the

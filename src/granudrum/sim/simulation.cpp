@@ -634,6 +634,60 @@ void Simulation::load_state(BinaryReader& in) {
   prepared_ = lists_valid_ = ready;
 }
 
+RunClock Simulation::clock() const {
+  RunClock c;
+  c.time_s = time_;
+  c.step = step_;
+  for (const Wall& w : walls_)
+    c.wall_angles_rad.push_back(w.motion.angle());
+  c.bridges_formed = bridges_formed_;
+  c.bridges_ruptured = bridges_ruptured_;
+  return c;
+}
+
+void Simulation::set_clock(const RunClock& c) {
+  if (c.wall_angles_rad.size() != walls_.size()) {
+    throw Error(
+        fmt::format("the state has {} walls, the run {}", c.wall_angles_rad.size(), walls_.size()));
+  }
+  time_ = c.time_s;
+  step_ = c.step;
+  for (std::size_t k = 0; k < walls_.size(); ++k)
+    walls_[k].motion.set_angle(c.wall_angles_rad[k]);
+  bridges_formed_ = c.bridges_formed;
+  bridges_ruptured_ = c.bridges_ruptured;
+}
+
+PortableState Simulation::export_state() const {
+  if (distributed_)
+    throw Error("the portable state of a distributed run is gathered by DistributedSimulation");
+  PortableState s;
+  s.clock = clock();
+  s.particles = particles_;
+  collect_history(s.pairs, s.walls);
+  s.sort();
+  return s;
+}
+
+void Simulation::restore(PortableState state) {
+  if (distributed_)
+    throw Error("a simulation with ghosts is restored by its DistributedSimulation");
+  if (state.particles.empty())
+    throw Error("the state to restore has no particles");
+  for (const WallHistoryRecord& r : state.walls) {
+    if (r.wall >= walls_.size() || r.facet >= walls_[r.wall].mesh.size()) {
+      throw Error(fmt::format("a facet record of particle {} names wall {} facet {}, which this "
+                              "run does not have",
+                              r.particle, r.wall, r.facet));
+    }
+  }
+  set_clock(state.clock);
+  particles_ = std::move(state.particles);
+  rebuild_lists_from(state.pairs, {}, state.walls);
+  liquid_dirty_ = false; // the bridge volumes came with the history
+  prepared_ = true;
+}
+
 void Simulation::sort_particles() {
   // Storage order along the cells of a grid a few particles wide, so that neighbours in space
   // are neighbours in memory: the pair, wall and dissipative loops then stream through caches.

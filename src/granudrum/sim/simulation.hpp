@@ -13,6 +13,7 @@
 #include "granudrum/neighbor/verlet_list.hpp"
 #include "granudrum/parallel/history_record.hpp"
 #include "granudrum/particles/particle_store.hpp"
+#include "granudrum/sim/portable_state.hpp"
 #include "granudrum/walls/wall.hpp"
 
 #include <algorithm>
@@ -139,6 +140,20 @@ public:
   /// bit for bit as the one that saved it.
   void save_state(BinaryWriter& out) const;
   void load_state(BinaryReader& in);
+
+  /// The state independent of the storage order and of how the run is split (particles, active
+  /// history keyed by ids, clock; in canonical order): a checkpoint another number of ranks can
+  /// continue. One process only (DistributedSimulation gathers its ranks' states).
+  PortableState export_state() const;
+  /// Continues from a portable state (a simulation built with the same parameters and walls):
+  /// the particles as saved, forces and torques included, the lists rebuilt and the history put
+  /// back into their slots, the clock and wall angles restored. The next step is the saved run's
+  /// next step up to the order of the sums (the storage order and lists are rebuilt).
+  void restore(PortableState state);
+  /// Time, step, wall angles and bridge counters.
+  RunClock clock() const;
+  /// Sets them (the wall count must match); the particles are not touched.
+  void set_clock(const RunClock& clock);
 
   /// Liquid held in bridges and on unbridged wet particles (SPEC 3 conservation).
   LiquidBalance liquid_balance() const;

@@ -3,6 +3,7 @@
 #include "granudrum/parallel/mpi/distributed_simulation.hpp"
 
 #include "granudrum/core/error.hpp"
+#include "granudrum/parallel/particle_pack.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -47,6 +48,20 @@ DistributedSimulation::DistributedSimulation(MPI_Comm comm, ParticleStore partic
       domain_(std::move(particles)), settings_(settings) {
   if (params.scheme != DissipationScheme::Implicit)
     throw Error("the distributed step needs the implicit dissipative scheme");
+}
+
+DistributedSimulation::DistributedSimulation(MPI_Comm comm, PortableState share,
+                                             SimulationParameters params, bool forces_from_state,
+                                             DistributedSettings settings)
+    : comm_(comm), exchange_(comm), sim_(ParticleStore{}, params, true),
+      domain_(std::move(share.particles), std::move(share.pairs), std::move(share.walls)),
+      settings_(settings), restored_clock_(std::move(share.clock)),
+      forces_from_state_(forces_from_state) {
+  if (params.scheme != DissipationScheme::Implicit)
+    throw Error("the distributed step needs the implicit dissipative scheme");
+  // The saved decomposition, when it was made for this many ranks (else balanced afresh).
+  if (share.cuts_m.size() + 1 == static_cast<std::size_t>(exchange_.size()))
+    settings_.initial_cuts_m = std::move(share.cuts_m);
 }
 
 const SlabDecomposition& DistributedSimulation::slabs() const {
@@ -151,17 +166,37 @@ void DistributedSimulation::prepare() {
     if (settings_.initial_cuts_m.empty())
       exchange_.balance(*slabs_, domain_);
     stats_.sent += exchange_.migrate(domain_, *slabs_).sent;
+    if (restored_clock_) {
+      // A run continued from a portable state keeps its owned particles in id order, whatever
+      // order they came in: the same start whether the state was gathered on rank 0 (a resumed
+      // run) or left on the ranks (the canonical restart of an uninterrupted run).
+      ParticleStore& p = domain_.particles();
+      std::vector<std::size_t> order(p.size());
+      for (std::size_t k = 0; k < order.size(); ++k)
+        order[k] = k;
+      const auto ids = p.id();
+      std::sort(order.begin(), order.end(),
+                [&](std::size_t a, std::size_t b) { return ids[a] < ids[b]; });
+      p.permute(order);
+    }
     stats_.imbalance = stats_.max_imbalance = exchange_.imbalance(domain_);
     exchange_.exchange_ghosts(domain_, *slabs_);
     exchange_.exchange_ghost_records(domain_);
   });
   agreed("prepare", [&] {
+    if (restored_clock_)
+      sim_.set_clock(*restored_clock_);
     sim_.set_owned_count(domain_.owned());
     sim_.set_wet_range(wet_range);
-    sim_.stability().require_stable();
+  });
+  // Collective: the same report on every rank, before any bridge of the new lists exists.
+  stability().require_stable();
+  agreed("prepare", [&] {
     sim_.rebuild_lists_from(domain_.pair_history(), domain_.ghost_pair_history(),
                             domain_.wall_history());
-    sim_.compute_step_forces(0.0); // springs are not advanced by a force evaluation
+    // A restored run keeps the saved forces: they are the last step's, bit for bit.
+    if (!forces_from_state_)
+      sim_.compute_step_forces(0.0); // springs are not advanced by a force evaluation
   });
   domain_.pair_history().clear();
   domain_.wall_history().clear();
@@ -193,6 +228,8 @@ void DistributedSimulation::rebuild() {
 }
 
 void DistributedSimulation::step() {
+  if (released_)
+    throw Error("the distributed simulation was released; continue from its shares");
   if (!prepared_)
     prepare();
   const double max_displacement = sim_.kick_and_drift();
@@ -266,6 +303,162 @@ void DistributedSimulation::redistribute_liquid() {
   sim_.set_local_bridge_volumes(values_);
 }
 
+std::string DistributedSimulation::gather_bytes(const std::string& mine) {
+  // Counts first, then the bytes; MPI counts are ints, so a rank's share is limited to 2 GiB.
+  if (mine.size() > static_cast<std::size_t>(std::numeric_limits<int>::max()))
+    throw Error("a rank's share of the gathered state exceeds 2 GiB; use more ranks");
+  const int n = static_cast<int>(mine.size());
+  std::vector<int> counts(static_cast<std::size_t>(size())), displs(counts.size());
+  MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, comm_);
+  std::string all;
+  if (rank() == 0) {
+    std::size_t total = 0;
+    for (std::size_t r = 0; r < counts.size(); ++r) {
+      if (total > static_cast<std::size_t>(std::numeric_limits<int>::max()))
+        throw Error("the gathered state exceeds 2 GiB");
+      displs[r] = static_cast<int>(total);
+      total += static_cast<std::size_t>(counts[r]);
+    }
+    all.resize(total);
+  }
+  MPI_Gatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), displs.data(), MPI_BYTE, 0,
+              comm_);
+  return all;
+}
+
+PortableState DistributedSimulation::export_state() {
+  if (!prepared_)
+    prepare();
+  PortableState mine;
+  sim_.collect_history(mine.pairs, mine.walls);
+  BinaryWriter out;
+  put_pack_count(out, owned());
+  const ParticleStore& p = sim_.particles();
+  for (std::size_t i = 0; i < owned(); ++i)
+    pack_particle(out, p, i);
+  put_pack_count(out, mine.pairs.size());
+  for (const PairHistoryRecord& r : mine.pairs)
+    pack_record(out, r);
+  put_pack_count(out, mine.walls.size());
+  for (const WallHistoryRecord& r : mine.walls)
+    pack_record(out, r);
+  std::string all;
+  {
+    CommTimer timer(stats_.comm_seconds);
+    all = gather_bytes(out.bytes());
+  }
+  PortableState state;
+  state.clock = sim_.clock();
+  state.cuts_m.assign(slabs_->cuts().begin(), slabs_->cuts().end());
+  if (rank() == 0) {
+    BinaryReader in(all, "the gathered state");
+    for (int r = 0; r < size(); ++r) {
+      const std::size_t n = get_pack_count(in, packed_particle_bytes);
+      for (std::size_t k = 0; k < n; ++k)
+        unpack_particle(in, state.particles);
+      const std::size_t n_pairs = get_pack_count(in, packed_pair_record_bytes);
+      for (std::size_t k = 0; k < n_pairs; ++k)
+        state.pairs.push_back(unpack_pair_record(in));
+      const std::size_t n_walls = get_pack_count(in, packed_wall_record_bytes);
+      for (std::size_t k = 0; k < n_walls; ++k)
+        state.walls.push_back(unpack_wall_record(in));
+    }
+    state.sort();
+  }
+  return state;
+}
+
+PortableState DistributedSimulation::release_local_state() {
+  if (!prepared_)
+    prepare();
+  if (released_)
+    throw Error("release_local_state: the simulation was already released");
+  sim_.collect_history(domain_.pair_history(), domain_.wall_history());
+  with_domain([&] {
+    CommTimer timer(stats_.comm_seconds);
+    stats_.sent += exchange_.migrate(domain_, *slabs_).sent;
+  });
+  released_ = true;
+  PortableState share;
+  share.clock = sim_.clock();
+  share.cuts_m.assign(slabs_->cuts().begin(), slabs_->cuts().end());
+  std::swap(share.particles, sim_.particles());
+  share.particles.truncate(domain_.owned());
+  share.pairs = std::move(domain_.pair_history());
+  share.walls = std::move(domain_.wall_history());
+  return share;
+}
+
+void DistributedSimulation::gather_particles(ParticleStore& all) {
+  if (!prepared_)
+    prepare();
+  BinaryWriter out;
+  const ParticleStore& p = sim_.particles();
+  for (std::size_t i = 0; i < owned(); ++i)
+    pack_particle(out, p, i);
+  std::string bytes;
+  {
+    CommTimer timer(stats_.comm_seconds);
+    bytes = gather_bytes(out.bytes());
+  }
+  all.clear();
+  if (rank() != 0)
+    return;
+  BinaryReader in(bytes, "the gathered particles");
+  all.reserve(bytes.size() / packed_particle_bytes);
+  while (!in.at_end())
+    unpack_particle(in, all);
+  std::vector<std::size_t> order(all.size());
+  for (std::size_t k = 0; k < order.size(); ++k)
+    order[k] = k;
+  const auto ids = all.id();
+  std::sort(order.begin(), order.end(),
+            [&](std::size_t a, std::size_t b) { return ids[a] < ids[b]; });
+  all.permute(order);
+}
+
+void DistributedSimulation::gather_bridged_pairs(
+    std::vector<std::pair<ParticleId, ParticleId>>& pairs) {
+  // A cross pair is in the lists of both ranks: it is counted where its owner row is owned.
+  BinaryWriter out;
+  const auto ids = sim_.particles().id();
+  const auto history = sim_.pair_history();
+  for (const WetSlot& w : sim_.wet_slots()) {
+    if (w.i < owned() && history[w.slot].bridged()) {
+      out.put(ids[w.i]);
+      out.put(ids[w.j]);
+    }
+  }
+  std::string bytes;
+  {
+    CommTimer timer(stats_.comm_seconds);
+    bytes = gather_bytes(out.bytes());
+  }
+  pairs.clear();
+  if (rank() != 0)
+    return;
+  BinaryReader in(bytes, "the gathered bridges");
+  while (!in.at_end()) {
+    const auto a = in.get<ParticleId>();
+    pairs.emplace_back(a, in.get<ParticleId>());
+  }
+}
+
+StabilityReport DistributedSimulation::stability() {
+  StabilityInputs in = sim_.stability_inputs();
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  // {-min mass, -min radius, lubrication max, capillary stiffness max}; an empty rank adds nothing.
+  const bool empty = sim_.particles().empty();
+  double figures[4] = {empty ? -inf : -in.min_mass, empty ? -inf : -in.min_radius,
+                       in.lubrication_gamma_max, in.capillary_stiffness_max};
+  MPI_Allreduce(MPI_IN_PLACE, figures, 4, MPI_DOUBLE, MPI_MAX, comm_);
+  in.min_mass = -figures[0];
+  in.min_radius = -figures[1];
+  in.lubrication_gamma_max = figures[2];
+  in.capillary_stiffness_max = figures[3];
+  return stability_report(in);
+}
+
 std::size_t DistributedSimulation::global_count() {
   unsigned long long n = owned();
   MPI_Allreduce(MPI_IN_PLACE, &n, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
@@ -298,6 +491,12 @@ Vec3 DistributedSimulation::momentum() {
   const double values[3] = {mine.x, mine.y, mine.z};
   const std::vector<double> total = gather_sum(values);
   return {total[0], total[1], total[2]};
+}
+
+std::size_t DistributedSimulation::wall_contacts() {
+  unsigned long long n = sim_.wall_contacts();
+  MPI_Allreduce(MPI_IN_PLACE, &n, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
+  return static_cast<std::size_t>(n);
 }
 
 std::size_t DistributedSimulation::pair_contacts() {

@@ -5,11 +5,14 @@
 #include "granudrum/parallel/local_domain.hpp"
 #include "granudrum/parallel/mpi/slab_exchange.hpp"
 #include "granudrum/parallel/slab_decomposition.hpp"
+#include "granudrum/sim/portable_state.hpp"
 #include "granudrum/sim/simulation.hpp"
 
 #include <cstddef>
 #include <cstdint>
 #include <optional>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include <mpi.h>
@@ -47,6 +50,13 @@ public:
   /// implicit dissipative scheme only.
   DistributedSimulation(MPI_Comm comm, ParticleStore particles, SimulationParameters params,
                         DistributedSettings settings = {});
+  /// Continues a run from this rank's share of a portable state (e.g. the whole state on rank 0
+  /// and only its clock elsewhere): the records must belong to the share's particles, the clock
+  /// must be the same on every rank. With `forces_from_state` the first step uses the saved
+  /// forces and torques (a checkpoint: prepare does not recompute them); without, prepare
+  /// computes them (the particles were changed, e.g. wetted).
+  DistributedSimulation(MPI_Comm comm, PortableState share, SimulationParameters params,
+                        bool forces_from_state, DistributedSettings settings = {});
 
   /// Adds a rigid wall (the same walls on every rank, before the first step); returns its index.
   std::size_t add_wall(Wall wall) { return sim_.add_wall(std::move(wall)); }
@@ -68,6 +78,22 @@ public:
   double halo_width_m() const { return halo_m_; }
   const DistributedStats& stats() const { return stats_; }
 
+  /// Collective: the whole run's portable state on rank 0 (in canonical order); the other ranks
+  /// get its clock only.
+  PortableState export_state();
+  /// Collective: migrates every particle to the rank owning its position (with the current cuts)
+  /// and hands this rank's share over as a portable state (owned particles, the records they
+  /// own, the clock, the cuts). The simulation is spent: a new one continues from the shares
+  /// (the canonical restart of docs/mpi.md).
+  PortableState release_local_state();
+  /// Collective: every particle (all fields, by id) in `all` on rank 0; `all` is emptied elsewhere.
+  void gather_particles(ParticleStore& all);
+  /// Collective: the bridged pairs (owner id, other id), each once, on rank 0; emptied elsewhere.
+  void gather_bridged_pairs(std::vector<std::pair<ParticleId, ParticleId>>& pairs);
+  /// Collective: the stability report of the whole run (the lightest and smallest particles and
+  /// the stiffest liquid terms over all ranks).
+  StabilityReport stability();
+
   // Sums over the ranks (collective), each in rank order, so every rank gets the same bits.
   std::size_t global_count();
   /// Liquid in bridges (each bridge once, by the rank owning its owner particle) and on the
@@ -78,6 +104,8 @@ public:
   Vec3 momentum();
   /// Overlapping pairs (each once).
   std::size_t pair_contacts();
+  /// Particle-facet contacts.
+  std::size_t wall_contacts();
 
 private:
   /// Runs `f` with the particle store lent to the domain (a swap of vectors, no copy).
@@ -91,6 +119,8 @@ private:
   /// The state checks of the end of a step, agreed with the liquid redistribution decision.
   void finish_step();
   std::vector<double> gather_sum(std::span<const double> mine);
+  /// Every rank's bytes, concatenated in rank order, on rank 0 (empty elsewhere).
+  std::string gather_bytes(const std::string& mine);
 
   MPI_Comm comm_;
   SlabExchange exchange_;
@@ -100,6 +130,9 @@ private:
   std::optional<SlabDecomposition> slabs_;
   double halo_m_ = 0.0;
   bool prepared_ = false;
+  std::optional<RunClock> restored_clock_; ///< set on the simulation at prepare (walls known)
+  bool forces_from_state_ = false;
+  bool released_ = false;
   DistributedStats stats_;
   std::vector<double> values_; ///< scratch of the ghost value exchange
 };

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <exception>
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <limits>
 
 namespace granudrum {
@@ -121,8 +122,17 @@ MigrationReport SlabExchange::migrate(LocalDomain& domain, const SlabDecompositi
       break;
     if (report.passes >= size_) {
       // Each pass moves every misplaced particle one slab closer: ranks - 1 passes suffice.
-      throw Error(fmt::format("migrate: {} particles still misplaced after {} passes", misplaced,
-                              report.passes));
+      const ParticleStore& p = domain.particles();
+      std::string first;
+      for (std::size_t i = 0; i < domain.owned() && first.empty(); ++i) {
+        if (slabs.owner(p.position()[i]) != rank_) {
+          first = fmt::format("; here (rank {}) particle {} at ({}, {}, {}) belongs to rank {}",
+                              rank_, p.id()[i], p.position()[i].x, p.position()[i].y,
+                              p.position()[i].z, slabs.owner(p.position()[i]));
+        }
+      }
+      throw Error(fmt::format("migrate: {} particles still misplaced after {} passes (cuts {}){}",
+                              misplaced, report.passes, fmt::join(slabs.cuts(), ", "), first));
     }
   }
   return report;

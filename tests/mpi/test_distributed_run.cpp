@@ -1,0 +1,444 @@
+// The drum run (`granudrum run`) on two MPI ranks: against the one-process run over a rotation,
+// stopped and resumed bit for bit, checkpoints continued on another number of ranks, and the
+// seed granule across the cut with the members it has on one process.
+#include "granudrum/analysis/union_find.hpp"
+#include "granudrum/io/config.hpp"
+#include "granudrum/io/csv_writer.hpp"
+#include "granudrum/io/json_file.hpp"
+#include "granudrum/liquid/wetting.hpp"
+#include "granudrum/parallel/mpi/distributed_drum.hpp"
+#include "granudrum/sim/drum_run.hpp"
+#include "granudrum/sim/drum_setup.hpp"
+#include "mpi/mpi_support.hpp"
+#include "support/files.hpp"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <set>
+#include <string>
+#include <thread>
+#include <unistd.h>
+#include <vector>
+
+namespace granudrum {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::allgather;
+using testing::read_text;
+using testing::world;
+
+class DistributedRun : public testing::RankReducedTest {};
+
+// The quick wet example at the size of the regression tests: 400 particles of 40-80 um, 40 in
+// the seed granule and 100 wet in all, one thread per rank.
+Config quick_wet(std::vector<std::string> extra = {}) {
+  std::vector<std::string> o = {"particles.count=400",
+                                "granulation.n_granule=40",
+                                "granulation.n_wet=100",
+                                "run.rotations=0.1",
+                                "run.checkpoint_every_rotations=0.03",
+                                "run.snapshot_every_rotations=0.05",
+                                "output.picture=false",
+                                "output.vtk=false",
+                                "run.threads=1"};
+  o.insert(o.end(), extra.begin(), extra.end());
+  return parse_config(read_text(fs::path(GRANUDRUM_SOURCE_DIR) / "examples/quick-wet.toml"),
+                      "quick-wet.toml", o);
+}
+
+// Filled once per process; make_bed is deterministic, so both ranks hold the same bed.
+const Bed& quick_bed() {
+  static const Bed bed = make_bed(quick_wet());
+  return bed;
+}
+
+// A folder name every rank agrees on (rank 0's pid), emptied by rank 0.
+fs::path shared_dir(const std::string& name) {
+  int pid = static_cast<int>(getpid());
+  MPI_Bcast(&pid, 1, MPI_INT, 0, MPI_COMM_WORLD);
+  const fs::path d = fs::temp_directory_path() / fmt::format("granudrum-mpi-run-{}-{}", name, pid);
+  if (world().rank == 0)
+    fs::remove_all(d);
+  MPI_Barrier(MPI_COMM_WORLD);
+  return d;
+}
+
+RunOptions options_for(const fs::path& dir, RunComm* comm) {
+  RunOptions o;
+  o.outdir = dir;
+  o.comm = comm;
+  return o;
+}
+
+// Runs `work` on rank 0 alone (a one-process reference); the other ranks wait, asleep rather
+// than spinning in MPI_Barrier, so that rank 0 (and a test beside this one) has the cores.
+template <class F>
+void on_rank0(F&& work) {
+  if (world().rank == 0)
+    work();
+  MPI_Request request;
+  MPI_Ibarrier(MPI_COMM_WORLD, &request);
+  for (int done = 0;;) {
+    MPI_Test(&request, &done, MPI_STATUS_IGNORE);
+    if (done)
+      break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
+struct Series {
+  std::vector<std::string> header;
+  std::vector<std::vector<double>> rows;
+  std::size_t col(const std::string& name) const {
+    const auto it = std::find(header.begin(), header.end(), name);
+    if (it == header.end())
+      throw Error("no column " + name);
+    return static_cast<std::size_t>(it - header.begin());
+  }
+  double mean(const std::string& name, std::size_t from = 0) const {
+    const std::size_t c = col(name);
+    double s = 0.0;
+    for (std::size_t k = from; k < rows.size(); ++k)
+      s += rows[k][c];
+    return s / static_cast<double>(rows.size() - from);
+  }
+};
+
+Series read_series(const fs::path& dir) {
+  Series s;
+  s.rows = read_csv_numeric(dir / "timeseries.csv", &s.header);
+  return s;
+}
+
+// The ids of a snapshot's particles, and those labelled as the seed granule.
+struct Snapshot {
+  std::vector<ParticleId> ids;
+  std::set<ParticleId> granule;
+};
+Snapshot read_snapshot(const fs::path& file) {
+  std::vector<std::string> header;
+  const auto rows = read_csv_numeric(file, &header);
+  const auto id_col =
+      static_cast<std::size_t>(std::find(header.begin(), header.end(), "id") - header.begin());
+  const auto label_col =
+      static_cast<std::size_t>(std::find(header.begin(), header.end(), "label") - header.begin());
+  Snapshot s;
+  for (const auto& r : rows) {
+    s.ids.push_back(static_cast<ParticleId>(r[id_col]));
+    if (r[label_col] == 0.0)
+      s.granule.insert(static_cast<ParticleId>(r[id_col]));
+  }
+  std::sort(s.ids.begin(), s.ids.end());
+  return s;
+}
+
+TEST_F(DistributedRun, TwoRanksMatchOneProcessOverARotation) {
+  const fs::path one = shared_dir("one"), two = shared_dir("two");
+  const Config config = quick_wet({"run.rotations=1.0", "run.checkpoint_every_rotations=0.5",
+                                   "run.snapshot_every_rotations=0.5"});
+  on_rank0([&] { run_drum(config, quick_bed(), options_for(one, nullptr)); });
+  MpiRunComm ranks(MPI_COMM_WORLD);
+  const RunResult r = run_drum(config, quick_bed(), options_for(two, &ranks));
+  EXPECT_TRUE(r.completed);
+  if (world().rank != 0)
+    return;
+  const Series a = read_series(one), b = read_series(two);
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  ASSERT_GT(a.rows.size(), 50u);
+  const std::size_t liquid = a.col("liquid_total_m3"), step = a.col("step");
+  const double liquid0 = a.rows[0][liquid];
+  for (std::size_t k = 0; k < a.rows.size(); ++k) {
+    EXPECT_EQ(a.rows[k][step], b.rows[k][step]);
+    // Liquid conserved to round-off on both, every sample.
+    EXPECT_NEAR(b.rows[k][liquid], liquid0, 1e-12 * liquid0) << "row " << k;
+  }
+  // The first sample is the same state: the same contacts, bridges, granule and clusters.
+  for (const char* c : {"contacts", "wall_contacts", "bridges", "N_g", "free_wet", "clusters"})
+    EXPECT_EQ(a.rows[0][a.col(c)], b.rows[0][b.col(c)]) << c;
+  EXPECT_NEAR(a.rows[0][a.col("kinetic_energy_J")], b.rows[0][b.col("kinetic_energy_J")],
+              1e-9 * a.rows[0][a.col("kinetic_energy_J")]);
+  // Then the trajectories part chaotically (docs/mpi.md); the flow is the same: the means over
+  // the rotation of the bed's measures agree within a few per cent (measured: see docs/mpi.md).
+  const std::size_t half = a.rows.size() / 2;
+  EXPECT_NEAR(b.mean("beta_deg", half), a.mean("beta_deg", half), 3.0);
+  EXPECT_NEAR(b.mean("mean_speed_m_s", half), a.mean("mean_speed_m_s", half),
+              0.1 * a.mean("mean_speed_m_s", half));
+  EXPECT_NEAR(b.mean("contacts"), a.mean("contacts"), 0.08 * a.mean("contacts"));
+  EXPECT_NEAR(b.mean("bridges"), a.mean("bridges"), 0.08 * a.mean("bridges"));
+  EXPECT_NEAR(b.mean("N_g"), a.mean("N_g"), 0.15 * a.mean("N_g"));
+  // Every particle once in the last snapshot; the seed granule of the first has the same members.
+  const Snapshot first_a = read_snapshot(one / "snapshots/frame_000000.csv");
+  const Snapshot first_b = read_snapshot(two / "snapshots/frame_000000.csv");
+  EXPECT_EQ(first_a.granule, first_b.granule);
+  EXPECT_FALSE(first_b.granule.empty());
+  const Snapshot last = read_snapshot(two / "snapshots/frame_000002.csv");
+  ASSERT_EQ(last.ids.size(), quick_bed().particles.size());
+  for (std::size_t k = 0; k < last.ids.size(); ++k)
+    EXPECT_EQ(last.ids[k], static_cast<ParticleId>(k)) << "a particle lost or duplicated";
+  const auto summary = read_json(two / "summary.json");
+  EXPECT_EQ(summary["ranks"].get<int>(), 2);
+  EXPECT_LT(summary["mpi"]["imbalance"].get<double>(), 1.1);
+  fs::remove_all(one);
+  fs::remove_all(two);
+}
+
+TEST_F(DistributedRun, StoppedAndResumedOnTwoRanksIsBitIdentical) {
+  const fs::path a = shared_dir("a"), b = shared_dir("b");
+  const Config config = quick_wet();
+  MpiRunComm ranks(MPI_COMM_WORLD);
+  run_drum(config, quick_bed(), options_for(a, &ranks));
+  // Stop B at the first progress report past N_r = 0.05 (rank 0's: the ranks agree on it).
+  std::atomic<bool> stop{false};
+  RunOptions ob = options_for(b, &ranks);
+  ob.stop_requested = &stop;
+  if (world().rank == 0) {
+    ob.progress = [&](const Progress& p) {
+      if (p.stage == "run" && p.done > 0.05)
+        stop.store(true);
+    };
+  }
+  const RunResult first = run_drum(config, quick_bed(), ob);
+  EXPECT_FALSE(first.completed);
+  const RunResult second = resume_drum(options_for(b, &ranks));
+  EXPECT_TRUE(second.completed);
+  if (world().rank == 0) {
+    EXPECT_EQ(read_text(a / "timeseries.csv"), read_text(b / "timeseries.csv"));
+    EXPECT_EQ(read_text(a / "velocity_profile.csv"), read_text(b / "velocity_profile.csv"));
+    // The final states are the same bits: the checkpoints' payloads but for their last field
+    // (the wall-clock seconds of the run, for the summary only).
+    std::string pa = read_checkpoint_payload(a / "checkpoint.bin");
+    std::string pb = read_checkpoint_payload(b / "checkpoint.bin");
+    ASSERT_EQ(pa.size(), pb.size());
+    pa.resize(pa.size() - sizeof(double));
+    pb.resize(pb.size() - sizeof(double));
+    EXPECT_TRUE(pa == pb) << "the final states differ";
+    for (const auto& e : fs::directory_iterator(a / "snapshots")) {
+      EXPECT_EQ(read_text(e.path()), read_text(b / "snapshots" / e.path().filename()))
+          << e.path().filename();
+    }
+    fs::remove_all(a);
+    fs::remove_all(b);
+  }
+}
+
+// The engine-level state of a checkpoint: its PortableState (the distributed runs' kind), or
+// the one-process exact state made portable.
+PortableState state_of_checkpoint(const fs::path& dir, const Config& config, const Bed& bed) {
+  const std::string payload = read_checkpoint_payload(dir / "checkpoint.bin");
+  BinaryReader in(payload, "checkpoint");
+  if (PortableState::next_is_portable(in)) {
+    PortableState s = PortableState::load(in);
+    s.cuts_m.clear();
+    return s;
+  }
+  SimulationParameters params = simulation_parameters(config, bed.particles);
+  Simulation sim(ParticleStore{}, params, true);
+  DrumGeometry d;
+  d.diameter_m = bed.drum_diameter_m;
+  d.length_m = bed.drum_length_m;
+  d.n_facets = bed.drum_n_facets;
+  d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m, config.drum.gravity_m_s2);
+  sim.add_wall(make_drum_wall(d));
+  sim.load_state(in);
+  return sim.export_state();
+}
+
+std::string bytes_of(const PortableState& s) {
+  BinaryWriter w;
+  s.save(w);
+  return w.take();
+}
+
+TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
+  const fs::path ref = shared_dir("ref"), one = shared_dir("one"), two = shared_dir("two"),
+                 back = shared_dir("back");
+  const Config config = quick_wet();
+  MpiRunComm ranks(MPI_COMM_WORLD);
+  const auto stop_after = [](std::atomic<bool>& stop, RunOptions& o, double n_r) {
+    o.stop_requested = &stop;
+    if (world().rank == 0) {
+      o.progress = [&stop, n_r](const Progress& p) {
+        if (p.stage == "run" && p.done > n_r)
+          stop.store(true);
+      };
+    }
+  };
+  // One process stops; its exact checkpoint is continued on two ranks.
+  on_rank0([&] {
+    run_drum(config, quick_bed(), options_for(ref, nullptr));
+    std::atomic<bool> stop{false};
+    RunOptions o = options_for(one, nullptr);
+    stop_after(stop, o, 0.05);
+    EXPECT_FALSE(run_drum(config, quick_bed(), o).completed);
+    fs::copy(one, two, fs::copy_options::recursive);
+  });
+  std::string saved_by_one;
+  on_rank0([&] { saved_by_one = bytes_of(state_of_checkpoint(one, config, quick_bed())); });
+  {
+    // Loaded on two ranks and gathered again, the state is the saved one bit for bit: every
+    // field of every particle, every contact's and bridge's history, the clock.
+    auto engine =
+        ranks.make_engine(quick_bed().particles,
+                          simulation_parameters(config, quick_bed().particles), make_drum_wall([&] {
+                            DrumGeometry d;
+                            d.diameter_m = quick_bed().drum_diameter_m;
+                            d.length_m = quick_bed().drum_length_m;
+                            d.n_facets = quick_bed().drum_n_facets;
+                            d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m,
+                                                              config.drum.gravity_m_s2);
+                            return d;
+                          }()));
+    std::string payload;
+    if (world().rank == 0)
+      payload = read_checkpoint_payload(one / "checkpoint.bin");
+    ranks.broadcast(payload);
+    BinaryReader in(payload, "checkpoint");
+    engine->load_state(in);
+    BinaryWriter out;
+    engine->save_state(out);
+    if (world().rank == 0) {
+      BinaryReader back_in(out.bytes(), "gathered");
+      PortableState gathered = PortableState::load(back_in);
+      EXPECT_EQ(gathered.cuts_m.size(), 1u);
+      gathered.cuts_m.clear();
+      EXPECT_EQ(bytes_of(gathered), saved_by_one);
+      EXPECT_GT(gathered.pairs.size(), 100u);
+      EXPECT_GT(gathered.walls.size(), 10u);
+    }
+  }
+  const RunResult on_two = resume_drum(options_for(two, &ranks));
+  EXPECT_TRUE(on_two.completed);
+  if (world().rank == 0) {
+    // The samples up to the stop are the one-process run's; after it the run goes on from the
+    // same state: the first samples after it agree closely, the liquid stays conserved.
+    const Series r = read_series(ref), t = read_series(two);
+    ASSERT_EQ(r.rows.size(), t.rows.size());
+    const std::size_t liquid = r.col("liquid_total_m3"), contacts = r.col("contacts");
+    const double liquid0 = r.rows[0][liquid];
+    std::size_t resumed_at = 0;
+    while (resumed_at < t.rows.size() && t.rows[resumed_at] == r.rows[resumed_at])
+      ++resumed_at;
+    EXPECT_GT(resumed_at, 10u);
+    for (std::size_t k = 0; k < t.rows.size(); ++k)
+      EXPECT_NEAR(t.rows[k][liquid], liquid0, 1e-12 * liquid0) << "row " << k;
+    if (resumed_at < t.rows.size()) {
+      EXPECT_NEAR(t.rows[resumed_at][contacts], r.rows[resumed_at][contacts],
+                  0.05 * r.rows[resumed_at][contacts]);
+    }
+  }
+  // A checkpoint of two ranks continues on one process (rank 0 alone).
+  {
+    std::atomic<bool> stop{false};
+    RunOptions o = options_for(back, &ranks);
+    stop_after(stop, o, 0.05);
+    EXPECT_FALSE(run_drum(config, quick_bed(), o).completed);
+  }
+  on_rank0([&] {
+    const PortableState saved = state_of_checkpoint(back, config, quick_bed());
+    // Restored by one process and made portable again: the same bits.
+    SimulationParameters params = simulation_parameters(config, quick_bed().particles);
+    LocalDrumEngine engine(quick_bed().particles, params, make_drum_wall([&] {
+                             DrumGeometry d;
+                             d.diameter_m = quick_bed().drum_diameter_m;
+                             d.length_m = quick_bed().drum_length_m;
+                             d.n_facets = quick_bed().drum_n_facets;
+                             d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m,
+                                                               config.drum.gravity_m_s2);
+                             return d;
+                           }()));
+    const std::string payload = read_checkpoint_payload(back / "checkpoint.bin");
+    BinaryReader in(payload, "checkpoint");
+    engine.load_state(in);
+    EXPECT_EQ(bytes_of(engine.simulation().export_state()), bytes_of(saved));
+    const RunResult r = resume_drum(options_for(back, nullptr));
+    EXPECT_TRUE(r.completed);
+    const Series s = read_series(back);
+    const double liquid0 = s.rows[0][s.col("liquid_total_m3")];
+    for (const auto& row : s.rows)
+      EXPECT_NEAR(row[s.col("liquid_total_m3")], liquid0, 1e-12 * liquid0);
+    EXPECT_EQ(read_json(back / "summary.json")["ranks"].get<int>(), 1);
+  });
+  on_rank0([&] {
+    for (const fs::path& d : {ref, one, two, back})
+      fs::remove_all(d);
+  });
+}
+
+// The seed granule sits at the bed's centre, where the two slabs meet: its bridges cross the
+// cut. Gathered from the ranks, its members are those of one process.
+TEST_F(DistributedRun, GranuleAcrossTheCutHasTheOneProcessMembers) {
+  const Config config = quick_wet();
+  ParticleStore particles = quick_bed().particles;
+  const WettingResult w =
+      wet_particles(particles, config.granulation.n_granule, config.granulation.n_wet,
+                    config.liquid.liquid_content, config.run.seed);
+  SimulationParameters params = simulation_parameters(config, particles);
+  DrumGeometry d;
+  d.diameter_m = quick_bed().drum_diameter_m;
+  d.length_m = quick_bed().drum_length_m;
+  d.n_facets = quick_bed().drum_n_facets;
+  d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m, config.drum.gravity_m_s2);
+  const Wall drum = make_drum_wall(d);
+
+  // The granule: the bridge cluster of the first seed particle.
+  const auto members_of = [&](const std::vector<GranuleTracker::Bond>& bonds) {
+    UnionFind uf(particles.max_id());
+    for (const auto& b : bonds)
+      uf.unite(b.a, b.b);
+    std::set<ParticleId> m;
+    for (ParticleId id : particles.id()) {
+      if (uf.find(id) == uf.find(w.granule.front()))
+        m.insert(id);
+    }
+    return m;
+  };
+  MpiRunComm ranks(MPI_COMM_WORLD);
+  auto two = ranks.make_engine(particles, params, drum);
+  LocalDrumEngine one(particles, params, drum);
+  one.prepare();
+  two->prepare();
+  for (int round = 0; round < 2; ++round) {
+    std::vector<GranuleTracker::Bond> b1, b2;
+    one.gather_bonds(b1);
+    two->gather_bonds(b2);
+    if (world().rank == 0) {
+      const std::set<ParticleId> m1 = members_of(b1), m2 = members_of(b2);
+      EXPECT_GE(m1.size(), 30u);
+      if (round == 0) {
+        EXPECT_EQ(m1, m2); // the same state: the same bridges
+      } else {
+        // 200 steps on: the trajectories have parted at round-off, the granule not.
+        std::vector<ParticleId> differ;
+        std::set_symmetric_difference(m1.begin(), m1.end(), m2.begin(), m2.end(),
+                                      std::back_inserter(differ));
+        EXPECT_LE(differ.size(), 2u);
+      }
+    }
+    one.run(200);
+    two->run(200);
+  }
+  // The granule spans the cut: each rank owns some of its members.
+  std::vector<GranuleTracker::Bond> b1;
+  one.gather_bonds(b1);
+  const std::set<ParticleId> m = members_of(b1);
+  const DistributedSimulation& mine = dynamic_cast<DistributedDrumEngine&>(*two).distributed();
+  std::vector<ParticleId> owned_members;
+  for (std::size_t i = 0; i < mine.owned(); ++i) {
+    if (m.count(mine.simulation().particles().id()[i]))
+      owned_members.push_back(mine.simulation().particles().id()[i]);
+  }
+  const std::vector<std::size_t> counts = allgather(std::vector<std::size_t>{owned_members.size()});
+  for (std::size_t r = 0; r < counts.size(); ++r)
+    EXPECT_GT(counts[r], 5u) << "members owned by rank " << r;
+}
+
+} // namespace
+} // namespace granudrum
