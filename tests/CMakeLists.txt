@@ -38,7 +38,7 @@ if(GRANUDRUM_MPI)
       OMPI_MCA_plm=isolated OMPI_MCA_btl=self,vader,tcp OMPI_MCA_btl_tcp_if_include=lo
       OMPI_MCA_oob_tcp_if_include=lo OMPI_MCA_btl_vader_single_copy_mechanism=none
       OMPI_MCA_hwloc_base_binding_policy=none OMPI_MCA_rmaps_base_oversubscribe=1
-      PMIX_MCA_gds=hash OMP_NUM_THREADS=1)
+      OMPI_MCA_mpi_yield_when_idle=1 PMIX_MCA_gds=hash OMP_NUM_THREADS=1)
   if(GRANUDRUM_SANITIZE)
     # Open MPI's own allocations at MPI_Init are never freed; the slow unwinder lets the
     # suppressions see through the components it has unloaded by then.

@@ -193,6 +193,7 @@ int main(int argc, char** argv) {
   };
   try {
     if (launch->distributed() && (sweep_cmd->parsed() || fit->parsed())) {
+      if (rank != 0) throw PeerStopped("refused on rank 0"); // one message, from rank 0
       throw Error(fmt::format("'granudrum {}' runs on one process; start it without mpirun (a sweep on a cluster: "
                               "--part K/N in an array job, docs/sweeps.md)",
                               sweep_cmd->parsed() ? "sweep" : "fit"));
@@ -361,7 +362,7 @@ int main(int argc, char** argv) {
     return 1; // rank 0 stopped the run and said why
   } catch (const granudrum::Error& e) {
     printer.end_line();
-    if (launch->distributed())
+    if (rank != 0)
       std::fprintf(stderr, "granudrum: rank %d: error: %s\n", rank, e.what());
     else
       std::fprintf(stderr, "granudrum: error: %s\n", e.what());

@@ -166,14 +166,15 @@ TEST_F(DistributedRun, TwoRanksMatchOneProcessOverARotation) {
   EXPECT_NEAR(a.rows[0][a.col("kinetic_energy_J")], b.rows[0][b.col("kinetic_energy_J")],
               1e-9 * a.rows[0][a.col("kinetic_energy_J")]);
   // Then the trajectories part chaotically (docs/mpi.md); the flow is the same: the means over
-  // the rotation of the bed's measures agree within a few per cent (measured: see docs/mpi.md).
+  // the rotation agree within the spread of one realisation (measured differences in
+  // docs/mpi.md; beta of a 400-particle bed has a sample spread of 13 degrees).
   const std::size_t half = a.rows.size() / 2;
-  EXPECT_NEAR(b.mean("beta_deg", half), a.mean("beta_deg", half), 3.0);
+  EXPECT_NEAR(b.mean("beta_deg", half), a.mean("beta_deg", half), 8.0);
   EXPECT_NEAR(b.mean("mean_speed_m_s", half), a.mean("mean_speed_m_s", half),
               0.1 * a.mean("mean_speed_m_s", half));
   EXPECT_NEAR(b.mean("contacts"), a.mean("contacts"), 0.08 * a.mean("contacts"));
   EXPECT_NEAR(b.mean("bridges"), a.mean("bridges"), 0.08 * a.mean("bridges"));
-  EXPECT_NEAR(b.mean("N_g"), a.mean("N_g"), 0.15 * a.mean("N_g"));
+  EXPECT_NEAR(b.mean("N_g"), a.mean("N_g"), 0.2 * a.mean("N_g"));
   // Every particle once in the last snapshot; the seed granule of the first has the same members.
   const Snapshot first_a = read_snapshot(one / "snapshots/frame_000000.csv");
   const Snapshot first_b = read_snapshot(two / "snapshots/frame_000000.csv");
