@@ -140,8 +140,8 @@ int main(int argc, char** argv) {
   std::string bench_params = "study", bench_json, bench_beds = "bench-beds", bench_peer_bed;
   auto* bench_cmd = app.add_subcommand("bench", "time fixed drum cases from prepared settled beds (docs/benchmarks.md)");
   bench_cmd->add_option("--case", bench_opts.cases,
-                        "case to run (repeatable): drum5k-dry, drum5k-wet, drum50k-dry, drum500k-dry; default: all "
-                        "but drum500k-dry");
+                        "case to run (repeatable): drum5k-dry, drum5k-wet, drum50k-dry, drum500k-dry, drum1m-wet; "
+                        "default: all but drum500k-dry and drum1m-wet");
   bench_cmd->add_option("--params", bench_params, "parameter set: study (gamma 5e-5, dt 1e-7) or peer (gamma 5e-6, dt 2e-8)")
       ->check(CLI::IsMember({"study", "peer"}));
   bench_cmd->add_option("--threads", bench_opts.threads, "OpenMP threads (0 = all)")->check(CLI::NonNegativeNumber);
@@ -214,14 +214,20 @@ int main(int argc, char** argv) {
       bench_opts.peer_bed = bench_peer_bed;
       bench_opts.log = log;
       std::fflush(stdout);
-      const auto results = bench::run_bench(bench_opts, [](const bench::BenchResult& r) {
+      const auto print = [](const bench::BenchResult& r) {
         std::printf("%s\n", bench::format_result(r).c_str());
         std::fflush(stdout);
-      });
-      std::printf("%s", bench::format_table(results).c_str());
-      if (!bench_json.empty()) write_json_atomic(bench_json, bench::results_json(results, bench_opts));
+      };
+      // On MPI ranks the cases run over the ranks; rank 0 prints and writes.
+      const auto results =
+          launch->distributed() ? launch->run_bench(bench_opts, print) : bench::run_bench(bench_opts, print);
+      if (rank == 0) {
+        std::printf("%s", bench::format_table(results).c_str());
+        if (!bench_json.empty()) write_json_atomic(bench_json, bench::results_json(results, bench_opts));
+      }
       const bool failed = std::any_of(results.begin(), results.end(), [](const auto& r) { return !r.error.empty(); });
-      if (failed) std::fprintf(stderr, "granudrum: error: a bench case was stopped by the engine (see FAILED above)\n");
+      if (failed && rank == 0)
+        std::fprintf(stderr, "granudrum: error: a bench case was stopped by the engine (see FAILED above)\n");
       return failed ? 1 : 0;
     }
     std::signal(SIGINT, request_stop);

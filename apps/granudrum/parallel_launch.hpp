@@ -2,12 +2,15 @@
 // srun) and, if so, MPI's set-up for the program; one process otherwise (docs/mpi.md).
 #pragma once
 
+#include "granudrum/sim/bench.hpp"
 #include "granudrum/sim/drum_engine.hpp"
 
 #include <cstdlib>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace granudrum {
 
@@ -41,6 +44,11 @@ public:
   bool distributed() const { return size() > 1; }
   /// The processes of a drum run (RunOptions::comm): MPI ranks, or one process.
   RunComm& run_comm();
+  /// `granudrum bench` on the ranks (distributed() only): bench::run_bench_distributed; the
+  /// results are complete on rank 0.
+  std::vector<bench::BenchResult>
+  run_bench(const bench::BenchOptions& options,
+            const std::function<void(const bench::BenchResult&)>& on_result);
 
 private:
   struct State;

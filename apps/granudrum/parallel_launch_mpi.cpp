@@ -2,6 +2,7 @@
 // this process; runs on more than one rank use the distributed engine.
 #include "parallel_launch.hpp"
 
+#include "granudrum/parallel/mpi/distributed_bench.hpp"
 #include "granudrum/parallel/mpi/distributed_drum.hpp"
 #include "granudrum/parallel/mpi/mpi_context.hpp"
 
@@ -34,6 +35,12 @@ RunComm& ParallelLaunch::run_comm() {
   if (state_->ranks)
     return *state_->ranks;
   return state_->one_process;
+}
+
+std::vector<bench::BenchResult>
+ParallelLaunch::run_bench(const bench::BenchOptions& options,
+                          const std::function<void(const bench::BenchResult&)>& on_result) {
+  return bench::run_bench_distributed(state_->mpi->comm(), options, on_result);
 }
 
 } // namespace granudrum

@@ -37,4 +37,10 @@ RunComm& ParallelLaunch::run_comm() {
   return state_->one_process;
 }
 
+std::vector<bench::BenchResult>
+ParallelLaunch::run_bench(const bench::BenchOptions& options,
+                          const std::function<void(const bench::BenchResult&)>& on_result) {
+  return bench::run_bench(options, on_result); // one process: never distributed
+}
+
 } // namespace granudrum

@@ -190,7 +190,7 @@ RankRun run_once(MPI_Comm comm, ParticleStore mine, const SimulationParameters& 
   sim.run(options.warmup);
   RankRun one;
   if (wet) // untimed, as on one process
-    one.clusters_start = bridge_clusters(gather_bridged_pairs(comm, sim.simulation()));
+    one.clusters_start = bridge_clusters(gather_bridged_pairs(sim));
   const PhaseTimers before = sim.simulation().timers();
   const DistributedStats stats_before = sim.stats();
   DistributedSampler sampler;
@@ -240,7 +240,7 @@ RankRun run_once(MPI_Comm comm, ParticleStore mine, const SimulationParameters& 
   for (std::size_t i = 0; i < sim.owned(); ++i)
     one.max_speed = std::max(one.max_speed, norm(v[i]));
   if (wet)
-    one.clusters_end = bridge_clusters(gather_bridged_pairs(comm, s));
+    one.clusters_end = bridge_clusters(gather_bridged_pairs(sim));
   check_particles_inside(s.particles(), drum); // local: the caller agrees over the ranks
   return one;
 }
@@ -445,19 +445,13 @@ BenchResult run_case_distributed(MPI_Comm comm, const BenchCase& c, const BenchO
 
 } // namespace
 
-std::vector<BridgedPair> gather_bridged_pairs(MPI_Comm comm, const Simulation& rank_simulation) {
-  const std::vector<BridgedPair> mine = bridged_pairs(rank_simulation);
-  const int size = size_of(comm);
-  const bool root = rank_in(comm) == 0;
-  int bytes = static_cast<int>(mine.size() * sizeof(BridgedPair));
-  std::vector<int> counts(root ? static_cast<std::size_t>(size) : 0), offsets(counts.size(), 0);
-  MPI_Gather(&bytes, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, comm);
-  for (std::size_t k = 1; k < counts.size(); ++k)
-    offsets[k] = offsets[k - 1] + counts[k - 1];
-  std::vector<BridgedPair> all(
-      root ? static_cast<std::size_t>(offsets.back() + counts.back()) / sizeof(BridgedPair) : 0);
-  MPI_Gatherv(mine.data(), bytes, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE, 0,
-              comm);
+std::vector<BridgedPair> gather_bridged_pairs(DistributedSimulation& sim) {
+  std::vector<std::pair<ParticleId, ParticleId>> pairs;
+  sim.gather_bridged_pairs(pairs);
+  std::vector<BridgedPair> all;
+  all.reserve(pairs.size());
+  for (const auto& [a, b] : pairs)
+    all.push_back({a, b});
   return all;
 }
 

@@ -2,6 +2,7 @@
 // stepped by DistributedSimulation, timed on every rank and reduced to one result on rank 0.
 #pragma once
 
+#include "granudrum/parallel/mpi/distributed_simulation.hpp"
 #include "granudrum/sim/bench.hpp"
 #include "granudrum/sim/simulation.hpp"
 
@@ -32,8 +33,8 @@ std::vector<BenchResult>
 run_bench_distributed(MPI_Comm comm, const BenchOptions& options,
                       const std::function<void(const BenchResult&)>& on_result = {});
 
-/// The active bridges of every rank (bench::bridged_pairs of each rank's simulation: each
-/// bridge once), gathered on rank 0 in rank order; empty on the other ranks. Collective.
-std::vector<BridgedPair> gather_bridged_pairs(MPI_Comm comm, const Simulation& rank_simulation);
+/// The active bridges of every rank (DistributedSimulation::gather_bridged_pairs: each bridge
+/// once), on rank 0 in rank order; empty on the other ranks. Collective.
+std::vector<BridgedPair> gather_bridged_pairs(DistributedSimulation& sim);
 
 } // namespace granudrum::bench
