@@ -5,9 +5,11 @@
 
 #include <algorithm>
 #include <climits>
+#include <cstdlib>
 #include <exception>
 #include <fmt/format.h>
 #include <numeric>
+#include <thread>
 
 namespace granudrum {
 
@@ -54,7 +56,19 @@ bool MpiRunComm::any(bool flag) {
 
 std::unique_ptr<DrumEngine> MpiRunComm::make_engine(ParticleStore particles,
                                                     const SimulationParameters& params, Wall drum) {
-  return std::make_unique<DistributedDrumEngine>(*this, comm_, std::move(particles), params,
+  SimulationParameters mine = params;
+  if (mine.threads == 0 && std::getenv("OMP_NUM_THREADS") == nullptr) {
+    // "All cores" on one process means this node's cores shared by its ranks: each rank taking
+    // every core would oversubscribe the node, and a rank waiting for a descheduled one spins.
+    MPI_Comm node;
+    MPI_Comm_split_type(comm_, MPI_COMM_TYPE_SHARED, rank_, MPI_INFO_NULL, &node);
+    int ranks_here = 1;
+    MPI_Comm_size(node, &ranks_here);
+    MPI_Comm_free(&node);
+    const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+    mine.threads = std::max(1, cores / std::max(1, ranks_here));
+  }
+  return std::make_unique<DistributedDrumEngine>(*this, comm_, std::move(particles), mine,
                                                  std::move(drum), settings_);
 }
 
@@ -273,6 +287,7 @@ void DistributedDrumEngine::describe(nlohmann::json& summary) const {
     total.imbalance = st.imbalance;
   }
   summary["mpi"] = {{"ranks", size_},
+                    {"threads_per_rank", params_.threads},
                     {"imbalance", total.imbalance},
                     {"max_imbalance", total.max_imbalance},
                     {"rebalances", total.rebalances},
