@@ -230,6 +230,16 @@ TEST_F(DistributedRun, StoppedAndResumedOnTwoRanksIsBitIdentical) {
   }
 }
 
+// The drum of a bed, turning at the configuration's Froude number, as a wall.
+Wall bed_drum(const Config& config, const Bed& bed) {
+  DrumGeometry d;
+  d.diameter_m = bed.drum_diameter_m;
+  d.length_m = bed.drum_length_m;
+  d.n_facets = bed.drum_n_facets;
+  d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m, config.drum.gravity_m_s2);
+  return make_drum_wall(d);
+}
+
 // The engine-level state of a checkpoint: its PortableState (the distributed runs' kind), or
 // the one-process exact state made portable.
 PortableState state_of_checkpoint(const fs::path& dir, const Config& config, const Bed& bed) {
@@ -242,12 +252,7 @@ PortableState state_of_checkpoint(const fs::path& dir, const Config& config, con
   }
   SimulationParameters params = simulation_parameters(config, bed.particles);
   Simulation sim(ParticleStore{}, params, true);
-  DrumGeometry d;
-  d.diameter_m = bed.drum_diameter_m;
-  d.length_m = bed.drum_length_m;
-  d.n_facets = bed.drum_n_facets;
-  d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m, config.drum.gravity_m_s2);
-  sim.add_wall(make_drum_wall(d));
+  sim.add_wall(bed_drum(config, bed));
   sim.load_state(in);
   return sim.export_state();
 }
@@ -286,17 +291,9 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
   {
     // Loaded on two ranks and gathered again, the state is the saved one bit for bit: every
     // field of every particle, every contact's and bridge's history, the clock.
-    auto engine =
-        ranks.make_engine(quick_bed().particles,
-                          simulation_parameters(config, quick_bed().particles), make_drum_wall([&] {
-                            DrumGeometry d;
-                            d.diameter_m = quick_bed().drum_diameter_m;
-                            d.length_m = quick_bed().drum_length_m;
-                            d.n_facets = quick_bed().drum_n_facets;
-                            d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m,
-                                                              config.drum.gravity_m_s2);
-                            return d;
-                          }()));
+    auto engine = ranks.make_engine(quick_bed().particles,
+                                    simulation_parameters(config, quick_bed().particles),
+                                    bed_drum(config, quick_bed()));
     std::string payload;
     if (world().rank == 0)
       payload = read_checkpoint_payload(one / "checkpoint.bin");
@@ -346,15 +343,7 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
     const PortableState saved = state_of_checkpoint(back, config, quick_bed());
     // Restored by one process and made portable again: the same bits.
     SimulationParameters params = simulation_parameters(config, quick_bed().particles);
-    LocalDrumEngine engine(quick_bed().particles, params, make_drum_wall([&] {
-                             DrumGeometry d;
-                             d.diameter_m = quick_bed().drum_diameter_m;
-                             d.length_m = quick_bed().drum_length_m;
-                             d.n_facets = quick_bed().drum_n_facets;
-                             d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m,
-                                                               config.drum.gravity_m_s2);
-                             return d;
-                           }()));
+    LocalDrumEngine engine(quick_bed().particles, params, bed_drum(config, quick_bed()));
     const std::string payload = read_checkpoint_payload(back / "checkpoint.bin");
     BinaryReader in(payload, "checkpoint");
     engine.load_state(in);
@@ -382,12 +371,7 @@ TEST_F(DistributedRun, GranuleAcrossTheCutHasTheOneProcessMembers) {
       wet_particles(particles, config.granulation.n_granule, config.granulation.n_wet,
                     config.liquid.liquid_content, config.run.seed);
   SimulationParameters params = simulation_parameters(config, particles);
-  DrumGeometry d;
-  d.diameter_m = quick_bed().drum_diameter_m;
-  d.length_m = quick_bed().drum_length_m;
-  d.n_facets = quick_bed().drum_n_facets;
-  d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m, config.drum.gravity_m_s2);
-  const Wall drum = make_drum_wall(d);
+  const Wall drum = bed_drum(config, quick_bed());
 
   // The granule: the bridge cluster of the first seed particle.
   const auto members_of = [&](const std::vector<GranuleTracker::Bond>& bonds) {

@@ -4,6 +4,7 @@
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/error.hpp"
 
+#include <numeric>
 #include <algorithm>
 #include <fmt/format.h>
 
@@ -72,6 +73,13 @@ void apply_order(std::vector<T>& field, std::span<const std::size_t> order, std:
   field.swap(scratch);
 }
 } // namespace
+
+void ParticleStore::sort_by_id() {
+  std::vector<std::size_t> order(size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return id_[a] < id_[b]; });
+  permute(order);
+}
 
 void ParticleStore::permute(std::span<const std::size_t> order) {
   if (order.size() != size()) throw Error("ParticleStore::permute: order has the wrong length");

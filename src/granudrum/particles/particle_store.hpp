@@ -63,6 +63,8 @@ public:
 
   /// Reorders the storage: new index k holds the particle that was at old index order[k].
   void permute(std::span<const std::size_t> order);
+  /// Reorders the storage by increasing id (the canonical order of portable states).
+  void sort_by_id();
 
   /// Exact state for checkpoints (every field, bit for bit).
   void save(BinaryWriter& out) const;

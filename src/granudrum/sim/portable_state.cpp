@@ -27,12 +27,7 @@ auto wall_key(const WallHistoryRecord& r) {
 } // namespace
 
 void PortableState::sort() {
-  std::vector<std::size_t> order(particles.size());
-  std::iota(order.begin(), order.end(), std::size_t{0});
-  const auto ids = particles.id();
-  std::sort(order.begin(), order.end(),
-            [&](std::size_t a, std::size_t b) { return ids[a] < ids[b]; });
-  particles.permute(order);
+  particles.sort_by_id();
   std::sort(pairs.begin(), pairs.end(),
             [](const auto& a, const auto& b) { return pair_key(a) < pair_key(b); });
   std::sort(walls.begin(), walls.end(),

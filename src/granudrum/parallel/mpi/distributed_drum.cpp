@@ -119,44 +119,48 @@ void DistributedDrumEngine::prepare() {
   sim_->prepare();
 }
 
-void DistributedDrumEngine::retire_simulation() {
-  if (!sim_)
-    return;
-  const Simulation& s = sim_->simulation();
-  for (std::size_t k = 0; k < retired_phase_seconds_.size(); ++k)
-    retired_phase_seconds_[k] += s.timers().seconds(static_cast<Phase>(k));
-  retired_builds_ += s.neighbor_list().builds();
-  const DistributedStats& st = sim_->stats();
-  retired_stats_.rebuilds += st.rebuilds;
-  retired_stats_.sent += st.sent;
-  retired_stats_.rebalances += st.rebalances;
-  retired_stats_.max_imbalance = std::max(retired_stats_.max_imbalance, st.max_imbalance);
-  retired_stats_.comm_seconds += st.comm_seconds;
+namespace {
+
+/// Adds the counters of `more` (a later simulation of the same run) to `total`.
+void accumulate(DistributedStats& total, const DistributedStats& more) {
+  total.rebuilds += more.rebuilds;
+  total.sent += more.sent;
+  total.rebalances += more.rebalances;
+  total.max_imbalance = std::max(total.max_imbalance, more.max_imbalance);
+  total.comm_seconds += more.comm_seconds;
+  total.imbalance = more.imbalance;
 }
 
-void DistributedDrumEngine::restart_from(PortableState state, bool forces_from_state) {
-  retire_simulation();
-  sim_.reset();
-  if (rank_ != 0) {
-    // Only rank 0's copy counts: every rank starts from the same bits, as a resumed run does.
-    state.particles.clear();
-    state.pairs.clear();
-    state.walls.clear();
+} // namespace
+
+void DistributedDrumEngine::continue_from(PortableState share, bool forces_from_state) {
+  if (sim_) {
+    const Simulation& s = sim_->simulation();
+    for (std::size_t k = 0; k < retired_phase_seconds_.size(); ++k)
+      retired_phase_seconds_[k] += s.timers().seconds(static_cast<Phase>(k));
+    retired_builds_ += s.neighbor_list().builds();
+    accumulate(retired_stats_, sim_->stats());
+    sim_.reset();
   }
-  sim_ = std::make_unique<DistributedSimulation>(comm_, std::move(state), params_,
+  sim_ = std::make_unique<DistributedSimulation>(comm_, std::move(share), params_,
                                                  forces_from_state, settings_);
   sim_->add_wall(drum_);
   sim_->prepare();
   ++restarts_;
 }
 
+void DistributedDrumEngine::restart_from(PortableState state, bool forces_from_state) {
+  if (rank_ != 0) {
+    // Only rank 0's copy counts: every rank starts from the same bits, as a resumed run does.
+    state.particles.clear();
+    state.pairs.clear();
+    state.walls.clear();
+  }
+  continue_from(std::move(state), forces_from_state);
+}
+
 void DistributedDrumEngine::restart_canonical() {
-  PortableState share = sim_->release_local_state();
-  retire_simulation();
-  sim_ = std::make_unique<DistributedSimulation>(comm_, std::move(share), params_, true, settings_);
-  sim_->add_wall(drum_);
-  sim_->prepare();
-  ++restarts_;
+  continue_from(sim_->release_local_state(), true);
   canonical_ = true;
 }
 
@@ -277,15 +281,8 @@ const DistributedSimulation& DistributedDrumEngine::distributed() const {
 
 void DistributedDrumEngine::describe(nlohmann::json& summary) const {
   DistributedStats total = retired_stats_;
-  if (sim_) {
-    const DistributedStats& st = sim_->stats();
-    total.rebuilds += st.rebuilds;
-    total.sent += st.sent;
-    total.rebalances += st.rebalances;
-    total.max_imbalance = std::max(total.max_imbalance, st.max_imbalance);
-    total.comm_seconds += st.comm_seconds;
-    total.imbalance = st.imbalance;
-  }
+  if (sim_)
+    accumulate(total, sim_->stats());
   summary["mpi"] = {{"ranks", size_},
                     {"threads_per_rank", params_.threads},
                     {"imbalance", total.imbalance},

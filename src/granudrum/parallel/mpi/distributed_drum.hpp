@@ -70,10 +70,11 @@ public:
   const DistributedSimulation& distributed() const;
 
 private:
-  /// Starts a new DistributedSimulation from `state` (whole on rank 0, the clock elsewhere).
+  /// Replaces the simulation by one continued from this rank's `share`, the old one's timers
+  /// and counters added to the totals.
+  void continue_from(PortableState share, bool forces_from_state);
+  /// Continues from `state` (whole on rank 0, the clock elsewhere).
   void restart_from(PortableState state, bool forces_from_state);
-  /// Adds the current simulation's timers and counters to the totals (before replacing it).
-  void retire_simulation();
   /// The canonical restart from the ranks' own shares.
   void restart_canonical();
 

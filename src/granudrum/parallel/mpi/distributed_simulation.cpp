@@ -170,14 +170,7 @@ void DistributedSimulation::prepare() {
       // A run continued from a portable state keeps its owned particles in id order, whatever
       // order they came in: the same start whether the state was gathered on rank 0 (a resumed
       // run) or left on the ranks (the canonical restart of an uninterrupted run).
-      ParticleStore& p = domain_.particles();
-      std::vector<std::size_t> order(p.size());
-      for (std::size_t k = 0; k < order.size(); ++k)
-        order[k] = k;
-      const auto ids = p.id();
-      std::sort(order.begin(), order.end(),
-                [&](std::size_t a, std::size_t b) { return ids[a] < ids[b]; });
-      p.permute(order);
+      domain_.particles().sort_by_id();
     }
     stats_.imbalance = stats_.max_imbalance = exchange_.imbalance(domain_);
     exchange_.exchange_ghosts(domain_, *slabs_);
@@ -304,6 +297,7 @@ void DistributedSimulation::redistribute_liquid() {
 }
 
 std::string DistributedSimulation::gather_bytes(const std::string& mine) {
+  CommTimer timer(stats_.comm_seconds);
   // Counts first, then the bytes; MPI counts are ints, so a rank's share is limited to 2 GiB.
   if (mine.size() > static_cast<std::size_t>(std::numeric_limits<int>::max()))
     throw Error("a rank's share of the gathered state exceeds 2 GiB; use more ranks");
@@ -342,11 +336,7 @@ PortableState DistributedSimulation::export_state() {
   put_pack_count(out, mine.walls.size());
   for (const WallHistoryRecord& r : mine.walls)
     pack_record(out, r);
-  std::string all;
-  {
-    CommTimer timer(stats_.comm_seconds);
-    all = gather_bytes(out.bytes());
-  }
+  const std::string all = gather_bytes(out.bytes());
   PortableState state;
   state.clock = sim_.clock();
   state.cuts_m.assign(slabs_->cuts().begin(), slabs_->cuts().end());
@@ -396,11 +386,7 @@ void DistributedSimulation::gather_particles(ParticleStore& all) {
   const ParticleStore& p = sim_.particles();
   for (std::size_t i = 0; i < owned(); ++i)
     pack_particle(out, p, i);
-  std::string bytes;
-  {
-    CommTimer timer(stats_.comm_seconds);
-    bytes = gather_bytes(out.bytes());
-  }
+  const std::string bytes = gather_bytes(out.bytes());
   all.clear();
   if (rank() != 0)
     return;
@@ -408,13 +394,7 @@ void DistributedSimulation::gather_particles(ParticleStore& all) {
   all.reserve(bytes.size() / packed_particle_bytes);
   while (!in.at_end())
     unpack_particle(in, all);
-  std::vector<std::size_t> order(all.size());
-  for (std::size_t k = 0; k < order.size(); ++k)
-    order[k] = k;
-  const auto ids = all.id();
-  std::sort(order.begin(), order.end(),
-            [&](std::size_t a, std::size_t b) { return ids[a] < ids[b]; });
-  all.permute(order);
+  all.sort_by_id();
 }
 
 void DistributedSimulation::gather_bridged_pairs(
@@ -429,11 +409,7 @@ void DistributedSimulation::gather_bridged_pairs(
       out.put(ids[w.j]);
     }
   }
-  std::string bytes;
-  {
-    CommTimer timer(stats_.comm_seconds);
-    bytes = gather_bytes(out.bytes());
-  }
+  const std::string bytes = gather_bytes(out.bytes());
   pairs.clear();
   if (rank() != 0)
     return;

@@ -119,7 +119,8 @@ private:
   /// The state checks of the end of a step, agreed with the liquid redistribution decision.
   void finish_step();
   std::vector<double> gather_sum(std::span<const double> mine);
-  /// Every rank's bytes, concatenated in rank order, on rank 0 (empty elsewhere).
+  /// Every rank's bytes, concatenated in rank order, on rank 0 (empty elsewhere); timed as
+  /// communication.
   std::string gather_bytes(const std::string& mine);
 
   MPI_Comm comm_;
