@@ -263,6 +263,24 @@ std::string bytes_of(const PortableState& s) {
   return w.take();
 }
 
+// How far two stores of the same particles (matched by id) are apart: the largest position
+// difference (m) and the root mean square velocity difference (m/s).
+struct Apart {
+  double position_m = 0.0;
+  double velocity_rms_m_s = 0.0;
+};
+
+Apart apart(const ParticleStore& a, const ParticleStore& b) {
+  Apart d;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const std::size_t j = b.index_of(a.id()[i]);
+    d.position_m = std::max(d.position_m, norm(a.position()[i] - b.position()[j]));
+    d.velocity_rms_m_s += norm2(a.velocity()[i] - b.velocity()[j]);
+  }
+  d.velocity_rms_m_s = std::sqrt(d.velocity_rms_m_s / static_cast<double>(a.size()));
+  return d;
+}
+
 TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
   const fs::path ref = shared_dir("ref"), one = shared_dir("one"), two = shared_dir("two"),
                  back = shared_dir("back");
@@ -311,12 +329,42 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
       EXPECT_GT(gathered.pairs.size(), 100u);
       EXPECT_GT(gathered.walls.size(), 10u);
     }
+    // One step on: the first half-kick and drift use the saved velocities and forces only, so
+    // the positions are one process's bit for bit. The velocities then differ by the order of
+    // the dissipative sweep (docs/mpi.md), and by no more than one process differs from itself
+    // when the same state is restored in another storage order (Simulation::restore, id order).
+    // A lost spring, bridge or facet contact would stand out: one bridge's capillary force
+    // alone changes a particle's velocity by about 4 cm/s in one step.
+    engine->run(1);
+    const ParticleStore* on_ranks = engine->gather_particles();
+    if (world().rank == 0) {
+      const SimulationParameters params = simulation_parameters(config, quick_bed().particles);
+      LocalDrumEngine exact(quick_bed().particles, params, bed_drum(config, quick_bed()));
+      LocalDrumEngine reordered(quick_bed().particles, params, bed_drum(config, quick_bed()));
+      BinaryReader exact_in(payload, "checkpoint");
+      exact.load_state(exact_in);
+      BinaryWriter portable;
+      exact.simulation().export_state().save(portable);
+      BinaryReader portable_in(portable.bytes(), "portable");
+      reordered.load_state(portable_in);
+      exact.run(1);
+      reordered.run(1);
+      const Apart by_ranks = apart(exact.simulation().particles(), *on_ranks);
+      const Apart order = apart(exact.simulation().particles(), reordered.simulation().particles());
+      EXPECT_EQ(by_ranks.position_m, 0.0);
+      EXPECT_EQ(order.position_m, 0.0);
+      // Measured over six states of this run: 1.25 to 1.45 times the reordered difference.
+      EXPECT_LE(by_ranks.velocity_rms_m_s, 2.0 * order.velocity_rms_m_s + 1e-12)
+          << "one process reordered: " << order.velocity_rms_m_s << " m/s";
+    }
   }
   const RunResult on_two = resume_drum(options_for(two, &ranks));
   EXPECT_TRUE(on_two.completed);
-  if (world().rank == 0) {
-    // The samples up to the stop are the one-process run's; after it the run goes on from the
-    // same state: the first samples after it agree closely, the liquid stays conserved.
+  on_rank0([&] { // an ASSERT leaves the lambda, and rank 1 does not wait for rank 0 in vain
+    // The samples up to the stop are the one-process run's; after it the two runs part
+    // chaotically within a few samples (the contact count of one sample swings by 15 % from the
+    // next), so they are compared over the samples after the stop, on average, and the liquid
+    // stays conserved.
     const Series r = read_series(ref), t = read_series(two);
     ASSERT_EQ(r.rows.size(), t.rows.size());
     const std::size_t liquid = r.col("liquid_total_m3"), contacts = r.col("contacts");
@@ -327,11 +375,14 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
     EXPECT_GT(resumed_at, 10u);
     for (std::size_t k = 0; k < t.rows.size(); ++k)
       EXPECT_NEAR(t.rows[k][liquid], liquid0, 1e-12 * liquid0) << "row " << k;
-    if (resumed_at < t.rows.size()) {
-      EXPECT_NEAR(t.rows[resumed_at][contacts], r.rows[resumed_at][contacts],
-                  0.05 * r.rows[resumed_at][contacts]);
+    ASSERT_LT(resumed_at + 4, t.rows.size());
+    double contacts_ref = 0.0, contacts_two = 0.0;
+    for (std::size_t k = resumed_at; k < t.rows.size(); ++k) {
+      contacts_ref += r.rows[k][contacts];
+      contacts_two += t.rows[k][contacts];
     }
-  }
+    EXPECT_NEAR(contacts_two, contacts_ref, 0.10 * contacts_ref); // measured: 3 %
+  });
   // A checkpoint of two ranks continues on one process (rank 0 alone).
   {
     std::atomic<bool> stop{false};
