@@ -29,7 +29,9 @@ namespace granudrum::fuzzing {
 /// The fuzz target names, also the folder names under fuzz/corpus and fuzz/crashers.
 inline constexpr std::array<std::string_view, 4> target_names = {"config", "bed", "stl", "state"};
 
-inline void read_config(std::string_view bytes) { (void)parse_config(bytes, "fuzz.toml"); }
+inline void read_config(std::string_view bytes) {
+  (void)parse_config(bytes, "fuzz.toml");
+}
 
 /// Bed files end with a checksum line that parse_bed checks before anything else, so a mutated
 /// bed would almost never get past it: when the input has a checksum line ("checksum " after a
@@ -39,16 +41,20 @@ inline void read_config(std::string_view bytes) { (void)parse_config(bytes, "fuz
 inline std::string with_true_bed_checksum(std::string_view bytes) {
   std::string text(bytes);
   const std::size_t last = text.rfind("checksum ");
-  if (last == std::string::npos || (last > 0 && text[last - 1] != '\n')) return text;
+  if (last == std::string::npos || (last > 0 && text[last - 1] != '\n'))
+    return text;
   const std::string_view signed_part = std::string_view(text).substr(0, last);
   // Keep what follows the value on the checksum line (line ends, stray bytes).
   std::size_t value_end = last + 9;
-  while (value_end < text.size() && text[value_end] != '\n' && text[value_end] != '\r') ++value_end;
+  while (value_end < text.size() && text[value_end] != '\n' && text[value_end] != '\r')
+    ++value_end;
   return std::string(signed_part) + fmt::format("checksum {:016x}", fnv1a64(signed_part)) +
          text.substr(value_end);
 }
 
-inline void read_bed(std::string_view bytes) { (void)parse_bed(with_true_bed_checksum(bytes), "fuzz-bed.txt"); }
+inline void read_bed(std::string_view bytes) {
+  (void)parse_bed(with_true_bed_checksum(bytes), "fuzz-bed.txt");
+}
 
 inline void read_stl(std::string_view bytes) {
   (void)parse_stl(bytes, "fuzz.stl");
@@ -97,10 +103,14 @@ inline void read_state(std::string_view bytes) {
 
 /// Calls the reader of the named target.
 inline void read(std::string_view target, std::string_view bytes) {
-  if (target == "config") return read_config(bytes);
-  if (target == "bed") return read_bed(bytes);
-  if (target == "stl") return read_stl(bytes);
-  if (target == "state") return read_state(bytes);
+  if (target == "config")
+    return read_config(bytes);
+  if (target == "bed")
+    return read_bed(bytes);
+  if (target == "stl")
+    return read_stl(bytes);
+  if (target == "state")
+    return read_state(bytes);
   throw std::invalid_argument("unknown fuzz target '" + std::string(target) + "'");
 }
 

@@ -2,14 +2,15 @@
 # Installs every build, test and plotting dependency of granudrum from Debian 12 packages, for
 # every stage of scripts/test.sh: GCC's ASan/UBSan/LSan runtimes (libasan8, libubsan1) come with
 # build-essential's g++; clang and libclang-rt-14-dev (libFuzzer and clang's sanitizer runtimes)
-# are for the fuzz stage (scripts/fuzz.sh); openmpi-bin and libopenmpi-dev are for the MPI
+# are for the fuzz stage (scripts/fuzz.sh); clang-format for the style test
+# (scripts/check-format.sh); openmpi-bin and libopenmpi-dev are for the MPI
 # build (GRANUDRUM_MPI, docs/mpi.md) and its mpiexec-launched tests.
 # Idempotent: packages already present are left as they are; apt is only asked when needed.
 set -euo pipefail
 packages=(build-essential cmake ninja-build pkg-config git
           libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
           libgtest-dev libgmock-dev libbenchmark-dev
-          clang libclang-rt-14-dev
+          clang libclang-rt-14-dev clang-format
           openmpi-bin libopenmpi-dev
           python3 python3-matplotlib python3-numpy)
 missing=()

@@ -1,5 +1,6 @@
-# Four CTest labels: unit (hand-worked values), regression (recorded references),
-# validation (closed-form physics), and mpi (below). Each tests/<tier>/test_*.cpp is one executable.
+# Five CTest labels: unit (hand-worked values), regression (recorded references),
+# validation (closed-form physics), mpi (below) and style (the format check at the end). Each
+# tests/<tier>/test_*.cpp is one executable.
 find_package(GTest REQUIRED)
 include(GoogleTest)
 foreach(tier unit regression validation)
@@ -60,4 +61,16 @@ if(GRANUDRUM_MPI)
     set_tests_properties(mpi_${name} PROPERTIES LABELS mpi PROCESSORS ${mpi_ranks} TIMEOUT 300
                                                 ENVIRONMENT "${mpi_environment}")
   endforeach()
+endif()
+
+# Every C++ source follows .clang-format (scripts/check-format.sh). clang-format comes with
+# scripts/install-deps.sh; a build without it says so and has no style test.
+find_program(CLANG_FORMAT_EXECUTABLE clang-format)
+if(CLANG_FORMAT_EXECUTABLE)
+  add_test(NAME Style.SourcesFollowClangFormat
+           COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-format.sh)
+  set_tests_properties(Style.SourcesFollowClangFormat PROPERTIES LABELS style)
+else()
+  message(WARNING "clang-format not found: no Style.SourcesFollowClangFormat test "
+                  "(run scripts/install-deps.sh)")
 endif()

@@ -30,10 +30,13 @@ using namespace granudrum;
 // The one piece of global state: set by SIGINT/SIGTERM so that a run stops at the next chunk
 // with a checkpoint (a signal handler can reach nothing else).
 std::atomic<bool> stop_requested{false};
-extern "C" void request_stop(int) { stop_requested.store(true); }
+extern "C" void request_stop(int) {
+  stop_requested.store(true);
+}
 
 std::string hms(double s) {
-  if (!(s >= 0.0) || s > 1e8) return "--:--:--";
+  if (!(s >= 0.0) || s > 1e8)
+    return "--:--:--";
   const auto t = static_cast<long>(s);
   return fmt::format("{:02d}:{:02d}:{:02d}", t / 3600, (t / 60) % 60, t % 60);
 }
@@ -43,31 +46,39 @@ class ProgressPrinter {
 public:
   explicit ProgressPrinter(bool quiet) : quiet_(quiet), tty_(isatty(STDERR_FILENO) != 0) {}
   void operator()(const Progress& p) {
-    if (quiet_) return;
+    if (quiet_)
+      return;
     const auto now = std::chrono::steady_clock::now();
     if (p.stage == "fill") {
-      if (!tty_ && now - last_ < std::chrono::seconds(10)) return;
+      if (!tty_ && now - last_ < std::chrono::seconds(10))
+        return;
       last_ = now;
-      std::fprintf(stderr, "%sfill: t = %.4g s simulated, %g particles inserted, kinetic energy %.3g J/particle%s",
-                   tty_ ? "\r\033[K" : "", p.done, p.total, p.eta_s, tty_ ? "" : "\n");
+      std::fprintf(
+          stderr,
+          "%sfill: t = %.4g s simulated, %g particles inserted, kinetic energy %.3g J/particle%s",
+          tty_ ? "\r\033[K" : "", p.done, p.total, p.eta_s, tty_ ? "" : "\n");
       return;
     }
     const bool final = p.done >= p.total;
-    if (!tty_ && !final && now - last_ < std::chrono::seconds(10)) return;
+    if (!tty_ && !final && now - last_ < std::chrono::seconds(10))
+      return;
     last_ = now;
     const double frac = p.total > 0 ? std::min(1.0, p.done / p.total) : 0.0;
     if (tty_) {
       const int width = 30, filled = static_cast<int>(frac * width);
-      std::fprintf(stderr, "\r\033[K[%s%s] %6.2f/%g rotations  %.3g rot/h  ETA %s", std::string(filled, '#').c_str(),
-                   std::string(width - filled, ' ').c_str(), p.done, p.total, p.rate_per_hour, hms(p.eta_s).c_str());
-      if (final) std::fputc('\n', stderr);
+      std::fprintf(stderr, "\r\033[K[%s%s] %6.2f/%g rotations  %.3g rot/h  ETA %s",
+                   std::string(filled, '#').c_str(), std::string(width - filled, ' ').c_str(),
+                   p.done, p.total, p.rate_per_hour, hms(p.eta_s).c_str());
+      if (final)
+        std::fputc('\n', stderr);
     } else {
-      std::fprintf(stderr, "run: %.3f/%g rotations (%.1f%%), %.3g rotations/hour, ETA %s\n", p.done, p.total,
-                   100.0 * frac, p.rate_per_hour, hms(p.eta_s).c_str());
+      std::fprintf(stderr, "run: %.3f/%g rotations (%.1f%%), %.3g rotations/hour, ETA %s\n", p.done,
+                   p.total, 100.0 * frac, p.rate_per_hour, hms(p.eta_s).c_str());
     }
   }
   void end_line() {
-    if (tty_ && !quiet_) std::fputc('\n', stderr);
+    if (tty_ && !quiet_)
+      std::fputc('\n', stderr);
   }
 
 private:
@@ -76,12 +87,15 @@ private:
 };
 
 std::filesystem::path tools_dir(const char* argv0) {
-  if (const char* env = std::getenv("GRANUDRUM_TOOLS")) return env;
+  if (const char* env = std::getenv("GRANUDRUM_TOOLS"))
+    return env;
   std::error_code ec;
   const auto exe = std::filesystem::canonical("/proc/self/exe", ec);
-  for (const auto& candidate : {exe.parent_path() / "../share/granudrum/tools", exe.parent_path() / "../tools",
-                                exe.parent_path() / "../../tools", std::filesystem::path(GRANUDRUM_SOURCE_DIR) / "tools"}) {
-    if (std::filesystem::exists(candidate / "plot_drum.py", ec)) return candidate;
+  for (const auto& candidate :
+       {exe.parent_path() / "../share/granudrum/tools", exe.parent_path() / "../tools",
+        exe.parent_path() / "../../tools", std::filesystem::path(GRANUDRUM_SOURCE_DIR) / "tools"}) {
+    if (std::filesystem::exists(candidate / "plot_drum.py", ec))
+      return candidate;
   }
   (void)argv0;
   return {};
@@ -100,13 +114,13 @@ int main(int argc, char** argv) {
   }
   const int rank = launch->rank();
   RunComm& processes = launch->run_comm();
-  CLI::App app{"granudrum " GRANUDRUM_VERSION
-               " - DEM simulation of wet granulation in a rotating drum.\n\n"
-               "Typical use:\n"
-               "  granudrum fill examples/quick-drum.toml -o bed.txt        # pour and settle a bed\n"
-               "  granudrum run examples/quick-drum.toml --bed bed.txt -o out  # turn the drum\n"
-               "Every configuration key is described in docs/config.md; any key can be changed on the\n"
-               "command line with --set section.key=value (e.g. --set run.rotations=2)."};
+  CLI::App app{
+      "granudrum " GRANUDRUM_VERSION " - DEM simulation of wet granulation in a rotating drum.\n\n"
+      "Typical use:\n"
+      "  granudrum fill examples/quick-drum.toml -o bed.txt        # pour and settle a bed\n"
+      "  granudrum run examples/quick-drum.toml --bed bed.txt -o out  # turn the drum\n"
+      "Every configuration key is described in docs/config.md; any key can be changed on the\n"
+      "command line with --set section.key=value (e.g. --set run.rotations=2)."};
   app.set_version_flag("--version", "granudrum " GRANUDRUM_VERSION);
   app.require_subcommand(1);
   bool quiet = false;
@@ -116,71 +130,101 @@ int main(int argc, char** argv) {
   std::vector<std::string> overrides;
   bool force = false;
 
-  auto* fill = app.add_subcommand("fill", "pour the particles into the still drum and save the settled bed");
-  fill->add_option("config", config_path, "configuration file (TOML)")->required()->check(CLI::ExistingFile);
+  auto* fill =
+      app.add_subcommand("fill", "pour the particles into the still drum and save the settled bed");
+  fill->add_option("config", config_path, "configuration file (TOML)")
+      ->required()
+      ->check(CLI::ExistingFile);
   fill->add_option("-o,--output", bed_path, "bed file to write")->required();
-  fill->add_option("--set", overrides, "override a configuration key: section.key=value (repeatable)");
+  fill->add_option("--set", overrides,
+                   "override a configuration key: section.key=value (repeatable)");
   fill->add_flag("--force", force, "overwrite an existing bed file");
 
   std::string resume_dir, fit_dir;
-  auto* run = app.add_subcommand("run", "turn the drum with a bed (filled first when --bed is not given)");
+  auto* run =
+      app.add_subcommand("run", "turn the drum with a bed (filled first when --bed is not given)");
   run->add_option("config", config_path, "configuration file (TOML)")->check(CLI::ExistingFile);
   run->add_option("--bed", bed_path, "settled bed from 'granudrum fill'")->check(CLI::ExistingFile);
   run->add_option("-o,--output", out_path, "output folder (must not exist unless --force)");
-  run->add_option("--set", overrides, "override a configuration key: section.key=value (repeatable)");
+  run->add_option("--set", overrides,
+                  "override a configuration key: section.key=value (repeatable)");
   run->add_flag("--force", force, "replace an existing output folder");
-  run->add_option("--resume", resume_dir,
-                  "continue the run in this output folder from its last checkpoint (no CONFIG needed)")
+  run->add_option(
+         "--resume", resume_dir,
+         "continue the run in this output folder from its last checkpoint (no CONFIG needed)")
       ->check(CLI::ExistingDirectory);
 
-  auto* fit = app.add_subcommand("fit", "fit the kinetic model of granule growth to a run's time series");
-  fit->add_option("outdir", fit_dir, "output folder of a granulation run")->required()->check(CLI::ExistingDirectory);
+  auto* fit =
+      app.add_subcommand("fit", "fit the kinetic model of granule growth to a run's time series");
+  fit->add_option("outdir", fit_dir, "output folder of a granulation run")
+      ->required()
+      ->check(CLI::ExistingDirectory);
 
   bench::BenchOptions bench_opts;
   std::string bench_params = "study", bench_json, bench_beds = "bench-beds", bench_peer_bed;
-  auto* bench_cmd = app.add_subcommand("bench", "time fixed drum cases from prepared settled beds (docs/benchmarks.md)");
-  bench_cmd->add_option("--case", bench_opts.cases,
-                        "case to run (repeatable): drum5k-dry, drum5k-wet, drum50k-dry, drum500k-dry, drum1m-wet; "
-                        "default: all but drum500k-dry and drum1m-wet");
-  bench_cmd->add_option("--params", bench_params, "parameter set: study (gamma 5e-5, dt 1e-7) or peer (gamma 5e-6, dt 2e-8)")
+  auto* bench_cmd = app.add_subcommand(
+      "bench", "time fixed drum cases from prepared settled beds (docs/benchmarks.md)");
+  bench_cmd->add_option(
+      "--case", bench_opts.cases,
+      "case to run (repeatable): drum5k-dry, drum5k-wet, drum50k-dry, drum500k-dry, drum1m-wet; "
+      "default: all but drum500k-dry and drum1m-wet");
+  bench_cmd
+      ->add_option("--params", bench_params,
+                   "parameter set: study (gamma 5e-5, dt 1e-7) or peer (gamma 5e-6, dt 2e-8)")
       ->check(CLI::IsMember({"study", "peer"}));
-  bench_cmd->add_option("--threads", bench_opts.threads, "OpenMP threads (0 = all)")->check(CLI::NonNegativeNumber);
-  bench_cmd->add_option("--steps", bench_opts.steps, "timed steps per case")->check(CLI::PositiveNumber);
+  bench_cmd->add_option("--threads", bench_opts.threads, "OpenMP threads (0 = all)")
+      ->check(CLI::NonNegativeNumber);
+  bench_cmd->add_option("--steps", bench_opts.steps, "timed steps per case")
+      ->check(CLI::PositiveNumber);
   bench_cmd->add_option("--warmup", bench_opts.warmup, "untimed steps before the timing");
-  bench_cmd->add_option("--repeat", bench_opts.repeats, "runs per case from its bed; the median is reported")
+  bench_cmd
+      ->add_option("--repeat", bench_opts.repeats,
+                   "runs per case from its bed; the median is reported")
       ->check(CLI::PositiveNumber);
   bench_cmd->add_option("--sample-every", bench_opts.sample_every,
                         "a run's per-sample analysis every N steps, timed as 'output' (0 = never)");
   bench_cmd->add_option("--json", bench_json, "write the results as JSON to this file");
   bench_cmd->add_option("--beds-dir", bench_beds, "folder where the prepared beds are cached");
-  bench_cmd->add_option("--peer-bed", bench_peer_bed,
-                        "LAMMPS data file of the peers' settled 5k bed (id type diameter density x y z, centred on z); "
-                        "type-2 particles are the wet ones")
+  bench_cmd
+      ->add_option("--peer-bed", bench_peer_bed,
+                   "LAMMPS data file of the peers' settled 5k bed (id type diameter density x y z, "
+                   "centred on z); "
+                   "type-2 particles are the wet ones")
       ->check(CLI::ExistingFile);
-  bench_cmd->add_option("--set", bench_opts.overrides, "override a key of the case configuration (repeatable)");
+  bench_cmd->add_option("--set", bench_opts.overrides,
+                        "override a key of the case configuration (repeatable)");
 
   std::string sweep_file, sweep_out, sweep_part = "1/1", collect_dir;
   std::size_t sweep_jobs = 1;
   int sweep_threads = -1;
   bool sweep_retry = false, sweep_no_plots = false, sweep_list = false;
   auto* sweep_cmd = app.add_subcommand(
-      "sweep", "run a parameter study: a grid of configurations, several beds per point, N runs at once, "
-               "resumable (docs/sweeps.md)");
+      "sweep",
+      "run a parameter study: a grid of configurations, several beds per point, N runs at once, "
+      "resumable (docs/sweeps.md)");
   sweep_cmd->add_option("sweep", sweep_file, "sweep file (TOML): base configuration, [grid], beds")
       ->check(CLI::ExistingFile);
-  sweep_cmd->add_option("-o,--output", sweep_out, "sweep folder (a rerun of the same sweep resumes it)");
-  sweep_cmd->add_option("-j,--jobs", sweep_jobs, "runs at once on this machine")->check(CLI::PositiveNumber);
-  sweep_cmd->add_option("--part", sweep_part, "run only part K of N of the runs (array jobs; then --collect)");
-  sweep_cmd->add_option("--set", overrides, "override a key of the base configuration: section.key=value (repeatable)");
-  sweep_cmd->add_option("--threads-per-run", sweep_threads,
-                        "run.threads of each run (default: 1 with -j > 1, else the configuration's)")
+  sweep_cmd->add_option("-o,--output", sweep_out,
+                        "sweep folder (a rerun of the same sweep resumes it)");
+  sweep_cmd->add_option("-j,--jobs", sweep_jobs, "runs at once on this machine")
+      ->check(CLI::PositiveNumber);
+  sweep_cmd->add_option("--part", sweep_part,
+                        "run only part K of N of the runs (array jobs; then --collect)");
+  sweep_cmd->add_option("--set", overrides,
+                        "override a key of the base configuration: section.key=value (repeatable)");
+  sweep_cmd
+      ->add_option("--threads-per-run", sweep_threads,
+                   "run.threads of each run (default: 1 with -j > 1, else the configuration's)")
       ->check(CLI::NonNegativeNumber);
   sweep_cmd->add_flag("--force", force, "use a folder that holds other files or another sweep");
   sweep_cmd->add_flag("--retry-failed", sweep_retry, "run the runs that failed before again");
   sweep_cmd->add_flag("--no-plots", sweep_no_plots, "write the tables but no plots");
-  sweep_cmd->add_flag("--list", sweep_list, "check the sweep file and print its runs (of --part K/N); run nothing");
-  sweep_cmd->add_option("--collect", collect_dir,
-                        "rebuild results.csv, points.csv and the plots of a sweep folder from its runs (no SWEEP, -o)")
+  sweep_cmd->add_flag("--list", sweep_list,
+                      "check the sweep file and print its runs (of --part K/N); run nothing");
+  sweep_cmd
+      ->add_option("--collect", collect_dir,
+                   "rebuild results.csv, points.csv and the plots of a sweep folder from its runs "
+                   "(no SWEEP, -o)")
       ->check(CLI::ExistingDirectory);
 
   CLI11_PARSE(app, argc, argv);
@@ -189,23 +233,27 @@ int main(int argc, char** argv) {
   ProgressPrinter printer(quiet || rank != 0);
   const auto progress = [&](const Progress& p) { printer(p); };
   const auto log = [&](const std::string& s) {
-    if (!quiet && rank == 0) std::fprintf(stderr, "%s%s", s.c_str(), s.ends_with('\n') ? "" : "\n");
+    if (!quiet && rank == 0)
+      std::fprintf(stderr, "%s%s", s.c_str(), s.ends_with('\n') ? "" : "\n");
   };
   try {
     if (launch->distributed() && (sweep_cmd->parsed() || fit->parsed())) {
-      if (rank != 0) throw PeerStopped("refused on rank 0"); // one message, from rank 0
-      throw Error(fmt::format("'granudrum {}' runs on one process; start it without mpirun (a sweep on a cluster: "
-                              "--part K/N in an array job, docs/sweeps.md)",
-                              sweep_cmd->parsed() ? "sweep" : "fit"));
+      if (rank != 0)
+        throw PeerStopped("refused on rank 0"); // one message, from rank 0
+      throw Error(fmt::format(
+          "'granudrum {}' runs on one process; start it without mpirun (a sweep on a cluster: "
+          "--part K/N in an array job, docs/sweeps.md)",
+          sweep_cmd->parsed() ? "sweep" : "fit"));
     }
     if (fit->parsed()) {
       const KineticFit f = fit_outdir(fit_dir);
-      std::printf("k+ = %.6g +- %.3g per rotation\nk- = %.6g +- %.3g per rotation\n"
-                  "R^2: N_g %.4f, N_g+ %.4f, N_g- %.4f\npredicted asymptote N_w(1 - k-/k+) = %.6g\n"
-                  "granule %s%s%s\nwritten to %s/summary.json and fit.json\n",
-                  f.k_plus, f.k_plus_err, f.k_minus, f.k_minus_err, f.r2_size, f.r2_accreted, f.r2_eroded,
-                  f.asymptote, f.granule_survives ? "grows (k+ > k-)" : "disappears (k- >= k+)",
-                  f.converged ? "" : "\nnote: ", f.converged ? "" : f.message.c_str(), fit_dir.c_str());
+      std::printf(
+          "k+ = %.6g +- %.3g per rotation\nk- = %.6g +- %.3g per rotation\n"
+          "R^2: N_g %.4f, N_g+ %.4f, N_g- %.4f\npredicted asymptote N_w(1 - k-/k+) = %.6g\n"
+          "granule %s%s%s\nwritten to %s/summary.json and fit.json\n",
+          f.k_plus, f.k_plus_err, f.k_minus, f.k_minus_err, f.r2_size, f.r2_accreted, f.r2_eroded,
+          f.asymptote, f.granule_survives ? "grows (k+ > k-)" : "disappears (k- >= k+)",
+          f.converged ? "" : "\nnote: ", f.converged ? "" : f.message.c_str(), fit_dir.c_str());
       return 0;
     }
     if (bench_cmd->parsed()) {
@@ -219,15 +267,19 @@ int main(int argc, char** argv) {
         std::fflush(stdout);
       };
       // On MPI ranks the cases run over the ranks; rank 0 prints and writes.
-      const auto results =
-          launch->distributed() ? launch->run_bench(bench_opts, print) : bench::run_bench(bench_opts, print);
+      const auto results = launch->distributed() ? launch->run_bench(bench_opts, print)
+                                                 : bench::run_bench(bench_opts, print);
       if (rank == 0) {
         std::printf("%s", bench::format_table(results).c_str());
-        if (!bench_json.empty()) write_json_atomic(bench_json, bench::results_json(results, bench_opts));
+        if (!bench_json.empty())
+          write_json_atomic(bench_json, bench::results_json(results, bench_opts));
       }
-      const bool failed = std::any_of(results.begin(), results.end(), [](const auto& r) { return !r.error.empty(); });
+      const bool failed = std::any_of(results.begin(), results.end(),
+                                      [](const auto& r) { return !r.error.empty(); });
       if (failed && rank == 0)
-        std::fprintf(stderr, "granudrum: error: a bench case was stopped by the engine (see FAILED above)\n");
+        std::fprintf(
+            stderr,
+            "granudrum: error: a bench case was stopped by the engine (see FAILED above)\n");
       return failed ? 1 : 0;
     }
     std::signal(SIGINT, request_stop);
@@ -244,38 +296,46 @@ int main(int argc, char** argv) {
         c.log = log;
         const sweep::SweepTables t = sweep::collect(c);
         if (t.done < t.runs) {
-          std::fprintf(stderr, "granudrum: error: %zu of %zu runs are not done (%zu failed, %zu unfinished, %zu not "
-                               "started); the tables hold the others\n",
-                       t.runs - t.done, t.runs, t.failed, t.unfinished, t.not_started);
+          std::fprintf(
+              stderr,
+              "granudrum: error: %zu of %zu runs are not done (%zu failed, %zu unfinished, %zu not "
+              "started); the tables hold the others\n",
+              t.runs - t.done, t.runs, t.failed, t.unfinished, t.not_started);
           return 1;
         }
         return 0;
       }
-      if (sweep_file.empty()) throw Error("give a sweep file (granudrum sweep SWEEP.toml -o DIR), or --collect DIR");
+      if (sweep_file.empty())
+        throw Error("give a sweep file (granudrum sweep SWEEP.toml -o DIR), or --collect DIR");
       if (sweep_list) {
         const sweep::ExpandedSweep e = sweep::expand(sweep::load_sweep(sweep_file, overrides));
         const auto [part_k, part_n] = sweep::parse_part(sweep_part);
         const auto mine = sweep::part_runs(e, part_k, part_n);
-        std::printf("%zu points x %zu beds = %zu runs; part %zu/%zu has %zu\n", e.points.size(), e.spec.beds,
-                    e.runs.size(), part_k, part_n, mine.size());
+        std::printf("%zu points x %zu beds = %zu runs; part %zu/%zu has %zu\n", e.points.size(),
+                    e.spec.beds, e.runs.size(), part_k, part_n, mine.size());
         for (std::size_t i : mine) {
           const auto& r = e.runs[i];
           std::string values;
-          for (const auto& o : r.overrides) values += " " + o;
+          for (const auto& o : r.overrides)
+            values += " " + o;
           std::printf("%4zu  %s  %s %s\n", r.index, r.id.c_str(), r.bed_id.c_str(), values.c_str());
         }
         return 0;
       }
-      if (sweep_out.empty()) throw Error("give the sweep folder with -o DIR");
+      if (sweep_out.empty())
+        throw Error("give the sweep folder with -o DIR");
       sweep::SweepOptions o;
       o.sweep_file = sweep_file;
       o.outdir = sweep_out;
       std::error_code ec;
       o.executable = std::filesystem::canonical("/proc/self/exe", ec);
-      if (ec) throw Error(fmt::format("cannot find the granudrum binary (/proc/self/exe): {}", ec.message()));
+      if (ec)
+        throw Error(
+            fmt::format("cannot find the granudrum binary (/proc/self/exe): {}", ec.message()));
       o.base_overrides = overrides;
       o.jobs = sweep_jobs;
-      if (sweep_threads >= 0) o.threads_per_run = sweep_threads;
+      if (sweep_threads >= 0)
+        o.threads_per_run = sweep_threads;
       std::tie(o.part_k, o.part_n) = sweep::parse_part(sweep_part);
       o.force = force;
       o.retry_failed = sweep_retry;
@@ -284,15 +344,19 @@ int main(int argc, char** argv) {
       o.stop_requested = &stop_requested;
       o.log = log;
       const sweep::SweepOutcome r = sweep::run_sweep(o);
-      for (const auto& p : r.problems) std::fprintf(stderr, "granudrum: %s\n", p.c_str());
-      log(fmt::format("sweep: {} of {} runs done ({} before this call), {} failed, {} unfinished{}", r.done, r.runs,
-                      r.already_done, r.failed, r.unfinished, r.stopped ? "; stopped on request, rerun to resume" : ""));
-      if (r.stopped) return 3;
+      for (const auto& p : r.problems)
+        std::fprintf(stderr, "granudrum: %s\n", p.c_str());
+      log(fmt::format("sweep: {} of {} runs done ({} before this call), {} failed, {} unfinished{}",
+                      r.done, r.runs, r.already_done, r.failed, r.unfinished,
+                      r.stopped ? "; stopped on request, rerun to resume" : ""));
+      if (r.stopped)
+        return 3;
       return r.done == r.runs ? 0 : 1;
     }
     if (run->parsed() && !resume_dir.empty()) {
       if (!config_path.empty() || !bed_path.empty() || !overrides.empty()) {
-        throw Error("--resume continues a run with its own saved configuration; give no CONFIG, --bed or --set");
+        throw Error("--resume continues a run with its own saved configuration; give no CONFIG, "
+                    "--bed or --set");
       }
       RunOptions options;
       options.outdir = resume_dir;
@@ -302,34 +366,41 @@ int main(int argc, char** argv) {
       options.stop_requested = &stop_requested;
       options.comm = &processes;
       const RunResult r = resume_drum(options);
-      log(fmt::format("{}: {} steps, {:.3f} rotations; results in {}", r.completed ? "done" : "stopped", r.steps,
-                      r.simulated_rotations, resume_dir));
+      log(fmt::format("{}: {} steps, {:.3f} rotations; results in {}",
+                      r.completed ? "done" : "stopped", r.steps, r.simulated_rotations,
+                      resume_dir));
       return r.completed ? 0 : 3;
     }
-    if (config_path.empty()) throw Error("give a configuration file (granudrum run CONFIG -o OUTDIR), or --resume OUTDIR");
-    if (run->parsed() && out_path.empty()) throw Error("give the output folder with -o OUTDIR");
+    if (config_path.empty())
+      throw Error("give a configuration file (granudrum run CONFIG -o OUTDIR), or --resume OUTDIR");
+    if (run->parsed() && out_path.empty())
+      throw Error("give the output folder with -o OUTDIR");
     // On MPI ranks rank 0 reads the inputs (and fills the drum) and the others parse the same text
     // (both formats round-trip exactly): an input error is reported once.
     std::optional<Config> config;
     std::string config_text;
     processes.on_writer([&] {
       config = load_config(config_path, overrides);
-      if (processes.ranks() > 1) config_text = to_toml(*config);
+      if (processes.ranks() > 1)
+        config_text = to_toml(*config);
     });
     processes.broadcast(config_text);
-    if (!config) config = parse_config(config_text, config_path);
+    if (!config)
+      config = parse_config(config_text, config_path);
     if (fill->parsed()) {
       processes.on_writer([&] { // the fill runs on one process
         if (std::filesystem::exists(bed_path) && !force) {
-          throw Error(fmt::format("bed file '{}' already exists; choose another -o or pass --force", bed_path));
+          throw Error(fmt::format("bed file '{}' already exists; choose another -o or pass --force",
+                                  bed_path));
         }
         const Bed bed = make_bed(*config, progress);
         printer.end_line();
         write_bed(bed_path, bed);
-        log(fmt::format("bed: {} particles in a drum of d_c = {:.6g} m, L = {:.6g} m; fill level s_f = {:.4f}, "
-                        "packing fraction {:.4f}; written to {}",
-                        bed.particles.size(), bed.drum_diameter_m, bed.drum_length_m, bed.fill_level,
-                        bed.packing_fraction, bed_path));
+        log(fmt::format(
+            "bed: {} particles in a drum of d_c = {:.6g} m, L = {:.6g} m; fill level s_f = {:.4f}, "
+            "packing fraction {:.4f}; written to {}",
+            bed.particles.size(), bed.drum_diameter_m, bed.drum_length_m, bed.fill_level,
+            bed.packing_fraction, bed_path));
       });
       return 0;
     }
@@ -346,10 +417,12 @@ int main(int argc, char** argv) {
       } else {
         bed = read_bed(bed_path);
       }
-      if (processes.ranks() > 1) bed_text = format_bed(*bed);
+      if (processes.ranks() > 1)
+        bed_text = format_bed(*bed);
     });
     processes.broadcast(bed_text);
-    if (!bed) bed = parse_bed(bed_text, bed_path.empty() ? "the bed of rank 0" : bed_path);
+    if (!bed)
+      bed = parse_bed(bed_text, bed_path.empty() ? "the bed of rank 0" : bed_path);
     RunOptions options;
     options.comm = &processes;
     options.outdir = out_path;
@@ -359,9 +432,12 @@ int main(int argc, char** argv) {
     options.log = log;
     options.stop_requested = &stop_requested;
     const RunResult r = run_drum(*config, *bed, options);
-    if (!r.completed) return 3;
-    log(fmt::format("done: {} steps, {:.3f} rotations in {:.1f} s ({:.1f} ns per particle-step); results in {}{}",
-                    r.steps, r.simulated_rotations, r.wall_seconds, r.ns_per_particle_step, out_path,
+    if (!r.completed)
+      return 3;
+    log(fmt::format("done: {} steps, {:.3f} rotations in {:.1f} s ({:.1f} ns per particle-step); "
+                    "results in {}{}",
+                    r.steps, r.simulated_rotations, r.wall_seconds, r.ns_per_particle_step,
+                    out_path,
                     r.picture_written ? " (pictures: cross_section.png and others)" : ""));
     return 0;
   } catch (const granudrum::PeerStopped&) {

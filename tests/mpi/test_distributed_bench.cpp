@@ -182,8 +182,7 @@ TEST_F(DistributedBench, GatheredBridgesAreThoseOfOneProcess) {
   d.add_wall(make_drum_wall(drum));
   d.prepare();
   for (int stage = 0; stage < 2; ++stage) {
-    const std::vector<bench::BridgedPair> gathered =
-        bench::gather_bridged_pairs(d);
+    const std::vector<bench::BridgedPair> gathered = bench::gather_bridged_pairs(d);
     const std::size_t bridges = d.liquid_balance().bridges; // each bridge once, by its owner
     EXPECT_EQ(d.global_count(), all.size()) << "stage " << stage;
     if (w.rank == 0) {

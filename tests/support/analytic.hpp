@@ -39,7 +39,9 @@ inline CollisionReference linear_dashpot_collision(double m, double k, double ga
   if (beta < w0) { // under-damped
     const double w = std::sqrt(w0 * w0 - beta * beta);
     x = [=](double t) { return v0 / w * std::exp(-beta * t) * std::sin(w * t); };
-    xd = [=](double t) { return v0 / w * std::exp(-beta * t) * (w * std::cos(w * t) - beta * std::sin(w * t)); };
+    xd = [=](double t) {
+      return v0 / w * std::exp(-beta * t) * (w * std::cos(w * t) - beta * std::sin(w * t));
+    };
   } else { // over-damped
     const double q = std::sqrt(beta * beta - w0 * w0);
     const double s1 = -beta + q, s2 = -beta - q;
@@ -49,7 +51,8 @@ inline CollisionReference linear_dashpot_collision(double m, double k, double ga
   const auto force = [&](double t) { return k * x(t) + gamma * xd(t); };
   // The force starts at gamma v0 > 0 and changes sign once before the overlap could close.
   double hi = 1.0 / w0;
-  while (force(hi) > 0.0) hi *= 1.5;
+  while (force(hi) > 0.0)
+    hi *= 1.5;
   const double ts = bisect(force, 1e-30, hi);
   const double u = -xd(ts);
   return {u / v0, ts, ts + x(ts) / u};

@@ -24,10 +24,12 @@ inline Bed cached_bed(const Config& config) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::path(GRANUDRUM_BINARY_DIR) / "test-beds";
   std::error_code ec;
-  const auto built = fs::last_write_time(fs::path(GRANUDRUM_BINARY_DIR) / "src/libgranudrum_lib.a", ec);
+  const auto built =
+      fs::last_write_time(fs::path(GRANUDRUM_BINARY_DIR) / "src/libgranudrum_lib.a", ec);
   const auto stamp = ec ? 0 : built.time_since_epoch().count();
   const fs::path path =
-      dir / fmt::format("{:016x}.bed", fnv1a64(to_toml(config) + "\n# library " + std::to_string(stamp)));
+      dir /
+      fmt::format("{:016x}.bed", fnv1a64(to_toml(config) + "\n# library " + std::to_string(stamp)));
   if (fs::exists(path)) {
     try {
       return read_bed(path);

@@ -33,15 +33,27 @@ constexpr std::size_t allocation_limit = std::size_t{1} << 30;
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 void* operator new(std::size_t n) {
-  if (n > allocation_limit) throw std::bad_alloc();
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  if (n > allocation_limit)
+    throw std::bad_alloc();
+  if (void* p = std::malloc(n == 0 ? 1 : n))
+    return p;
   throw std::bad_alloc();
 }
-void* operator new[](std::size_t n) { return ::operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void* operator new[](std::size_t n) {
+  return ::operator new(n);
+}
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+  std::free(p);
+}
 #pragma GCC diagnostic pop
 
 namespace granudrum {
@@ -54,9 +66,11 @@ const fs::path fuzz_dir = fs::path(GRANUDRUM_SOURCE_DIR) / "fuzz";
 // The regular files of a folder in name order, none when it does not exist.
 std::vector<fs::path> files_in(const fs::path& dir) {
   std::vector<fs::path> files;
-  if (!fs::is_directory(dir)) return files;
+  if (!fs::is_directory(dir))
+    return files;
   for (const auto& entry : fs::directory_iterator(dir)) {
-    if (entry.is_regular_file()) files.push_back(entry.path());
+    if (entry.is_regular_file())
+      files.push_back(entry.path());
   }
   std::sort(files.begin(), files.end());
   return files;
@@ -118,9 +132,11 @@ INSTANTIATE_TEST_SUITE_P(Readers, FuzzRegression, ::testing::ValuesIn(fuzzing::t
 // Every folder under fuzz/corpus and fuzz/crashers names a target, so that no input is skipped.
 TEST(FuzzRegression, EveryInputFolderNamesATarget) {
   for (const char* kind : {"corpus", "crashers"}) {
-    if (!fs::is_directory(fuzz_dir / kind)) continue;
+    if (!fs::is_directory(fuzz_dir / kind))
+      continue;
     for (const auto& entry : fs::directory_iterator(fuzz_dir / kind)) {
-      if (!entry.is_directory()) continue;
+      if (!entry.is_directory())
+        continue;
       const std::string name = entry.path().filename().string();
       EXPECT_NE(std::find(fuzzing::target_names.begin(), fuzzing::target_names.end(), name),
                 fuzzing::target_names.end())

@@ -200,14 +200,16 @@ TEST(Wetting, FreeWetParticlesNeverTouchTheGranule) {
   const double r = 5e-6, a = 2 * r * 0.999;
   for (int i = 0; i < 12; ++i)
     for (int j = 0; j < 12; ++j)
-      for (int k = 0; k < 12; ++k) p.add({a * i, a * j, a * k}, r, 3500.0);
+      for (int k = 0; k < 12; ++k)
+        p.add({a * i, a * j, a * k}, r, 3500.0);
   for (std::uint64_t seed = 1; seed <= 20; ++seed) {
     ParticleStore q = p;
     const WettingResult w = wet_particles(q, 100, 400, 0.09, seed);
     for (ParticleId f : w.free_wet) {
       const Vec3 xf = q.position()[q.index_of(f)];
       for (ParticleId g : w.granule) {
-        EXPECT_GT(norm(xf - q.position()[q.index_of(g)]), 2 * r) << "free " << f << " touches " << g;
+        EXPECT_GT(norm(xf - q.position()[q.index_of(g)]), 2 * r)
+            << "free " << f << " touches " << g;
       }
     }
   }

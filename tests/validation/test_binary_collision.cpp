@@ -43,7 +43,8 @@ CollisionResult collide(double diameter, double k_n, double gamma_n, double v0, 
     const double overlap = diameter - (x[1].x - x[0].x);
     if (overlap > 0.0) {
       // Linear interpolation of the crossing at the start of the contact.
-      contact_time += !touched ? sim.parameters().dt * overlap / (overlap - prev_overlap) : sim.parameters().dt;
+      contact_time +=
+          !touched ? sim.parameters().dt * overlap / (overlap - prev_overlap) : sim.parameters().dt;
       touched = true;
       max_overlap = std::max(max_overlap, overlap);
     } else if (touched) {
@@ -58,7 +59,9 @@ CollisionResult collide(double diameter, double k_n, double gamma_n, double v0, 
 }
 
 constexpr double d10 = 10e-6;
-double mass10() { return 3500.0 * 4.0 / 3.0 * pi * std::pow(0.5 * d10, 3); }
+double mass10() {
+  return 3500.0 * 4.0 / 3.0 * pi * std::pow(0.5 * d10, 3);
+}
 
 TEST(BinaryCollision, UnderDampedMatchesClosedForm) {
   const double m_eff = 0.5 * mass10();

@@ -149,8 +149,8 @@ void expect_conserved(const Cluster& c, std::uint64_t steps) {
 TEST(Momentum, StudyLawOverDampedExactStepConservesBoth) {
   // The study's law on 10-50 um spheres at dt = 1e-7 s: gamma dt / m_eff up to 5.5 for the
   // smallest pairs (SPEC 4), where only the exact dissipative step is stable.
-  expect_conserved({5e-6, 25e-6, 0.2, 1e-7, DissipationScheme::Implicit, 100.0, 80.0, 5e-5, 5e-5, 0.5},
-                   20000);
+  expect_conserved(
+      {5e-6, 25e-6, 0.2, 1e-7, DissipationScheme::Implicit, 100.0, 80.0, 5e-5, 5e-5, 0.5}, 20000);
 }
 
 TEST(Momentum, ResolvedLawExplicitDashpotConservesBoth) {

@@ -22,15 +22,18 @@ double free_surface_angle(std::span<const Vec3> positions, std::span<const doubl
 /// where the solid fraction of the central column |x| < R/2 falls to half its bulk value. The
 /// profile splits each sphere's volume exactly among thin height bins, so h is free of the
 /// one-particle bias of 'highest particle' estimates.
-double bed_height(std::span<const Vec3> positions, std::span<const double> radii, double drum_radius);
+double bed_height(std::span<const Vec3> positions, std::span<const double> radii,
+                  double drum_radius);
 
 /// Fill level s_f = 2 h / d_c.
-inline double fill_level(double bed_height_m, double drum_diameter_m) { return 2.0 * bed_height_m / drum_diameter_m; }
+inline double fill_level(double bed_height_m, double drum_diameter_m) {
+  return 2.0 * bed_height_m / drum_diameter_m;
+}
 
 /// Solid fraction inside the bed, away from the walls and the surface by `margin` (m): the
 /// volume of the particles whose centres lie in that core region divided by its volume.
-double packing_fraction(std::span<const Vec3> positions, std::span<const double> radii, double drum_radius,
-                        double drum_length, double bed_height_m, double margin);
+double packing_fraction(std::span<const Vec3> positions, std::span<const double> radii,
+                        double drum_radius, double drum_length, double bed_height_m, double margin);
 
 /// Area of the circular segment of height h in a circle of radius R (m^2).
 double circular_segment_area(double radius, double height);

@@ -7,13 +7,13 @@
 namespace granudrum {
 
 struct PairGeometry {
-  Vec3 normal{};          ///< n_ij, unit, from j (or the wall) to i (SPEC 1)
-  double gap = 0.0;       ///< delta_n = |r_i - r_j| - (R_i + R_j) (m); < 0 in contact
-  double radius_i = 0.0;  ///< R_i (m)
-  double radius_j = 0.0;  ///< R_j (m); a wall counts as infinite (see is_wall)
-  double branch_i = 0.0;  ///< |c_i| (m): distance from the centre of i to the contact point
-  double branch_j = 0.0;  ///< |c_j| (m); 0 for a wall
-  Vec3 contact_velocity{};///< velocity of i's material point minus j's at the contact point (m/s)
+  Vec3 normal{};           ///< n_ij, unit, from j (or the wall) to i (SPEC 1)
+  double gap = 0.0;        ///< delta_n = |r_i - r_j| - (R_i + R_j) (m); < 0 in contact
+  double radius_i = 0.0;   ///< R_i (m)
+  double radius_j = 0.0;   ///< R_j (m); a wall counts as infinite (see is_wall)
+  double branch_i = 0.0;   ///< |c_i| (m): distance from the centre of i to the contact point
+  double branch_j = 0.0;   ///< |c_j| (m); 0 for a wall
+  Vec3 contact_velocity{}; ///< velocity of i's material point minus j's at the contact point (m/s)
   bool is_wall = false;
 
   double overlap() const { return gap < 0.0 ? -gap : 0.0; }

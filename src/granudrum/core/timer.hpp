@@ -8,10 +8,21 @@
 
 namespace granudrum {
 
-enum class Phase : std::size_t { Neighbor, PairForces, WallForces, Dissipative, Integrate, Liquid, Analysis, Output, Count };
+enum class Phase : std::size_t {
+  Neighbor,
+  PairForces,
+  WallForces,
+  Dissipative,
+  Integrate,
+  Liquid,
+  Analysis,
+  Output,
+  Count
+};
 
-inline constexpr std::array<std::string_view, static_cast<std::size_t>(Phase::Count)> phase_names = {
-    "neighbor", "pair_forces", "wall_forces", "dissipative", "integrate", "liquid", "analysis", "output"};
+inline constexpr std::array<std::string_view, static_cast<std::size_t>(Phase::Count)> phase_names =
+    {"neighbor",  "pair_forces", "wall_forces", "dissipative",
+     "integrate", "liquid",      "analysis",    "output"};
 
 class PhaseTimers {
 public:
@@ -19,10 +30,12 @@ public:
   public:
     /// `active` = false makes a no-op scope (threads other than the one that keeps time).
     Scope(PhaseTimers& t, Phase p, bool active = true)
-        : timers_(t), phase_(p), active_(active), start_(active ? std::chrono::steady_clock::now()
-                                                                 : std::chrono::steady_clock::time_point{}) {}
+        : timers_(t), phase_(p), active_(active),
+          start_(active ? std::chrono::steady_clock::now()
+                        : std::chrono::steady_clock::time_point{}) {}
     ~Scope() {
-      if (!active_) return;
+      if (!active_)
+        return;
       timers_.seconds_[static_cast<std::size_t>(phase_)] +=
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
     }
@@ -40,7 +53,8 @@ public:
   double seconds(Phase p) const { return seconds_[static_cast<std::size_t>(p)]; }
   double total() const {
     double s = 0;
-    for (double v : seconds_) s += v;
+    for (double v : seconds_)
+      s += v;
     return s;
   }
   void reset() { seconds_.fill(0.0); }

@@ -39,8 +39,8 @@ std::string format_bed(const Bed& bed) {
   const auto v = p.velocity();
   const auto w = p.angular_velocity();
   for (std::size_t i = 0; i < p.size(); ++i) {
-    s += fmt::format("{} {} {} {} {} {} {} {} {} {} {} {}\n", p.id()[i], p.radius()[i], p.mass()[i], x[i].x, x[i].y,
-                     x[i].z, v[i].x, v[i].y, v[i].z, w[i].x, w[i].y, w[i].z);
+    s += fmt::format("{} {} {} {} {} {} {} {} {} {} {} {}\n", p.id()[i], p.radius()[i], p.mass()[i],
+                     x[i].x, x[i].y, x[i].z, v[i].x, v[i].y, v[i].z, w[i].x, w[i].y, w[i].z);
   }
   s += fmt::format("checksum {:016x}\n", fnv1a64(s));
   return s;
@@ -52,14 +52,19 @@ void write_bed(const std::filesystem::path& path, const Bed& bed) {
   tmp += ".tmp";
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Error(fmt::format("cannot write bed file '{}': {}", tmp.string(), std::strerror(errno)));
+    if (!out)
+      throw Error(
+          fmt::format("cannot write bed file '{}': {}", tmp.string(), std::strerror(errno)));
     out.write(text.data(), static_cast<std::streamsize>(text.size()));
     out.flush();
-    if (!out) throw Error(fmt::format("writing bed file '{}' failed (disk full?)", tmp.string()));
+    if (!out)
+      throw Error(fmt::format("writing bed file '{}' failed (disk full?)", tmp.string()));
   }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
-  if (ec) throw Error(fmt::format("cannot rename '{}' to '{}': {}", tmp.string(), path.string(), ec.message()));
+  if (ec)
+    throw Error(
+        fmt::format("cannot rename '{}' to '{}': {}", tmp.string(), path.string(), ec.message()));
 }
 
 namespace {
@@ -68,9 +73,11 @@ class LineReader {
 public:
   LineReader(std::string_view text, std::string_view name) : text_(text), name_(name) {}
   bool next(std::string_view& line) {
-    if (pos_ >= text_.size()) return false;
+    if (pos_ >= text_.size())
+      return false;
     const std::size_t end = text_.find('\n', pos_);
-    if (end == std::string_view::npos) fail("the file is truncated (last line has no newline)");
+    if (end == std::string_view::npos)
+      fail("the file is truncated (last line has no newline)");
     line = text_.substr(pos_, end - pos_);
     line_start_ = pos_;
     pos_ = end + 1;
@@ -79,7 +86,8 @@ public:
   }
   std::string_view require(std::string_view what) {
     std::string_view line;
-    if (!next(line)) fail(fmt::format("the file is truncated: expected {}", what));
+    if (!next(line))
+      fail(fmt::format("the file is truncated: expected {}", what));
     return line;
   }
   [[noreturn]] void fail(const std::string& what) const {
@@ -97,10 +105,12 @@ std::vector<std::string_view> split(std::string_view line) {
   std::vector<std::string_view> out;
   std::size_t i = 0;
   while (i < line.size()) {
-    while (i < line.size() && line[i] == ' ') ++i;
+    while (i < line.size() && line[i] == ' ')
+      ++i;
     const std::size_t j = line.find(' ', i);
     const std::size_t e = j == std::string_view::npos ? line.size() : j;
-    if (e > i) out.push_back(line.substr(i, e - i));
+    if (e > i)
+      out.push_back(line.substr(i, e - i));
     i = e;
   }
   return out;
@@ -114,7 +124,8 @@ T parse_number(std::string_view token, const LineReader& r, std::string_view wha
     r.fail(fmt::format("'{}' is not a valid {}", token, what));
   }
   if constexpr (std::is_floating_point_v<T>) {
-    if (!std::isfinite(value)) r.fail(fmt::format("{} '{}' is not finite", what, token));
+    if (!std::isfinite(value))
+      r.fail(fmt::format("{} '{}' is not finite", what, token));
   }
   return value;
 }
@@ -122,7 +133,8 @@ T parse_number(std::string_view token, const LineReader& r, std::string_view wha
 template <class T>
 T keyed(LineReader& r, std::string_view key) {
   const auto tokens = split(r.require(key));
-  if (tokens.size() != 2 || tokens[0] != key) r.fail(fmt::format("expected '{} <value>'", key));
+  if (tokens.size() != 2 || tokens[0] != key)
+    r.fail(fmt::format("expected '{} <value>'", key));
   return parse_number<T>(tokens[1], r, key);
 }
 
@@ -134,11 +146,13 @@ Bed parse_bed(std::string_view text, std::string_view name) {
   // file is reported as such rather than by whichever value it happened to damage.
   const std::size_t last = text.rfind("checksum ");
   if (last == std::string_view::npos || (last > 0 && text[last - 1] != '\n')) {
-    throw Error(fmt::format("bed file '{}': no checksum line; the file is truncated or not a granudrum bed", name));
+    throw Error(fmt::format(
+        "bed file '{}': no checksum line; the file is truncated or not a granudrum bed", name));
   }
   {
     std::string_view tail = text.substr(last + 9);
-    while (!tail.empty() && (tail.back() == '\n' || tail.back() == '\r')) tail.remove_suffix(1);
+    while (!tail.empty() && (tail.back() == '\n' || tail.back() == '\r'))
+      tail.remove_suffix(1);
     std::uint64_t stored = 0;
     const auto [ptr, ec] = std::from_chars(tail.data(), tail.data() + tail.size(), stored, 16);
     if (ec != std::errc() || ptr != tail.data() + tail.size()) {
@@ -149,11 +163,12 @@ Bed parse_bed(std::string_view text, std::string_view name) {
     }
   }
   const auto magic = split(r.require("the header"));
-  if (magic.size() != 2 || magic[0] != "granudrum-bed") r.fail("not a granudrum bed file (expected 'granudrum-bed <version>')");
+  if (magic.size() != 2 || magic[0] != "granudrum-bed")
+    r.fail("not a granudrum bed file (expected 'granudrum-bed <version>')");
   const int version = parse_number<int>(magic[1], r, "format version");
   if (version != Bed::format_version) {
-    r.fail(fmt::format("format version {} is not supported (this granudrum reads version {})", version,
-                       Bed::format_version));
+    r.fail(fmt::format("format version {} is not supported (this granudrum reads version {})",
+                       version, Bed::format_version));
   }
   Bed bed;
   bed.drum_diameter_m = keyed<double>(r, "drum_diameter_m");
@@ -164,22 +179,26 @@ Bed parse_bed(std::string_view text, std::string_view name) {
   bed.packing_fraction = keyed<double>(r, "packing_fraction");
   bed.seed = keyed<std::uint64_t>(r, "seed");
   const auto count = keyed<std::size_t>(r, "particles");
-  if (count > (text.size() / 24)) r.fail(fmt::format("particle count {} is larger than the file can hold", count));
+  if (count > (text.size() / 24))
+    r.fail(fmt::format("particle count {} is larger than the file can hold", count));
   r.require("the column header");
   bed.particles.reserve(count);
   for (std::size_t k = 0; k < count; ++k) {
     const auto t = split(r.require(fmt::format("particle {} of {}", k + 1, count)));
-    if (t.size() != 12) r.fail(fmt::format("expected 12 values for a particle, found {}", t.size()));
+    if (t.size() != 12)
+      r.fail(fmt::format("expected 12 values for a particle, found {}", t.size()));
     const auto id = parse_number<ParticleId>(t[0], r, "particle id");
     // Ids index a table: a bed's ids stay within a bounded multiple of its particle count (a
     // hostile id of 4e9 would make that table absurdly large).
-    if (static_cast<std::uint64_t>(id) >= std::max<std::uint64_t>(16 * static_cast<std::uint64_t>(count), 1u << 24)) {
+    if (static_cast<std::uint64_t>(id) >=
+        std::max<std::uint64_t>(16 * static_cast<std::uint64_t>(count), 1u << 24)) {
       r.fail(fmt::format("particle id {} is out of range for a bed of {} particles", id, count));
     }
     const double radius = parse_number<double>(t[1], r, "radius");
     const double mass = parse_number<double>(t[2], r, "mass");
     double v[9];
-    for (int c = 0; c < 9; ++c) v[c] = parse_number<double>(t[static_cast<std::size_t>(3 + c)], r, "coordinate");
+    for (int c = 0; c < 9; ++c)
+      v[c] = parse_number<double>(t[static_cast<std::size_t>(3 + c)], r, "coordinate");
     try {
       bed.particles.add_with_id(id, {v[0], v[1], v[2]}, radius, mass);
     } catch (const Error& e) {
@@ -189,15 +208,18 @@ Bed parse_bed(std::string_view text, std::string_view name) {
     bed.particles.velocity()[i] = {v[3], v[4], v[5]};
     bed.particles.angular_velocity()[i] = {v[6], v[7], v[8]};
   }
-  if (r.line_start() + 0 > last) r.fail("particle lines run into the checksum");
+  if (r.line_start() + 0 > last)
+    r.fail("particle lines run into the checksum");
   std::string_view line;
-  if (r.next(line) && !line.starts_with("checksum ")) r.fail("unexpected content after the particles");
+  if (r.next(line) && !line.starts_with("checksum "))
+    r.fail("unexpected content after the particles");
   return bed;
 }
 
 Bed read_bed(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(fmt::format("cannot open bed file '{}': {}", path.string(), std::strerror(errno)));
+  if (!in)
+    throw Error(fmt::format("cannot open bed file '{}': {}", path.string(), std::strerror(errno)));
   std::ostringstream ss;
   ss << in.rdbuf();
   return parse_bed(ss.str(), path.string());

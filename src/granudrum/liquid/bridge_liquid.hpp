@@ -37,7 +37,8 @@ void set_global_bridge_volume(std::span<const WetSlot> wet_slots, std::span<Cont
 /// Local mode: V_b = V_li/n_i + V_lj/n_j with each particle's bridge count n (any number type).
 template <class Count>
 void set_local_bridge_volumes(std::span<const WetSlot> wet_slots, std::span<ContactState> history,
-                              std::span<const double> liquid_volume, std::span<const Count> bridge_count) {
+                              std::span<const double> liquid_volume,
+                              std::span<const Count> bridge_count) {
   for (const WetSlot& w : wet_slots) { // V_b = V_li/n_i + V_lj/n_j
     ContactState& h = history[w.slot];
     if (h.bridged())
@@ -47,11 +48,14 @@ void set_local_bridge_volumes(std::span<const WetSlot> wet_slots, std::span<Cont
 }
 
 /// Recomputes V_b of every active bridge. `bridge_count` is scratch of the particles' size.
-void redistribute_liquid(LiquidMode mode, std::span<const WetSlot> wet_slots, std::span<ContactState> history,
-                         std::span<const double> liquid_volume, std::vector<std::uint32_t>& bridge_count);
+void redistribute_liquid(LiquidMode mode, std::span<const WetSlot> wet_slots,
+                         std::span<ContactState> history, std::span<const double> liquid_volume,
+                         std::vector<std::uint32_t>& bridge_count);
 
 /// Where the liquid is now.
-LiquidBalance liquid_balance(std::span<const WetSlot> wet_slots, std::span<const ContactState> history,
-                             std::span<const std::uint8_t> wet, std::span<const double> liquid_volume);
+LiquidBalance liquid_balance(std::span<const WetSlot> wet_slots,
+                             std::span<const ContactState> history,
+                             std::span<const std::uint8_t> wet,
+                             std::span<const double> liquid_volume);
 
 } // namespace granudrum

@@ -14,17 +14,22 @@ WettingResult wet_particles(ParticleStore& particles, std::size_t n_granule, std
                             double liquid_content, std::uint64_t seed) {
   const std::size_t n = particles.size();
   if (n_granule > n_wet) {
-    throw Error(fmt::format("granulation.n_granule = {} exceeds granulation.n_wet = {}", n_granule, n_wet));
+    throw Error(
+        fmt::format("granulation.n_granule = {} exceeds granulation.n_wet = {}", n_granule, n_wet));
   }
-  if (n_wet > n) throw Error(fmt::format("granulation.n_wet = {} exceeds the {} particles of the bed", n_wet, n));
-  if (!(liquid_content >= 0.0)) throw Error(fmt::format("liquid.liquid_content = {} must be >= 0", liquid_content));
+  if (n_wet > n)
+    throw Error(
+        fmt::format("granulation.n_wet = {} exceeds the {} particles of the bed", n_wet, n));
+  if (!(liquid_content >= 0.0))
+    throw Error(fmt::format("liquid.liquid_content = {} must be >= 0", liquid_content));
   const auto x = particles.position();
   const auto r = particles.radius();
   const auto ids = particles.id();
   // Work in id order so the result does not depend on the storage order.
   std::vector<std::size_t> by_id(n);
   std::iota(by_id.begin(), by_id.end(), std::size_t{0});
-  std::sort(by_id.begin(), by_id.end(), [&](std::size_t a, std::size_t b) { return ids[a] < ids[b]; });
+  std::sort(by_id.begin(), by_id.end(),
+            [&](std::size_t a, std::size_t b) { return ids[a] < ids[b]; });
   Vec3 com{};
   double mass = 0.0;
   for (std::size_t k : by_id) {
@@ -33,8 +38,9 @@ WettingResult wet_particles(ParticleStore& particles, std::size_t n_granule, std
   }
   com = com / mass;
   std::vector<std::size_t> order = by_id;
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::size_t a, std::size_t b) { return norm2(x[a] - com) < norm2(x[b] - com); });
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return norm2(x[a] - com) < norm2(x[b] - com);
+  });
   WettingResult result;
   auto wet = particles.wet();
   auto liquid = particles.liquid_volume();
@@ -50,7 +56,8 @@ WettingResult wet_particles(ParticleStore& particles, std::size_t n_granule, std
   if (n_granule > 0) {
     // The probe radius: halfway between the last centre inside and the first outside.
     const double inside = norm(x[order[n_granule - 1]] - com);
-    result.probe_radius_m = n_granule < n ? 0.5 * (inside + norm(x[order[n_granule]] - com)) : inside;
+    result.probe_radius_m =
+        n_granule < n ? 0.5 * (inside + norm(x[order[n_granule]] - com)) : inside;
   }
   // Random draw among the rest that do not touch the granule (partial Fisher-Yates in id
   // order): a free wet particle is free, not accreted before the drum turns.
@@ -62,14 +69,17 @@ WettingResult wet_particles(ParticleStore& particles, std::size_t n_granule, std
       const double reach = r[*it] + r[g];
       touches = norm2(x[*it] - x[g]) <= reach * reach;
     }
-    if (!touches) rest.push_back(*it);
+    if (!touches)
+      rest.push_back(*it);
   }
   if (rest.size() < n_wet - n_granule) {
-    throw Error(fmt::format("granulation.n_wet = {}: only {} particles outside the granule do not touch it; use a "
-                            "smaller n_wet or a larger bed",
-                            n_wet, rest.size() + n_granule));
+    throw Error(fmt::format(
+        "granulation.n_wet = {}: only {} particles outside the granule do not touch it; use a "
+        "smaller n_wet or a larger bed",
+        n_wet, rest.size() + n_granule));
   }
-  std::sort(rest.begin(), rest.end(), [&](std::size_t a, std::size_t b) { return ids[a] < ids[b]; });
+  std::sort(rest.begin(), rest.end(),
+            [&](std::size_t a, std::size_t b) { return ids[a] < ids[b]; });
   Rng rng(seed);
   for (std::size_t q = 0; q < n_wet - n_granule; ++q) {
     const std::size_t pick = q + static_cast<std::size_t>(rng.below(rest.size() - q));

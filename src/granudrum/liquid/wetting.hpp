@@ -13,9 +13,9 @@
 namespace granudrum {
 
 struct WettingResult {
-  std::vector<ParticleId> granule;   ///< the N_g0 probe particles, nearest the centre first
-  std::vector<ParticleId> free_wet;  ///< the N_w - N_g0 others
-  double probe_radius_m = 0.0;       ///< radius holding exactly the granule's centres
+  std::vector<ParticleId> granule;  ///< the N_g0 probe particles, nearest the centre first
+  std::vector<ParticleId> free_wet; ///< the N_w - N_g0 others
+  double probe_radius_m = 0.0;      ///< radius holding exactly the granule's centres
   double total_liquid_m3 = 0.0;
 };
 

@@ -15,7 +15,9 @@ struct RichefeuCapillary {
   double contact_angle = 0.0698;  ///< theta (rad)
   double c = 0.9;                 ///< prefactor of lambda
 
-  double kappa() const { return 2.0 * pi * surface_tension * std::cos(contact_angle); } // 2 pi gamma_s cos theta
+  double kappa() const {
+    return 2.0 * pi * surface_tension * std::cos(contact_angle);
+  } // 2 pi gamma_s cos theta
   /// d_rupt = (1 + theta/2) V_b^(1/3) (m)
   double rupture_distance(double bridge_volume, double /*r_i*/, double /*r_j*/) const {
     return (1.0 + 0.5 * contact_angle) * std::cbrt(bridge_volume);
@@ -29,8 +31,10 @@ struct RichefeuCapillary {
   /// Normal capillary force (N, negative = attraction) at the given gap (m).
   double force(double gap, double r_i, double r_j, double bridge_volume) const {
     const double R = std::sqrt(r_i * r_j); // R = sqrt(R_i R_j)
-    if (gap < 0.0) return -kappa() * R;   // f_c = -kappa R in contact
-    if (gap > rupture_distance(bridge_volume, r_i, r_j)) return 0.0;
+    if (gap < 0.0)
+      return -kappa() * R; // f_c = -kappa R in contact
+    if (gap > rupture_distance(bridge_volume, r_i, r_j))
+      return 0.0;
     return -kappa() * R * std::exp(-gap / decay_length(bridge_volume, r_i, r_j));
   }
   /// Largest |d f_c / d gap| (N/m) of a pair: at contact, kappa R / lambda.

@@ -26,15 +26,18 @@ struct WillettCapillary {
   double force(double gap, double r_i, double r_j, double bridge_volume) const {
     const double R = derjaguin_radius(r_i, r_j);
     const double f0 = -2.0 * pi * R * surface_tension * std::cos(contact_angle);
-    if (gap <= 0.0) return f0;
-    if (gap > rupture_distance(bridge_volume, r_i, r_j)) return 0.0;
+    if (gap <= 0.0)
+      return f0;
+    if (gap > rupture_distance(bridge_volume, r_i, r_j))
+      return 0.0;
     const double s = gap * std::sqrt(R / bridge_volume);
     return f0 / (1.0 + s * (1.05 + 2.5 * s));
   }
   /// Largest |d f_c / d gap| (N/m): at contact, 1.05 |f0| sqrt(R*/V_b).
   double stiffness(double r_i, double r_j, double bridge_volume) const {
     const double R = derjaguin_radius(r_i, r_j);
-    return 1.05 * 2.0 * pi * R * surface_tension * std::cos(contact_angle) * std::sqrt(R / bridge_volume);
+    return 1.05 * 2.0 * pi * R * surface_tension * std::cos(contact_angle) *
+           std::sqrt(R / bridge_volume);
   }
 };
 

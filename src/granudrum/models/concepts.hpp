@@ -19,8 +19,8 @@ concept NormalElasticLaw = requires(const T law, double overlap) {
 /// Tangential spring with Coulomb cap: updates the spring held in the history and returns the
 /// elastic tangential force on i (N). The damping part is applied by the dissipative step.
 template <class T>
-concept TangentialLaw = requires(const T law, const PairGeometry& g, Vec3& spring, double normal_force,
-                                 double dt) {
+concept TangentialLaw = requires(const T law, const PairGeometry& g, Vec3& spring,
+                                 double normal_force, double dt) {
   { law.spring_force(g, spring, normal_force, dt) } -> std::same_as<Vec3>;
   { law.stiffness() } -> std::convertible_to<double>;
   { law.friction() } -> std::convertible_to<double>;

@@ -16,7 +16,8 @@ std::vector<std::pair<ParticleId, ParticleId>> brute_force_pairs(const ParticleS
     for (std::size_t j = i + 1; j < particles.size(); ++j) {
       const bool wet_pair = wet[i] != 0 && wet[j] != 0;
       const double cut = rad[i] + rad[j] + range.skin + (wet_pair ? range.wet_range : 0.0);
-      if (norm2(pos[i] - pos[j]) <= cut * cut) out.emplace_back(std::min(ids[i], ids[j]), std::max(ids[i], ids[j]));
+      if (norm2(pos[i] - pos[j]) <= cut * cut)
+        out.emplace_back(std::min(ids[i], ids[j]), std::max(ids[i], ids[j]));
     }
   }
   std::sort(out.begin(), out.end());
@@ -28,7 +29,8 @@ std::vector<std::pair<ParticleId, ParticleId>> list_pairs(const VerletList& list
   std::vector<std::pair<ParticleId, ParticleId>> out;
   const auto ids = particles.id();
   for (std::size_t i = 0; i < list.rows(); ++i) {
-    for (std::uint32_t j : list.row(i)) out.emplace_back(std::min(ids[i], ids[j]), std::max(ids[i], ids[j]));
+    for (std::uint32_t j : list.row(i))
+      out.emplace_back(std::min(ids[i], ids[j]), std::max(ids[i], ids[j]));
   }
   std::sort(out.begin(), out.end());
   return out;

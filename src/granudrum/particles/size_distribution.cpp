@@ -20,7 +20,8 @@ std::array<double, 3> class_diameters(double d_min, double d_max) {
 std::array<std::size_t, 3> class_counts(std::size_t count, const std::array<double, 3>& d) {
   std::array<double, 3> share{};
   double sum = 0.0;
-  for (int k = 0; k < 3; ++k) sum += share[k] = 1.0 / (d[k] * d[k] * d[k]);
+  for (int k = 0; k < 3; ++k)
+    sum += share[k] = 1.0 / (d[k] * d[k] * d[k]);
   std::array<std::size_t, 3> n{};
   std::array<double, 3> rem{};
   std::size_t given = 0;
@@ -42,23 +43,30 @@ std::array<std::size_t, 3> class_counts(std::size_t count, const std::array<doub
 
 SizeDistribution::SizeDistribution(double d_min_m, double alpha, SizeDistributionKind kind)
     : d_min_(d_min_m), alpha_(alpha), kind_(kind) {
-  if (!(d_min_m > 0.0) || !std::isfinite(d_min_m)) throw Error(fmt::format("d_min = {} m must be positive", d_min_m));
-  if (!(alpha >= 1.0) || !std::isfinite(alpha)) throw Error(fmt::format("size ratio alpha = {} must be >= 1", alpha));
+  if (!(d_min_m > 0.0) || !std::isfinite(d_min_m))
+    throw Error(fmt::format("d_min = {} m must be positive", d_min_m));
+  if (!(alpha >= 1.0) || !std::isfinite(alpha))
+    throw Error(fmt::format("size ratio alpha = {} must be >= 1", alpha));
 }
 
-SizeDistribution SizeDistribution::from_mean(double mean_diameter_m, double alpha, SizeDistributionKind kind) {
-  if (!(alpha >= 1.0) || !std::isfinite(alpha)) throw Error(fmt::format("size ratio alpha = {} must be >= 1", alpha));
+SizeDistribution SizeDistribution::from_mean(double mean_diameter_m, double alpha,
+                                             SizeDistributionKind kind) {
+  if (!(alpha >= 1.0) || !std::isfinite(alpha))
+    throw Error(fmt::format("size ratio alpha = {} must be >= 1", alpha));
   if (kind == SizeDistributionKind::ThreeClasses) {
     // The mean of the three classes is linear in d_min: evaluate it at d_min = 1 and scale.
-    return SizeDistribution(mean_diameter_m / SizeDistribution(1.0, alpha, kind).mean_diameter(), alpha, kind);
+    return SizeDistribution(mean_diameter_m / SizeDistribution(1.0, alpha, kind).mean_diameter(),
+                            alpha, kind);
   }
-  return SizeDistribution(mean_diameter_m * (1.0 + alpha) / (2.0 * alpha), alpha, kind); // <d> = d_min 2a/(1+a)
+  return SizeDistribution(mean_diameter_m * (1.0 + alpha) / (2.0 * alpha), alpha,
+                          kind); // <d> = d_min 2a/(1+a)
 }
 
 double SizeDistribution::mean_diameter() const {
   if (kind_ == SizeDistributionKind::ThreeClasses) {
     const auto d = class_diameters(d_min(), d_max());
-    const double w0 = 1.0 / std::pow(d[0], 3), w1 = 1.0 / std::pow(d[1], 3), w2 = 1.0 / std::pow(d[2], 3);
+    const double w0 = 1.0 / std::pow(d[0], 3), w1 = 1.0 / std::pow(d[1], 3),
+                 w2 = 1.0 / std::pow(d[2], 3);
     return (w0 * d[0] + w1 * d[1] + w2 * d[2]) / (w0 + w1 + w2);
   }
   return d_min_ * 2.0 * alpha_ / (1.0 + alpha_); // <d> = d_min 2 alpha / (1 + alpha)
@@ -67,10 +75,12 @@ double SizeDistribution::mean_diameter() const {
 double SizeDistribution::mean_volume() const {
   if (kind_ == SizeDistributionKind::ThreeClasses) {
     const auto d = class_diameters(d_min(), d_max());
-    const double w0 = 1.0 / std::pow(d[0], 3), w1 = 1.0 / std::pow(d[1], 3), w2 = 1.0 / std::pow(d[2], 3);
+    const double w0 = 1.0 / std::pow(d[0], 3), w1 = 1.0 / std::pow(d[1], 3),
+                 w2 = 1.0 / std::pow(d[2], 3);
     return pi / 6.0 * 3.0 / (w0 + w1 + w2); // each class holds the same volume
   }
-  if (alpha_ == 1.0) return pi / 6.0 * std::pow(d_min_, 3);
+  if (alpha_ == 1.0)
+    return pi / 6.0 * std::pow(d_min_, 3);
   // <d^3> for density c d^-3 on [a, b]: c (b - a) with c = 2 / (a^-2 - b^-2).
   const double a = d_min_, b = d_max();
   const double mean_d3 = 2.0 * (b - a) / (1.0 / (a * a) - 1.0 / (b * b));
@@ -83,8 +93,10 @@ std::vector<double> SizeDistribution::sample(std::size_t count, Rng& rng) const 
   if (kind_ == SizeDistributionKind::ThreeClasses) {
     const auto diam = class_diameters(d_min(), d_max());
     const auto n = class_counts(count, diam);
-    for (int k = 0; k < 3; ++k) d.insert(d.end(), n[k], diam[k]);
-    for (std::size_t i = d.size(); i > 1; --i) std::swap(d[i - 1], d[rng.below(i)]); // Fisher-Yates
+    for (int k = 0; k < 3; ++k)
+      d.insert(d.end(), n[k], diam[k]);
+    for (std::size_t i = d.size(); i > 1; --i)
+      std::swap(d[i - 1], d[rng.below(i)]); // Fisher-Yates
     return d;
   }
   const double a2 = 1.0 / (d_min_ * d_min_), b2 = 1.0 / (d_max() * d_max());

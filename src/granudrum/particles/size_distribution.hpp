@@ -14,10 +14,12 @@ enum class SizeDistributionKind { VolumeUniform, ThreeClasses };
 class SizeDistribution {
 public:
   /// d_min (m) and the size ratio alpha = d_max / d_min >= 1.
-  SizeDistribution(double d_min_m, double alpha, SizeDistributionKind kind = SizeDistributionKind::VolumeUniform);
+  SizeDistribution(double d_min_m, double alpha,
+                   SizeDistributionKind kind = SizeDistributionKind::VolumeUniform);
   /// From the number-mean diameter <d> = d_min 2 alpha / (1 + alpha) (SPEC 6).
-  static SizeDistribution from_mean(double mean_diameter_m, double alpha,
-                                    SizeDistributionKind kind = SizeDistributionKind::VolumeUniform);
+  static SizeDistribution
+  from_mean(double mean_diameter_m, double alpha,
+            SizeDistributionKind kind = SizeDistributionKind::VolumeUniform);
 
   double d_min() const { return d_min_; }
   double d_max() const { return d_min_ * alpha_; }

@@ -16,33 +16,39 @@ namespace granudrum {
 
 double omega_from_froude(double froude, double diameter_m, double gravity_m_s2) {
   if (!(froude > 0.0) || !(diameter_m > 0.0) || !(gravity_m_s2 > 0.0)) {
-    throw Error(fmt::format("Froude number ({}), drum diameter ({} m) and gravity ({} m/s^2) must be positive",
-                            froude, diameter_m, gravity_m_s2));
+    throw Error(fmt::format(
+        "Froude number ({}), drum diameter ({} m) and gravity ({} m/s^2) must be positive", froude,
+        diameter_m, gravity_m_s2));
   }
   return std::sqrt(2.0 * gravity_m_s2 * froude / diameter_m); // Fr = omega^2 d_c / (2 g)
 }
 
-double rotations(double omega_rad_s, double time_s) { return std::abs(omega_rad_s) * time_s / (2.0 * pi); }
+double rotations(double omega_rad_s, double time_s) {
+  return std::abs(omega_rad_s) * time_s / (2.0 * pi);
+}
 
 Wall make_drum_wall(const DrumGeometry& drum) {
   Wall w;
   w.name = "drum";
-  w.mesh = drum.stl_file.empty() ? make_drum_mesh(drum.diameter_m, drum.length_m, drum.n_facets, true)
-                                 : read_stl(drum.stl_file, drum.stl_scale_to_m);
+  w.mesh = drum.stl_file.empty()
+               ? make_drum_mesh(drum.diameter_m, drum.length_m, drum.n_facets, true)
+               : read_stl(drum.stl_file, drum.stl_scale_to_m);
   w.motion = RigidRotation({0.0, 0.0, 0.0}, {0.0, 0.0, 1.0}, drum.omega_rad_s);
   return w;
 }
 
 double drum_diameter_for_fill(double solid_volume_m3, double fill_level, double packing_fraction,
                               std::optional<double> length_m) {
-  if (!(fill_level > 0.0 && fill_level < 2.0)) throw Error(fmt::format("fill level s_f = {} must be in (0, 2)", fill_level));
+  if (!(fill_level > 0.0 && fill_level < 2.0))
+    throw Error(fmt::format("fill level s_f = {} must be in (0, 2)", fill_level));
   if (!(packing_fraction > 0.0 && packing_fraction < 1.0)) {
     throw Error(fmt::format("packing fraction {} must be in (0, 1)", packing_fraction));
   }
   // Bed cross-section = segment of height h = s_f R: area R^2 a(s_f).
   const double a = circular_segment_area(1.0, fill_level);
   const double bed_volume = solid_volume_m3 / packing_fraction;
-  if (length_m) return 2.0 * std::sqrt(bed_volume / (a * *length_m));
+  if (length_m)
+    return 2.0 * std::sqrt(bed_volume / (a * *length_m));
   return 2.0 * std::cbrt(bed_volume / (2.0 * a)); // L = d_c = 2R: V = R^2 a 2R
 }
 
@@ -52,16 +58,19 @@ namespace {
 class InsertionGrid {
 public:
   explicit InsertionGrid(double cell) : cell_(cell) {}
-  bool overlaps(const Vec3& p, double r, std::span<const Vec3> pos, std::span<const double> rad) const {
+  bool overlaps(const Vec3& p, double r, std::span<const Vec3> pos,
+                std::span<const double> rad) const {
     const auto c = key_of(p);
     for (long dx = -1; dx <= 1; ++dx)
       for (long dy = -1; dy <= 1; ++dy)
         for (long dz = -1; dz <= 1; ++dz) {
           const auto it = cells_.find(pack(c[0] + dx, c[1] + dy, c[2] + dz));
-          if (it == cells_.end()) continue;
+          if (it == cells_.end())
+            continue;
           for (std::size_t j : it->second) {
             const double s = r + rad[j];
-            if (norm2(p - pos[j]) < s * s) return true;
+            if (norm2(p - pos[j]) < s * s)
+              return true;
           }
         }
     return false;
@@ -92,7 +101,8 @@ double kinetic_energy_per_particle(const ParticleStore& p) {
   double e = 0.0;
   for (std::size_t i = 0; i < p.size(); ++i) {
     e += 0.5 * m[i] * norm2(v[i]);
-    if (ii[i] > 0.0) e += 0.5 * norm2(w[i]) / ii[i];
+    if (ii[i] > 0.0)
+      e += 0.5 * norm2(w[i]) / ii[i];
   }
   return p.empty() ? 0.0 : e / static_cast<double>(p.size());
 }
@@ -101,23 +111,27 @@ double kinetic_energy_per_particle(const ParticleStore& p) {
 
 FillResult fill_drum(const FillParameters& params, const std::vector<double>& diameters,
                      const std::function<void(const FillProgress&)>& progress) {
-  if (diameters.empty()) throw Error("fill: no particles to insert (particles.count = 0)");
+  if (diameters.empty())
+    throw Error("fill: no particles to insert (particles.count = 0)");
   DrumGeometry still = params.drum;
   still.omega_rad_s = 0.0; // the drum stands still while it is filled
   const double R = 0.5 * still.diameter_m;
   const double R_in = drum_inscribed_radius(still.diameter_m, still.n_facets);
   const double d_max = *std::max_element(diameters.begin(), diameters.end());
   if (d_max >= std::min(R_in, 0.5 * still.length_m)) {
-    throw Error(fmt::format("fill: the largest particle ({} m) does not fit the drum (inscribed radius {} m, "
-                            "length {} m); make the drum larger",
-                            d_max, R_in, still.length_m));
+    throw Error(fmt::format(
+        "fill: the largest particle ({} m) does not fit the drum (inscribed radius {} m, "
+        "length {} m); make the drum larger",
+        d_max, R_in, still.length_m));
   }
   const double f = std::clamp(params.insertion_height_fraction, 0.05, 1.0);
   const double y_low = R * (1.0 - 2.0 * f);
 
   std::vector<std::size_t> order(diameters.size());
-  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return diameters[a] > diameters[b]; });
+  for (std::size_t k = 0; k < order.size(); ++k)
+    order[k] = k;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return diameters[a] > diameters[b]; });
 
   Rng rng(params.seed);
   SimulationParameters sim_params = params.sim;
@@ -135,7 +149,8 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
     // Insert as many of the remaining particles as fit above the current bed.
     ParticleStore& p = sim.particles();
     InsertionGrid grid(d_max);
-    for (std::size_t k = 0; k < p.size(); ++k) grid.insert(p.position()[k], k);
+    for (std::size_t k = 0; k < p.size(); ++k)
+      grid.insert(p.position()[k], k);
     const std::size_t before = next;
     std::size_t failures = 0;
     while (next < order.size() && failures < 50) {
@@ -146,8 +161,10 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
         const double rr = rho_max * std::sqrt(rng.uniform());
         const double phi = rng.uniform(0.0, 2.0 * pi);
         const Vec3 c{rr * std::cos(phi), rr * std::sin(phi), rng.uniform(r, still.length_m - r)};
-        if (c.y - r < y_low) continue;
-        if (grid.overlaps(c, r, p.position(), p.radius())) continue;
+        if (c.y - r < y_low)
+          continue;
+        if (grid.overlaps(c, r, p.position(), p.radius()))
+          continue;
         p.add(c, r, params.density_kg_m3);
         grid.insert(c, p.size() - 1);
         placed = true;
@@ -162,16 +179,18 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
     sim.invalidate_lists();
     if (next == before) {
       if (++stalled_batches > 20) {
-        throw Error(fmt::format("fill: could not insert particle {} of {} (no free space after pouring); "
-                                "make the drum larger (drum.diameter_m or a smaller drum.fill_level)",
-                                next + 1, order.size()));
+        throw Error(
+            fmt::format("fill: could not insert particle {} of {} (no free space after pouring); "
+                        "make the drum larger (drum.diameter_m or a smaller drum.fill_level)",
+                        next + 1, order.size()));
       }
     } else {
       stalled_batches = 0;
     }
     if (next < order.size()) {
       sim.run(steps_for(0.5 * fall_time)); // let this batch fall out of the way
-      if (progress) progress({sim.time(), next, order.size(), kinetic_energy_per_particle(sim.particles())});
+      if (progress)
+        progress({sim.time(), next, order.size(), kinetic_energy_per_particle(sim.particles())});
     }
   }
   // Settle.
@@ -181,13 +200,16 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
   sim.run(steps_for(0.5 * fall_time));
   while (true) {
     ke = kinetic_energy_per_particle(sim.particles());
-    if (progress) progress({sim.time(), next, order.size(), ke});
-    if (ke < params.ke_per_particle_J) break;
+    if (progress)
+      progress({sim.time(), next, order.size(), ke});
+    if (ke < params.ke_per_particle_J)
+      break;
     if (sim.time() > time_limit) {
-      throw Error(fmt::format("fill: the bed did not settle within fill.max_time_s = {} s (kinetic energy per "
-                              "particle {:.3g} J > fill.ke_per_particle_J = {:.3g} J); raise max_time_s or the "
-                              "threshold, or add damping",
-                              params.max_time_s, ke, params.ke_per_particle_J));
+      throw Error(fmt::format(
+          "fill: the bed did not settle within fill.max_time_s = {} s (kinetic energy per "
+          "particle {:.3g} J > fill.ke_per_particle_J = {:.3g} J); raise max_time_s or the "
+          "threshold, or add damping",
+          params.max_time_s, ke, params.ke_per_particle_J));
     }
     sim.run(check_every);
   }
@@ -201,7 +223,8 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
   result.bed_height_m = bed_height(pos, rad, R);
   result.fill_level = fill_level(result.bed_height_m, still.diameter_m);
   try {
-    result.packing_fraction = packing_fraction(pos, rad, R, still.length_m, result.bed_height_m, d_max);
+    result.packing_fraction =
+        packing_fraction(pos, rad, R, still.length_m, result.bed_height_m, d_max);
   } catch (const Error&) {
     result.packing_fraction = 0.0; // bed too thin for an interior estimate
   }

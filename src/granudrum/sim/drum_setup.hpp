@@ -39,11 +39,12 @@ double drum_diameter_for_fill(double solid_volume_m3, double fill_level, double 
 
 struct FillParameters {
   DrumGeometry drum;
-  SimulationParameters sim;            ///< contact laws, dt, gravity, skin
+  SimulationParameters sim; ///< contact laws, dt, gravity, skin
   double density_kg_m3 = 3500.0;
-  double insertion_height_fraction = 0.5; ///< insert above y = R (1 - 2 f): f = 0.5 is the upper half
-  double ke_per_particle_J = 1e-18;   ///< settled when the mean kinetic energy falls below
-  double max_time_s = 0.05;           ///< give up settling after this simulated time
+  double insertion_height_fraction =
+      0.5;                          ///< insert above y = R (1 - 2 f): f = 0.5 is the upper half
+  double ke_per_particle_J = 1e-18; ///< settled when the mean kinetic energy falls below
+  double max_time_s = 0.05;         ///< give up settling after this simulated time
   std::uint64_t seed = 1;
 };
 
