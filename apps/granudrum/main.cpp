@@ -153,6 +153,11 @@ int main(int argc, char** argv) {
          "--resume", resume_dir,
          "continue the run in this output folder from its last checkpoint (no CONFIG needed)")
       ->check(CLI::ExistingDirectory);
+  double stop_at_rotations = 0.0;
+  run->add_option(
+      "--stop-at-rotations", stop_at_rotations,
+      "stop with a checkpoint at the first sample at or after N_r rotations (exit status 3; "
+      "continue with --resume)");
 
   auto* fit =
       app.add_subcommand("fit", "fit the kinetic model of granule growth to a run's time series");
@@ -353,6 +358,11 @@ int main(int argc, char** argv) {
         return 3;
       return r.done == r.runs ? 0 : 1;
     }
+    if (run->parsed() && run->count("--stop-at-rotations") > 0 && !(stop_at_rotations > 0.0)) {
+      throw Error(fmt::format(
+          "--stop-at-rotations {} is not a number of rotations after the start; give N_r > 0",
+          stop_at_rotations));
+    }
     if (run->parsed() && !resume_dir.empty()) {
       if (!config_path.empty() || !bed_path.empty() || !overrides.empty()) {
         throw Error("--resume continues a run with its own saved configuration; give no CONFIG, "
@@ -364,6 +374,7 @@ int main(int argc, char** argv) {
       options.progress = progress;
       options.log = log;
       options.stop_requested = &stop_requested;
+      options.stop_at_rotations = stop_at_rotations;
       options.comm = &processes;
       const RunResult r = resume_drum(options);
       log(fmt::format("{}: {} steps, {:.3f} rotations; results in {}",
@@ -431,6 +442,7 @@ int main(int argc, char** argv) {
     options.progress = progress;
     options.log = log;
     options.stop_requested = &stop_requested;
+    options.stop_at_rotations = stop_at_rotations;
     const RunResult r = run_drum(*config, *bed, options);
     if (!r.completed)
       return 3;

@@ -196,19 +196,20 @@ TEST_F(DistributedRun, StoppedAndResumedOnTwoRanksIsBitIdentical) {
   const Config config = quick_wet();
   MpiRunComm ranks(MPI_COMM_WORLD);
   run_drum(config, quick_bed(), options_for(a, &ranks));
-  // Stop B at the first progress report past N_r = 0.05 (rank 0's: the ranks agree on it).
-  std::atomic<bool> stop{false};
+  // B is stopped by a request that reaches rank 0 alone (a signal): both ranks stop at its first
+  // chunk boundary. Resumed, it stops again at N_r = 0.05 (--stop-at-rotations), and then runs
+  // to the end.
+  std::atomic<bool> stop{world().rank == 0};
   RunOptions ob = options_for(b, &ranks);
   ob.stop_requested = &stop;
-  if (world().rank == 0) {
-    ob.progress = [&](const Progress& p) {
-      if (p.stage == "run" && p.done > 0.05)
-        stop.store(true);
-    };
-  }
   const RunResult first = run_drum(config, quick_bed(), ob);
   EXPECT_FALSE(first.completed);
-  const RunResult second = resume_drum(options_for(b, &ranks));
+  EXPECT_EQ(first.steps, 0u);
+  RunOptions resume = options_for(b, &ranks);
+  resume.stop_at_rotations = 0.05;
+  EXPECT_FALSE(resume_drum(resume).completed);
+  resume.stop_at_rotations = 0.0;
+  const RunResult second = resume_drum(resume);
   EXPECT_TRUE(second.completed);
   if (world().rank == 0) {
     EXPECT_EQ(read_text(a / "timeseries.csv"), read_text(b / "timeseries.csv"));
@@ -286,21 +287,11 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
                  back = shared_dir("back");
   const Config config = quick_wet();
   MpiRunComm ranks(MPI_COMM_WORLD);
-  const auto stop_after = [](std::atomic<bool>& stop, RunOptions& o, double n_r) {
-    o.stop_requested = &stop;
-    if (world().rank == 0) {
-      o.progress = [&stop, n_r](const Progress& p) {
-        if (p.stage == "run" && p.done > n_r)
-          stop.store(true);
-      };
-    }
-  };
   // One process stops; its exact checkpoint is continued on two ranks.
   on_rank0([&] {
     run_drum(config, quick_bed(), options_for(ref, nullptr));
-    std::atomic<bool> stop{false};
     RunOptions o = options_for(one, nullptr);
-    stop_after(stop, o, 0.05);
+    o.stop_at_rotations = 0.05;
     EXPECT_FALSE(run_drum(config, quick_bed(), o).completed);
     fs::copy(one, two, fs::copy_options::recursive);
   });
@@ -361,10 +352,10 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
   const RunResult on_two = resume_drum(options_for(two, &ranks));
   EXPECT_TRUE(on_two.completed);
   on_rank0([&] { // an ASSERT leaves the lambda, and rank 1 does not wait for rank 0 in vain
-    // The samples up to the stop are the one-process run's; after it the two runs part
-    // chaotically within a few samples (the contact count of one sample swings by 15 % from the
-    // next), so they are compared over the samples after the stop, on average, and the liquid
-    // stays conserved.
+    // The samples up to the stop (N_r = 0.05, sample 15 of 28) are the one-process run's;
+    // after it the two runs part chaotically within a few samples (the contact count of one
+    // sample swings by 15 % from the next), so the 13 samples after the stop are compared on
+    // average, and the liquid stays conserved.
     const Series r = read_series(ref), t = read_series(two);
     ASSERT_EQ(r.rows.size(), t.rows.size());
     const std::size_t liquid = r.col("liquid_total_m3"), contacts = r.col("contacts");
@@ -375,7 +366,7 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
     EXPECT_GT(resumed_at, 10u);
     for (std::size_t k = 0; k < t.rows.size(); ++k)
       EXPECT_NEAR(t.rows[k][liquid], liquid0, 1e-12 * liquid0) << "row " << k;
-    ASSERT_LT(resumed_at + 4, t.rows.size());
+    ASSERT_LT(resumed_at + 10, t.rows.size());
     double contacts_ref = 0.0, contacts_two = 0.0;
     for (std::size_t k = resumed_at; k < t.rows.size(); ++k) {
       contacts_ref += r.rows[k][contacts];
@@ -385,9 +376,8 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
   });
   // A checkpoint of two ranks continues on one process (rank 0 alone).
   {
-    std::atomic<bool> stop{false};
     RunOptions o = options_for(back, &ranks);
-    stop_after(stop, o, 0.05);
+    o.stop_at_rotations = 0.05;
     EXPECT_FALSE(run_drum(config, quick_bed(), o).completed);
   }
   on_rank0([&] {

@@ -564,6 +564,20 @@ TEST_F(QuickDrumProgram, FillThenRunTinyDrum) {
                             quoted(out), sets)),
             0);
   EXPECT_NE(err().find(out.string()), std::string::npos) << err();
+  // In stages: --stop-at-rotations stops with a checkpoint (exit status 3), --resume goes on.
+  const fs::path staged = dir() / "staged";
+  EXPECT_EQ(run(fmt::format("run {} --bed {} -o {} {} --stop-at-rotations 0.02", quoted(example),
+                            quoted(bed_path), quoted(staged), sets)),
+            3)
+      << err();
+  EXPECT_NE(err().find("stopped at --stop-at-rotations"), std::string::npos) << err();
+  EXPECT_LT(read_csv_numeric(staged / "timeseries.csv").back()[2], 0.05);
+  EXPECT_EQ(run(fmt::format("run --resume {} --stop-at-rotations 0", quoted(staged))), 1);
+  EXPECT_NE(err().find("give N_r > 0"), std::string::npos) << err();
+  EXPECT_EQ(run(fmt::format("run --resume {} --stop-at-rotations 0.01", quoted(staged))), 1);
+  EXPECT_NE(err().find("not short of --stop-at-rotations 0.01"), std::string::npos) << err();
+  ASSERT_EQ(run(fmt::format("run --resume {}", quoted(staged))), 0) << err();
+  EXPECT_EQ(read_text(staged / "timeseries.csv"), read_text(out / "timeseries.csv"));
 }
 
 } // namespace

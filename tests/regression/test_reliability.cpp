@@ -116,17 +116,32 @@ TEST(Restart, StoppedAndResumedRunIsBitIdentical) {
   const fs::path a = fresh_dir("a"), b = fresh_dir("b");
   const Config config = quick_wet();
   run_drum(config, shared_bed(), options_for(a));
-  // Stop B at the first progress report past N_r = 0.05, as SIGINT would.
-  std::atomic<bool> stop{false};
+  // B stops twice (--stop-at-rotations, the same step on every machine) and goes on twice.
   RunOptions ob = options_for(b);
-  ob.stop_requested = &stop;
-  ob.progress = [&](const Progress& p) {
-    if (p.stage == "run" && p.done > 0.05)
-      stop.store(true);
-  };
-  const RunResult first = run_drum(config, shared_bed(), ob);
-  ASSERT_FALSE(first.completed);
+  ob.stop_at_rotations = 0.04;
+  ASSERT_FALSE(run_drum(config, shared_bed(), ob).completed);
+  std::vector<std::string> header;
+  const auto first = read_csv_numeric(b / "timeseries.csv", &header);
+  const auto n_r =
+      static_cast<std::size_t>(std::find(header.begin(), header.end(), "N_r") - header.begin());
+  ASSERT_LT(n_r, header.size());
+  ASSERT_GE(first.size(), 2u);
+  // It stopped at the first sample at or past N_r = 0.04.
+  EXPECT_GE(first.back()[n_r], 0.04);
+  EXPECT_LT(first[first.size() - 2][n_r], 0.04);
   RunOptions resume = options_for(b);
+  resume.stop_at_rotations = 0.02; // already past: refused, the run untouched
+  try {
+    resume_drum(resume);
+    ADD_FAILURE() << "resumed towards a stop it had passed";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--stop-at-rotations 0.02"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(read_csv_numeric(b / "timeseries.csv").size(), first.size());
+  resume.stop_at_rotations = 0.08;
+  EXPECT_FALSE(resume_drum(resume).completed);
+  resume.stop_at_rotations = 0.0;
   const RunResult second = resume_drum(resume);
   EXPECT_TRUE(second.completed);
   EXPECT_EQ(read_text(a / "timeseries.csv"), read_text(b / "timeseries.csv"));

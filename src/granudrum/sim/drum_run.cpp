@@ -359,13 +359,25 @@ public:
     const auto wall_start = std::chrono::steady_clock::now();
     auto last_report = wall_start;
     RunResult result;
+    const double stop_at = options_.stop_at_rotations;
+    if (stop_at > 0.0 && rotations(drum_.omega_rad_s, engine_->time()) >= stop_at) {
+      throw Error(fmt::format("the run is already at N_r = {:.4f} rotations, not short of "
+                              "--stop-at-rotations {}; give a later stop or none",
+                              rotations(drum_.omega_rad_s, engine_->time()), stop_at));
+    }
     while (engine_->step_count() < total_steps_) {
-      // Every process stops at the same chunk: a signal may reach them at different moments.
-      if (comm_.any(options_.stop_requested && options_.stop_requested->load())) {
+      // Every process stops at the same chunk: a signal may reach them at different moments;
+      // the simulated time is the same on all of them.
+      const bool signalled = comm_.any(options_.stop_requested && options_.stop_requested->load());
+      const bool at_stop =
+          stop_at > 0.0 && rotations(drum_.omega_rad_s, engine_->time()) >= stop_at;
+      if (signalled || at_stop) {
         state_.wall_seconds += seconds_since(wall_start);
         checkpoint();
-        log(fmt::format("stopped on request at step {}; continue with: granudrum run --resume {}",
-                        engine_->step_count(), options_.outdir.string()));
+        log(fmt::format("stopped {} at step {} (N_r = {:.4f}); continue with: granudrum run "
+                        "--resume {}",
+                        signalled ? "on request" : "at --stop-at-rotations", engine_->step_count(),
+                        rotations(drum_.omega_rad_s, engine_->time()), options_.outdir.string()));
         result.completed = false;
         break;
       }

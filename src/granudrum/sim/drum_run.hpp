@@ -41,6 +41,10 @@ struct RunOptions {
   bool force = false; ///< overwrite an existing OUTDIR
   /// Set (e.g. by a SIGINT/SIGTERM handler) to stop at the next chunk boundary with a checkpoint.
   const std::atomic<bool>* stop_requested = nullptr;
+  /// When > 0: stop at the first chunk boundary (run.sample_every_steps) at or after this many
+  /// simulated rotations N_r, with a checkpoint, as on SIGINT (granudrum run --stop-at-rotations;
+  /// a resumed run must be short of it). The same step on every process and every machine.
+  double stop_at_rotations = 0.0;
   std::filesystem::path tools_dir; ///< where plot_drum.py lives; empty: no picture
   ProgressCallback progress;
   std::function<void(const std::string&)> log; ///< start-up report and notices
