@@ -133,6 +133,9 @@ TEST_F(DistributedBench, SmallWetCaseOnTwoRanks) {
   EXPECT_EQ(owned, r.particles);
   for (double s : r.phase_seconds)
     EXPECT_GE(s, 0.0);
+  // Bridges form and break in the turning wet bed, and each time V_b is shared out again: that
+  // work is the liquid phase, its messages communication.
+  EXPECT_GT(r.phase_seconds[static_cast<std::size_t>(Phase::Liquid)], 0.0);
   EXPECT_GE(r.other_seconds, 0.0);
   EXPECT_GE(r.comm_seconds_mean, 0.0);
   EXPECT_LE(r.comm_seconds_mean, r.comm_seconds_max);

@@ -132,6 +132,7 @@ LiquidBalance Simulation::liquid_balance() const {
 }
 
 LiquidShare Simulation::liquid_share() {
+  auto scope = timers_.scope(Phase::Liquid);
   LiquidShare share;
   share.bridges =
       count_bridges(wet_slots_, pair_history_, particles_.size(), bridge_count_, owned_count());
@@ -144,6 +145,7 @@ LiquidShare Simulation::liquid_share() {
 }
 
 void Simulation::set_bridge_volume(double v_b_m3) {
+  auto scope = timers_.scope(Phase::Liquid);
   set_global_bridge_volume(wet_slots_, pair_history_, v_b_m3);
   liquid_dirty_ = false;
 }
@@ -151,6 +153,7 @@ void Simulation::set_bridge_volume(double v_b_m3) {
 void Simulation::set_local_bridge_volumes(std::span<const double> counts) {
   if (counts.size() != particles_.size())
     throw Error("set_local_bridge_volumes: one bridge count per particle needed");
+  auto scope = timers_.scope(Phase::Liquid);
   granudrum::set_local_bridge_volumes(wet_slots_, std::span<ContactState>(pair_history_),
                                       particles_.liquid_volume(), counts);
   liquid_dirty_ = false;

@@ -279,20 +279,27 @@ void DistributedSimulation::finish_step() {
 }
 
 void DistributedSimulation::redistribute_liquid() {
-  CommTimer timer(stats_.comm_seconds);
+  // The messages count as communication, the rest as the liquid phase (Simulation's timers).
   const LiquidShare share = sim_.liquid_share();
   if (sim_.parameters().liquid.mode == LiquidMode::Global) {
     // V_b = the liquid of every wet particle holding a bridge / the number of bridges, both over
     // all ranks (each bridge counted by the rank owning its owner particle).
     const double mine[2] = {share.pool_m3, static_cast<double>(share.bridges)};
-    const std::vector<double> total = gather_sum(mine);
+    std::vector<double> total;
+    {
+      CommTimer timer(stats_.comm_seconds);
+      total = gather_sum(mine);
+    }
     sim_.set_bridge_volume(total[1] > 0.0 ? total[0] / total[1] : 0.0);
     return;
   }
   // Local mode: V_b = V_li/n_i + V_lj/n_j with each particle's bridge count from its owner.
   const auto counts = sim_.bridge_counts();
   values_.assign(counts.begin(), counts.end());
-  with_domain([&] { exchange_.update_ghost_values(domain_, values_); });
+  {
+    CommTimer timer(stats_.comm_seconds);
+    with_domain([&] { exchange_.update_ghost_values(domain_, values_); });
+  }
   sim_.set_local_bridge_volumes(values_);
 }
 
