@@ -11,6 +11,7 @@
 #include "granudrum/sim/drum_setup.hpp"
 #include "mpi/mpi_support.hpp"
 #include "support/files.hpp"
+#include "support/quick_wet.hpp"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -37,21 +38,10 @@ using testing::world;
 
 class DistributedRun : public testing::RankReducedTest {};
 
-// The quick wet example at the size of the regression tests: 400 particles of 40-80 um, 40 in
-// the seed granule and 100 wet in all, one thread per rank.
-Config quick_wet(std::vector<std::string> extra = {}) {
-  std::vector<std::string> o = {"particles.count=400",
-                                "granulation.n_granule=40",
-                                "granulation.n_wet=100",
-                                "run.rotations=0.1",
-                                "run.checkpoint_every_rotations=0.03",
-                                "run.snapshot_every_rotations=0.05",
-                                "output.picture=false",
-                                "output.vtk=false",
-                                "run.threads=1"};
-  o.insert(o.end(), extra.begin(), extra.end());
-  return parse_config(read_text(fs::path(GRANUDRUM_SOURCE_DIR) / "examples/quick-wet.toml"),
-                      "quick-wet.toml", o);
+// The quick wet example at the size of the regression tests (support/quick_wet.hpp), one thread
+// per rank, a tenth of a rotation.
+Config quick_wet(const std::vector<std::string>& extra = {}) {
+  return testing::quick_wet_config({0.1, 0.03, 0.05}, extra);
 }
 
 // Filled once per process; make_bed is deterministic, so both ranks hold the same bed.

@@ -10,6 +10,7 @@
 
 #include "support/bed_cache.hpp"
 #include "support/files.hpp"
+#include "support/quick_wet.hpp"
 #include <fmt/format.h>
 
 #include <gtest/gtest.h>
@@ -33,19 +34,8 @@ namespace fs = std::filesystem;
 using testing::read_text;
 
 // The quick wet example, smaller and shorter so that the file runs in about a minute.
-Config quick_wet(std::vector<std::string> extra = {}) {
-  std::vector<std::string> o = {"particles.count=400",
-                                "granulation.n_granule=40",
-                                "granulation.n_wet=100",
-                                "run.rotations=0.12",
-                                "run.checkpoint_every_rotations=0.03",
-                                "run.snapshot_every_rotations=0.06",
-                                "output.picture=false",
-                                "output.vtk=false",
-                                "run.threads=1"};
-  o.insert(o.end(), extra.begin(), extra.end());
-  return parse_config(read_text(fs::path(GRANUDRUM_SOURCE_DIR) / "examples/quick-wet.toml"),
-                      "quick-wet.toml", o);
+Config quick_wet(const std::vector<std::string>& extra = {}) {
+  return testing::quick_wet_config({0.12, 0.03, 0.06}, extra);
 }
 
 const Bed& shared_bed() {

@@ -47,11 +47,6 @@ constexpr std::array<BenchCase, 5> all_cases = {{
      200, true, false, 500, false},
 }};
 
-double seconds_between(std::chrono::steady_clock::time_point a,
-                       std::chrono::steady_clock::time_point b) {
-  return std::chrono::duration<double>(b - a).count();
-}
-
 void log_to(const BenchOptions& o, const std::string& s) {
   if (o.log)
     o.log(s);
@@ -131,30 +126,16 @@ OneRun run_once(ParticleStore particles, const SimulationParameters& params,
   const PhaseTimers before = sim.timers();
   const std::uint64_t builds_before = sim.neighbor_list().builds();
   Sampler sampler;
-  double output_seconds = 0.0;
-  const double cpu0 = process_cpu_seconds();
-  const auto t0 = std::chrono::steady_clock::now();
-  std::uint64_t done = 0;
-  while (done < options.steps) {
-    const std::uint64_t chunk = options.sample_every > 0
-                                    ? std::min(options.sample_every, options.steps - done)
-                                    : options.steps - done;
-    sim.run(chunk);
-    done += chunk;
-    if (options.sample_every > 0 && done % options.sample_every == 0) {
-      const auto s0 = std::chrono::steady_clock::now();
-      sampler.sample(sim);
-      output_seconds += seconds_between(s0, std::chrono::steady_clock::now());
-    }
-  }
-  const auto t1 = std::chrono::steady_clock::now();
-  one.cpu = process_cpu_seconds() - cpu0;
-  one.wall = seconds_between(t0, t1);
+  const TimedSteps timed = time_steps(
+      options.steps, options.sample_every, [&](std::uint64_t n) { sim.run(n); },
+      [&] { sampler.sample(sim); });
+  one.cpu = timed.cpu_s;
+  one.wall = timed.wall_s;
   for (std::size_t k = 0; k < one.phases.size(); ++k) {
     const auto ph = static_cast<Phase>(k);
     one.phases[k] = sim.timers().seconds(ph) - before.seconds(ph);
   }
-  one.phases[static_cast<std::size_t>(Phase::Output)] += output_seconds;
+  one.phases[static_cast<std::size_t>(Phase::Output)] += timed.sampling_s;
   one.builds = sim.neighbor_list().builds() - builds_before;
   one.contacts = sim.pair_contacts();
   one.wall_contacts = sim.wall_contacts();
@@ -170,6 +151,36 @@ OneRun run_once(ParticleStore particles, const SimulationParameters& params,
 }
 
 } // namespace
+
+double seconds_between(std::chrono::steady_clock::time_point a,
+                       std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+TimedSteps time_steps(std::uint64_t steps, std::uint64_t sample_every,
+                      const std::function<void(std::uint64_t)>& step,
+                      const std::function<void()>& sample, const std::function<void()>& finish) {
+  TimedSteps timed;
+  const double cpu0 = process_cpu_seconds();
+  const auto t0 = std::chrono::steady_clock::now();
+  std::uint64_t done = 0;
+  while (done < steps) {
+    const std::uint64_t chunk =
+        sample_every > 0 ? std::min(sample_every, steps - done) : steps - done;
+    step(chunk);
+    done += chunk;
+    if (sample_every > 0 && done % sample_every == 0) {
+      const auto s0 = std::chrono::steady_clock::now();
+      sample();
+      timed.sampling_s += seconds_between(s0, std::chrono::steady_clock::now());
+    }
+  }
+  if (finish)
+    finish();
+  timed.wall_s = seconds_between(t0, std::chrono::steady_clock::now());
+  timed.cpu_s = process_cpu_seconds() - cpu0;
+  return timed;
+}
 
 std::string_view to_string(ParamSet p) {
   return p == ParamSet::Study ? "study" : "peer";

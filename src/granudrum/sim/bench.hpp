@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include <array>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -240,6 +241,24 @@ std::string format_table(std::span<const BenchResult> results);
 nlohmann::json to_json(const BenchResult& r);
 /// The whole run: machine (host, cores, load average), options and results.
 nlohmann::json results_json(std::span<const BenchResult> results, const BenchOptions& options);
+
+/// The seconds of a bench's timed steps: wall and process CPU time, and the part of the wall
+/// time spent sampling.
+struct TimedSteps {
+  double wall_s = 0.0, cpu_s = 0.0, sampling_s = 0.0;
+};
+
+/// The timed part of a bench run, as a drum run steps: `steps` steps in chunks of `sample_every`
+/// (`step(n)` runs n steps), `sample()` after each full chunk (sample_every = 0: one chunk, no
+/// samples), then `finish()` (e.g. a barrier of the ranks), all inside the timing.
+TimedSteps time_steps(std::uint64_t steps, std::uint64_t sample_every,
+                      const std::function<void(std::uint64_t)>& step,
+                      const std::function<void()>& sample,
+                      const std::function<void()>& finish = {});
+
+/// Seconds from a to b.
+double seconds_between(std::chrono::steady_clock::time_point a,
+                       std::chrono::steady_clock::time_point b);
 
 /// Peak resident set of the process (MiB), from getrusage ru_maxrss.
 double peak_rss_mib();

@@ -24,14 +24,27 @@ auto wall_key(const WallHistoryRecord& r) {
   return std::tuple(r.particle, r.wall, r.facet);
 }
 
+template <class Record, class Key>
+void sort_by_key(std::vector<Record>& records, Key key) {
+  std::sort(records.begin(), records.end(),
+            [key](const Record& a, const Record& b) { return key(a) < key(b); });
+}
+
+// Whether two records share a key, found in a sorted copy (the records keep their order).
+template <class Record, class Key>
+bool has_repeated_key(std::vector<Record> records, Key key) {
+  sort_by_key(records, key);
+  return std::adjacent_find(records.begin(), records.end(),
+                            [key](const Record& a, const Record& b) { return key(a) == key(b); }) !=
+         records.end();
+}
+
 } // namespace
 
 void PortableState::sort() {
   particles.sort_by_id();
-  std::sort(pairs.begin(), pairs.end(),
-            [](const auto& a, const auto& b) { return pair_key(a) < pair_key(b); });
-  std::sort(walls.begin(), walls.end(),
-            [](const auto& a, const auto& b) { return wall_key(a) < wall_key(b); });
+  sort_by_key(pairs, pair_key);
+  sort_by_key(walls, wall_key);
 }
 
 void PortableState::save(BinaryWriter& out) const {
@@ -106,19 +119,9 @@ PortableState PortableState::load(BinaryReader& in) {
     s.walls.push_back(r);
   }
   // Duplicates would put two histories into one slot: refused.
-  auto pairs = s.pairs;
-  std::sort(pairs.begin(), pairs.end(),
-            [](const auto& a, const auto& b) { return pair_key(a) < pair_key(b); });
-  if (std::adjacent_find(pairs.begin(), pairs.end(), [](const auto& a, const auto& b) {
-        return pair_key(a) == pair_key(b);
-      }) != pairs.end())
+  if (has_repeated_key(s.pairs, pair_key))
     in.fail("a pair has two history records");
-  auto walls = s.walls;
-  std::sort(walls.begin(), walls.end(),
-            [](const auto& a, const auto& b) { return wall_key(a) < wall_key(b); });
-  if (std::adjacent_find(walls.begin(), walls.end(), [](const auto& a, const auto& b) {
-        return wall_key(a) == wall_key(b);
-      }) != walls.end())
+  if (has_repeated_key(s.walls, wall_key))
     in.fail("a facet contact has two history records");
   return s;
 }

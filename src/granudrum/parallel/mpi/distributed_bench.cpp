@@ -38,11 +38,6 @@ int size_of(MPI_Comm comm) {
   return s;
 }
 
-double seconds_between(std::chrono::steady_clock::time_point a,
-                       std::chrono::steady_clock::time_point b) {
-  return std::chrono::duration<double>(b - a).count();
-}
-
 // MPI counts are ints: large buffers (a 1e6-particle bed is 157 MB packed) go in pieces.
 constexpr std::size_t max_piece_bytes = std::size_t{1} << 30;
 
@@ -194,33 +189,18 @@ RankRun run_once(MPI_Comm comm, ParticleStore mine, const SimulationParameters& 
   const PhaseTimers before = sim.simulation().timers();
   const DistributedStats stats_before = sim.stats();
   DistributedSampler sampler;
-  double output_seconds = 0.0;
   MPI_Barrier(comm);
-  const double cpu0 = process_cpu_seconds();
-  const auto t0 = std::chrono::steady_clock::now();
-  std::uint64_t done = 0;
-  while (done < options.steps) {
-    const std::uint64_t chunk = options.sample_every > 0
-                                    ? std::min(options.sample_every, options.steps - done)
-                                    : options.steps - done;
-    sim.run(chunk);
-    done += chunk;
-    if (options.sample_every > 0 && done % options.sample_every == 0) {
-      const auto s0 = std::chrono::steady_clock::now();
-      sampler.sample(comm, sim);
-      output_seconds += seconds_between(s0, std::chrono::steady_clock::now());
-    }
-  }
-  MPI_Barrier(comm);
-  const auto t1 = std::chrono::steady_clock::now();
-  one.cpu = process_cpu_seconds() - cpu0;
-  one.wall = seconds_between(t0, t1);
+  const TimedSteps timed = time_steps(
+      options.steps, options.sample_every, [&](std::uint64_t n) { sim.run(n); },
+      [&] { sampler.sample(comm, sim); }, [comm] { MPI_Barrier(comm); });
+  one.cpu = timed.cpu_s;
+  one.wall = timed.wall_s;
   const Simulation& s = sim.simulation();
   for (std::size_t k = 0; k < one.phases.size(); ++k) {
     const auto ph = static_cast<Phase>(k);
     one.phases[k] = s.timers().seconds(ph) - before.seconds(ph);
   }
-  one.phases[static_cast<std::size_t>(Phase::Output)] += output_seconds;
+  one.phases[static_cast<std::size_t>(Phase::Output)] += timed.sampling_s;
   const DistributedStats& stats = sim.stats();
   one.comm = stats.comm_seconds - stats_before.comm_seconds;
   one.builds = stats.rebuilds - stats_before.rebuilds;
