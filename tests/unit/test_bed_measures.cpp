@@ -246,5 +246,11 @@ TEST(BedMeasures, CircularSegmentHeightInvertsArea) {
   EXPECT_THROW(circular_segment_height(r, std::nan("")), Error);
 }
 
+TEST(BedMeasures, MeanSpeedIsTheAverageOfTheSpeeds) {
+  const std::vector<Vec3> v = {{3.0, 4.0, 0.0}, {0.0, 0.0, -1.0}, {0.0, 0.0, 0.0}};
+  EXPECT_DOUBLE_EQ(mean_speed(v), 2.0); // (5 + 1 + 0) / 3
+  EXPECT_EQ(mean_speed({}), 0.0);
+}
+
 } // namespace
 } // namespace granudrum

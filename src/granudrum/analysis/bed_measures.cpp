@@ -10,6 +10,13 @@
 
 namespace granudrum {
 
+double mean_speed(std::span<const Vec3> velocities) {
+  double speed = 0.0;
+  for (const Vec3& v : velocities)
+    speed += norm(v);
+  return speed / static_cast<double>(std::max<std::size_t>(1, velocities.size()));
+}
+
 double free_surface_angle(std::span<const Vec3> positions, std::span<const double> radii,
                           const Vec3& down) {
   Vec3 centroid{};

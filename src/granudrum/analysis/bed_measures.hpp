@@ -18,6 +18,9 @@ namespace granudrum {
 double free_surface_angle(std::span<const Vec3> positions, std::span<const double> radii,
                           const Vec3& down = {0.0, -1.0, 0.0});
 
+/// Mean particle speed (m/s): the average of |v| over the particles (0 for none).
+double mean_speed(std::span<const Vec3> velocities);
+
 /// Height h (m) of the free surface above the drum's lowest point (y = -R) at rest: the height
 /// where the solid fraction of the central column |x| < R/2 falls to half its bulk value. The
 /// profile splits each sphere's volume exactly among thin height bins, so h is free of the

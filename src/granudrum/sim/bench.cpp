@@ -94,10 +94,7 @@ struct Sampler {
     const ParticleStore& p = sim.particles();
     const Energies e = sim.energies();
     (void)e;
-    double speed = 0.0;
-    for (const Vec3& v : p.velocity())
-      speed += norm(v);
-    speed_sum += speed / static_cast<double>(std::max<std::size_t>(1, p.size()));
+    speed_sum += mean_speed(p.velocity());
     beta_sum += free_surface_angle(p.position(), p.radius());
     (void)sim.liquid_balance();
     ++samples;

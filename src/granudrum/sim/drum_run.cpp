@@ -575,10 +575,7 @@ private:
       const ParticleStore& p = *all;
       if (check_inside)
         check_particles_inside(p, drum_);
-      double speed = 0.0;
-      for (const Vec3& v : p.velocity())
-        speed += norm(v);
-      const double mean_speed = speed / static_cast<double>(std::max<std::size_t>(1, p.size()));
+      const double speed = mean_speed(p.velocity());
       const double beta = free_surface_angle(p.position(), p.radius());
       GranuleSample g{};
       double volume = 0.0, rg = 0.0;
@@ -615,7 +612,7 @@ private:
                             engine_->time(),
                             n_r,
                             e.translational + e.rotational,
-                            mean_speed,
+                            speed,
                             beta * 180.0 / pi,
                             static_cast<double>(contacts),
                             static_cast<double>(wall_contacts),
@@ -635,7 +632,7 @@ private:
       series_->flush();
       if (n_r >= 0.5 * config_.run.rotations) {
         state_.beta_sum += beta * 180.0 / pi;
-        state_.speed_sum += mean_speed;
+        state_.speed_sum += speed;
         ++state_.late_samples;
         state_.profile.add(p, beta, 0.25 * drum_.diameter_m * 0.5);
       }

@@ -7,6 +7,7 @@
 #include "granudrum/io/binary_io.hpp"
 #include "granudrum/parallel/local_domain.hpp"
 #include "granudrum/parallel/mpi/distributed_simulation.hpp"
+#include "granudrum/parallel/mpi/mpi_context.hpp"
 #include "granudrum/parallel/particle_pack.hpp"
 #include "granudrum/sim/drum_run.hpp"
 #include "granudrum/sim/drum_setup.hpp"
@@ -60,13 +61,6 @@ std::string receive_bytes(MPI_Comm comm, int from) {
              MPI_STATUS_IGNORE);
   }
   return bytes;
-}
-
-void broadcast_string(MPI_Comm comm, std::string& s) {
-  unsigned long long n = s.size();
-  MPI_Bcast(&n, 1, MPI_UNSIGNED_LONG_LONG, 0, comm);
-  s.resize(static_cast<std::size_t>(n));
-  MPI_Bcast(s.data(), static_cast<int>(n), MPI_CHAR, 0, comm);
 }
 
 /// Every rank's message (empty: none) on every rank, as "rank k: message" joined by "; " in
@@ -320,7 +314,7 @@ BenchResult run_case_distributed(MPI_Comm comm, const BenchCase& c, const BenchO
       failure = e.what();
     }
   }
-  broadcast_string(comm, failure);
+  broadcast_bytes(comm, failure);
   if (!failure.empty())
     throw Error(failure);
   MPI_Bcast(shared, 4, MPI_DOUBLE, 0, comm);

@@ -2,9 +2,9 @@
 #include "granudrum/parallel/mpi/distributed_drum.hpp"
 
 #include "granudrum/core/error.hpp"
+#include "granudrum/parallel/mpi/mpi_context.hpp"
 
 #include <algorithm>
-#include <climits>
 #include <cstdlib>
 #include <exception>
 #include <fmt/format.h>
@@ -37,15 +37,7 @@ void MpiRunComm::on_writer(const std::function<void()>& work) {
 }
 
 void MpiRunComm::broadcast(std::string& bytes) {
-  unsigned long long n = bytes.size();
-  MPI_Bcast(&n, 1, MPI_UNSIGNED_LONG_LONG, 0, comm_);
-  bytes.resize(static_cast<std::size_t>(n));
-  // MPI counts are ints: large payloads go in pieces.
-  for (std::size_t at = 0; at < bytes.size();) {
-    const std::size_t piece = std::min<std::size_t>(bytes.size() - at, INT_MAX);
-    MPI_Bcast(bytes.data() + at, static_cast<int>(piece), MPI_BYTE, 0, comm_);
-    at += piece;
-  }
+  broadcast_bytes(comm_, bytes);
 }
 
 bool MpiRunComm::any(bool flag) {

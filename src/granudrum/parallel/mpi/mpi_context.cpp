@@ -1,8 +1,12 @@
-// MpiContext: MPI initialisation with the thread level the step needs, and finalisation.
+// MpiContext: MPI initialisation with the thread level the step needs, and finalisation; and
+// broadcast_bytes.
 #include "granudrum/parallel/mpi/mpi_context.hpp"
 
 #include "granudrum/core/error.hpp"
 
+#include <algorithm>
+#include <climits>
+#include <cstddef>
 #include <fmt/format.h>
 
 namespace granudrum {
@@ -39,6 +43,17 @@ MpiContext::~MpiContext() {
   MPI_Finalized(&finalised);
   if (finalize_at_end_ && !finalised)
     MPI_Finalize();
+}
+
+void broadcast_bytes(MPI_Comm comm, std::string& bytes) {
+  unsigned long long n = bytes.size();
+  MPI_Bcast(&n, 1, MPI_UNSIGNED_LONG_LONG, 0, comm);
+  bytes.resize(static_cast<std::size_t>(n));
+  for (std::size_t at = 0; at < bytes.size();) {
+    const std::size_t piece = std::min<std::size_t>(bytes.size() - at, INT_MAX);
+    MPI_Bcast(bytes.data() + at, static_cast<int>(piece), MPI_BYTE, 0, comm);
+    at += piece;
+  }
 }
 
 } // namespace granudrum

@@ -1,8 +1,10 @@
 // MpiContext: MPI_Init and MPI_Finalize as one scoped object, with the rank and size of
-// MPI_COMM_WORLD; part of granudrum_mpi (built only with GRANUDRUM_MPI=ON).
+// MPI_COMM_WORLD, and broadcast_bytes; part of granudrum_mpi (built only with GRANUDRUM_MPI=ON).
 #pragma once
 
 #include <mpi.h>
+
+#include <string>
 
 namespace granudrum {
 
@@ -29,5 +31,9 @@ private:
   int rank_ = 0;
   int size_ = 1;
 };
+
+/// Collective: rank 0's `bytes` into `bytes` on every rank of `comm`, of any size (MPI counts
+/// are ints: more than 2 GiB go in pieces).
+void broadcast_bytes(MPI_Comm comm, std::string& bytes);
 
 } // namespace granudrum
