@@ -33,6 +33,13 @@ struct ContactState {
 
   bool touching() const { return (flags & in_contact) != 0; }
   bool bridged() const { return (flags & has_bridge) != 0; }
+  /// The contact ended (the pair no longer touches): its tangential history goes with it (SPEC
+  /// 2: the history lives exactly as long as the contact); a bridge may outlive it.
+  void end_contact() {
+    tangential_spring = {};
+    contact_force = {};
+    flags &= static_cast<std::uint8_t>(~in_contact);
+  }
   /// Holds history worth keeping.
   bool active() const { return (flags & (in_contact | has_bridge)) != 0; }
 };

@@ -6,6 +6,8 @@
 // study's dt) are stable (docs/models.md).
 #include "granudrum/integrate/dissipative_step.hpp"
 
+#include "granudrum/models/coulomb.hpp"
+
 #include <algorithm>
 
 namespace granudrum {
@@ -102,14 +104,9 @@ void apply_dissipation(std::span<const DissipativePair> pairs, const Dissipative
     // Coulomb on the total tangential impulse (spring + dashpot): |f_t| <= mu f_n.
     const double normal_total =
         std::max(0.0, p.elastic_normal * dt + contact_impulse) + p.coulomb_extra * dt;
-    const double cap = p.mu * normal_total;
-    const double t2 = norm2(impulse);
-    if (t2 > cap * cap) {
-      impulse *= cap / std::sqrt(t2);
-      // Sliding: the spring carries the Coulomb force, f_t = -k_t delta = J / dt.
-      if (implicit_spring)
-        p.history->tangential_spring = impulse * (-1.0 / (p.k_t * dt));
-    }
+    // Sliding: the spring carries the Coulomb force, f_t = -k_t delta = J / dt.
+    if (coulomb_cap(impulse, p.mu * normal_total).sliding && implicit_spring)
+      p.history->tangential_spring = impulse * (-1.0 / (p.k_t * dt));
     apply_point_impulse(p, s, impulse);
     if (p.history)
       p.history->contact_force = n * (p.elastic_normal + contact_impulse / dt) + impulse / dt;
@@ -136,10 +133,7 @@ void add_explicit_damping(std::span<const DissipativePair> pairs, std::span<cons
     const double normal = contact - p.gamma_lub * u;
     const Vec3 w = point_rel - n * dot(point_rel, n);
     Vec3 ft = p.spring_force - w * p.gamma_t;
-    const double cap = p.mu * (std::max(0.0, p.elastic_normal + contact) + p.coulomb_extra);
-    const double f2 = norm2(ft);
-    if (f2 > cap * cap)
-      ft *= cap / std::sqrt(f2);
+    coulomb_cap(ft, p.mu * (std::max(0.0, p.elastic_normal + contact) + p.coulomb_extra));
     const Vec3 extra_t = ft - p.spring_force; // the spring is already in the force arrays
     if (p.history)
       p.history->contact_force = n * (p.elastic_normal + contact) + ft;

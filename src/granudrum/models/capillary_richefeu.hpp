@@ -11,6 +11,7 @@
 namespace granudrum {
 
 struct RichefeuCapillary {
+  static constexpr bool forms_bridges = true;
   double surface_tension = 0.072; ///< gamma_s (N/m)
   double contact_angle = 0.0698;  ///< theta (rad)
   double c = 0.9;                 ///< prefactor of lambda

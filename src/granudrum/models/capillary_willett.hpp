@@ -15,6 +15,7 @@
 namespace granudrum {
 
 struct WillettCapillary {
+  static constexpr bool forms_bridges = true;
   double surface_tension = 0.072; ///< gamma_s (N/m)
   double contact_angle = 0.0698;  ///< theta (rad)
 

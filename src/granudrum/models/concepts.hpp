@@ -1,29 +1,48 @@
-// The force-law interfaces as C++20 concepts: the pair loop is written once against these,
-// and each law is a small value type with pure functions (STYLE conventions 1, 2, 6).
+// The force-law interfaces as C++20 concepts (STYLE 2): the contact model (contact/
+// contact_model.hpp) composes one law of each and is constrained by these, so a law that lacks
+// a function, or returns the wrong kind of value, does not compile.
 #pragma once
 
-#include "granudrum/contact/contact_state.hpp"
 #include "granudrum/contact/pair_geometry.hpp"
+#include "granudrum/core/vec3.hpp"
 
 #include <concepts>
 
 namespace granudrum {
 
-/// Elastic normal force magnitude (N, >= 0 pushes apart) from the overlap (m).
+/// Elastic normal force (N, >= 0 pushes apart) from the overlap (m), its stiffness (N/m) and
+/// its stored energy (J).
 template <class T>
 concept NormalElasticLaw = requires(const T law, double overlap) {
-  { law.force(overlap) } -> std::convertible_to<double>;
-  { law.stiffness() } -> std::convertible_to<double>;
+  { law.force(overlap) } -> std::same_as<double>;
+  { law.stiffness() } -> std::same_as<double>;
+  { law.energy(overlap) } -> std::same_as<double>;
 };
 
-/// Tangential spring with Coulomb cap: updates the spring held in the history and returns the
-/// elastic tangential force on i (N). The damping part is applied by the dissipative step.
+/// Contact dashpots (N s/m): normal and tangential coefficients of a touching pair.
+template <class T>
+concept DampingLaw = requires(const T law) {
+  { law.normal_coefficient() } -> std::same_as<double>;
+  { law.tangential_coefficient() } -> std::same_as<double>;
+};
+
+/// Tangential spring with history and Coulomb friction: grows the spring (m) held in the
+/// history by the contact point's tangential motion, gives the explicit spring force on i (N,
+/// capped), its stiffness (N/m), friction coefficient and stored energy (J).
 template <class T>
 concept TangentialLaw = requires(const T law, const PairGeometry& g, Vec3& spring,
-                                 double normal_force, double dt) {
+                                 const Vec3& const_spring, double normal_force, double dt) {
+  { law.grow(g, spring, dt) } -> std::same_as<void>;
   { law.spring_force(g, spring, normal_force, dt) } -> std::same_as<Vec3>;
-  { law.stiffness() } -> std::convertible_to<double>;
-  { law.friction() } -> std::convertible_to<double>;
+  { law.stiffness() } -> std::same_as<double>;
+  { law.friction() } -> std::same_as<double>;
+  { law.energy(const_spring) } -> std::same_as<double>;
+};
+
+/// Normal lubrication of a bridge: the damping coefficient (N s/m) at a gap (m).
+template <class T>
+concept LubricationLaw = requires(const T law, double gap, double r) {
+  { law.coefficient(gap, r, r) } -> std::same_as<double>;
 };
 
 } // namespace granudrum

@@ -10,6 +10,8 @@ struct LinearNormal {
 
   double force(double overlap) const { return k_n * overlap; } // f_n^e = k_n overlap
   double stiffness() const { return k_n; }
+  /// Energy stored in the spring (J): k_n overlap^2 / 2.
+  double energy(double overlap) const { return 0.5 * k_n * overlap * overlap; }
 };
 
 } // namespace granudrum

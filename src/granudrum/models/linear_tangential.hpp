@@ -5,6 +5,7 @@
 #pragma once
 
 #include "granudrum/contact/pair_geometry.hpp"
+#include "granudrum/models/coulomb.hpp"
 
 #include <cmath>
 
@@ -16,6 +17,8 @@ struct LinearTangential {
 
   double stiffness() const { return k_t; }
   double friction() const { return mu; }
+  /// Energy stored in the spring (J): k_t |delta_t|^2 / 2.
+  double energy(const Vec3& spring) const { return 0.5 * k_t * norm2(spring); }
 
   /// Turns `spring` (m) into the current tangent plane, preserving its length, so that a contact
   /// that turns (rolling, sliding round a sphere) keeps a bounded spring, and grows it by v_t dt.
@@ -35,14 +38,10 @@ struct LinearTangential {
   /// the explicit spring. `normal_force` is the normal force the cap sees (N, >= 0).
   Vec3 spring_force(const PairGeometry& g, Vec3& spring, double normal_force, double dt) const {
     grow(g, spring, dt);
-    Vec3 f = spring * (-k_t);             // f_t^e = -k_t delta_t
-    const double cap = mu * normal_force; // Coulomb: |f_t| <= mu f_n
-    const double f2 = norm2(f);
-    if (f2 > cap * cap) {
-      const double scale = f2 > 0.0 ? cap / std::sqrt(f2) : 0.0;
-      f *= scale;
-      spring *= scale; // sliding: the spring stretches no further than the cap allows
-    }
+    Vec3 f = spring * (-k_t);                                     // f_t^e = -k_t delta_t
+    const CoulombOutcome cap = coulomb_cap(f, mu * normal_force); // |f_t| <= mu f_n
+    if (cap.sliding)
+      spring *= cap.scale; // the spring stretches no further than the cap allows
     return f;
   }
 };

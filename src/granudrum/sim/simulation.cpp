@@ -16,7 +16,9 @@
 namespace granudrum {
 
 Simulation::Simulation(ParticleStore particles, SimulationParameters params, bool allow_empty)
-    : particles_(std::move(particles)), params_(params) {
+    : particles_(std::move(particles)), params_(params),
+      pair_model_(make_pair_model(params.particle, params.liquid)),
+      wall_model_(dry_contact_model<DryContactModel>(params.wall)) {
   if (particles_.empty() && !allow_empty)
     throw Error("the simulation has no particles");
   if (!(params_.dt > 0.0))
@@ -841,12 +843,6 @@ void Simulation::split_rows() {
   }
 }
 
-void Simulation::set_contact_damping(DissipativePair& p, const ContactLaw& law) const {
-  p.gamma_n = law.gamma_n;
-  p.gamma_t = law.gamma_t;
-  p.mu = law.tangential.mu;
-}
-
 void Simulation::push_dissipative(ThreadWork& work, const DissipativePair& p) const {
   if (distributed_ && (p.i >= owned_ || (p.j != DissipativePair::wall_partner && p.j >= owned_))) {
     work.cross.push_back(p); // an owned particle and a ghost: swept first, in id order
@@ -902,12 +898,8 @@ void Simulation::compute_forces(double spring_dt) {
     }
     {
       auto scope = timers_.scope(Phase::PairForces, tid == 0);
-      if (params_.liquid.enabled) {
-        std::visit([&](const auto& law) { pair_forces(spring_dt, &law, work, sink); },
-                   params_.liquid.capillary);
-      } else {
-        pair_forces<RichefeuCapillary>(spring_dt, nullptr, work, sink);
-      }
+      std::visit([&](const auto& model) { pair_forces(spring_dt, model, work, sink); },
+                 pair_model_);
     }
     work.ghost_lo = sink.ghost_lo;
     work.ghost_hi = std::max(sink.ghost_hi, sink.ghost_lo);
@@ -994,8 +986,8 @@ void Simulation::kick_and_dissipate(double half_dt) {
     apply_dissipation(work.boundary, state, params_.dt);
 }
 
-template <class Capillary>
-void Simulation::pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work,
+template <class Model>
+void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& work,
                              ForceSink& sink) {
   const auto x = particles_.position();
   const auto v = particles_.velocity();
@@ -1004,10 +996,7 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
   const auto wet = particles_.wet();
   const auto offsets = list_.offsets();
   const auto nbr = list_.neighbors();
-  const ContactLaw& law = params_.particle;
-  const NormalLubrication& lub = params_.liquid.lubrication;
-  const bool coulomb_capillary = params_.liquid.coulomb_includes_capillary;
-  const bool implicit_tangential = params_.scheme == DissipationScheme::Implicit;
+  const DissipationScheme scheme = params_.scheme;
   std::size_t contacts = 0;
   const std::size_t owned = owned_count();
   for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
@@ -1020,12 +1009,9 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
       const double dist2 = norm2(d);
       const double touch = r[i] + r[j];
       const bool touching = dist2 < touch * touch;
-      if (!touching && h.touching()) {
-        h.tangential_spring = {};
-        h.contact_force = {};
-        h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact); // the contact ended
-      }
-      const bool wet_pair = capillary != nullptr && wet[i] != 0 && wet[j] != 0;
+      if (!touching && h.touching())
+        h.end_contact();
+      const bool wet_pair = Model::forms_bridges && wet[i] != 0 && wet[j] != 0;
       if (!touching && !(wet_pair && h.bridged()))
         continue;
 
@@ -1040,27 +1026,23 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
       p.j = j;
       p.normal = g.normal;
 
-      // Liquid bridge (wet-wet pairs only): forms at contact, breaks beyond d_rupt(V_b).
       double capillary_force = 0.0; // f_c (N, negative = attraction)
-      if (wet_pair) {
-        if (touching && !h.bridged()) {
-          h.flags |= ContactState::has_bridge;
-          h.bridge_age = 0.0;
-          work.formed += counted;
-          work.liquid_dirty = true;
-        } else if (!touching && g.gap > capillary->rupture_distance(h.bridge_volume, r[i], r[j])) {
-          h.flags &= static_cast<std::uint8_t>(~ContactState::has_bridge);
-          h.bridge_volume = 0.0;
-          work.ruptured += counted;
-          work.liquid_dirty = true;
-          continue;
+      if constexpr (Model::forms_bridges) {
+        if (wet_pair) {
+          switch (model.bridge(g, touching, h, spring_dt, capillary_force, p.gamma_lub)) {
+          case BridgeEvent::formed:
+            work.formed += counted;
+            work.liquid_dirty = true;
+            break;
+          case BridgeEvent::ruptured:
+            work.ruptured += counted;
+            work.liquid_dirty = true;
+            continue;
+          case BridgeEvent::none:
+            break;
+          }
         }
-        h.bridge_age += spring_dt;
-        // In contact the force does not depend on V_b, so a bridge formed this step needs none.
-        capillary_force = capillary->force(g.gap, r[i], r[j], h.bridge_volume);
-        p.gamma_lub = lub.viscosity > 0.0 ? lub.coefficient(g.gap, r[i], r[j]) : 0.0;
       }
-
       p.capillary_normal = capillary_force;
       if (!touching) { // bridge beyond contact: capillary and lubrication only
         sink.force[i] += g.normal * capillary_force;
@@ -1077,36 +1059,22 @@ void Simulation::pair_forces(double spring_dt, const Capillary* capillary, Threa
         work.worst_i = static_cast<std::uint32_t>(i);
         work.worst_j = j;
       }
-      g.branch_i = r[i] - 0.5 * overlap; // contact point at the middle of the overlap
+      // The contact point at the middle of the overlap (docs/models.md, pair geometry).
+      g.branch_i = r[i] - 0.5 * overlap;
       g.branch_j = r[j] - 0.5 * overlap;
       const Vec3 ci = g.normal * (-g.branch_i);
       const Vec3 cj = g.normal * g.branch_j;
       g.contact_velocity = v[i] + cross(w[i], ci) - v[j] - cross(w[j], cj);
-      h.flags |= ContactState::in_contact;
-      const double fn = law.normal.force(overlap); // f_n^e = k_n overlap
-      const double coulomb_extra = coulomb_capillary ? -capillary_force : 0.0;
-      // (f_n + f_c) n_ij + f_t t_ij: the implicit scheme applies f_t in the dissipative sweep.
-      sink.force[i] += g.normal * (fn + capillary_force);
-      sink.add(j, g.normal * -(fn + capillary_force));
-      if (implicit_tangential) {
-        law.tangential.grow(g, h.tangential_spring, spring_dt);
-        p.k_t = law.tangential.k_t;
-      } else {
-        const Vec3 ft =
-            law.tangential.spring_force(g, h.tangential_spring, fn + coulomb_extra, spring_dt);
+      const auto forces = model.touch(g, h, capillary_force, spring_dt, scheme, p);
+      sink.force[i] += g.normal * forces.normal;
+      sink.add(j, g.normal * -forces.normal);
+      if (scheme == DissipationScheme::Explicit) {
+        const Vec3& ft = forces.tangential;
         sink.force[i] += ft;
         sink.add(j, -ft);
         sink.torque[i] += cross(ci, ft); // c_ij x (f_t t_ij)
         sink.add_torque(j, -cross(cj, ft));
-        p.spring_force = ft;
       }
-      p.branch_i = g.branch_i;
-      p.branch_j = g.branch_j;
-      p.history = &h;
-      p.elastic_normal = fn;
-      p.coulomb_extra = coulomb_extra;
-      // Branch lengths at zero overlap: the tangential inertia changes by O(overlap/R) only.
-      set_contact_damping(p, law);
       push_dissipative(work, p);
       contacts += counted;
     }
@@ -1121,7 +1089,7 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
   const auto r = particles_.radius();
   auto f = particles_.force();
   auto t = particles_.torque();
-  const ContactLaw& law = params_.wall;
+  const DissipationScheme scheme = params_.scheme;
   std::size_t contacts = 0;
   // Per-particle scratch of the de-duplication below (body frame, normal toward the particle).
   std::array<Vec3, 16> taken_points, face_points, face_normals;
@@ -1155,11 +1123,8 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
     if (!any_touch) {
       for (std::uint32_t s = begin; s < end; ++s) {
         ContactState& h = wall_history_[s];
-        if (h.touching()) {
-          h.tangential_spring = {};
-          h.contact_force = {};
-          h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact);
-        }
+        if (h.touching())
+          h.end_contact();
       }
       continue;
     }
@@ -1188,11 +1153,8 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
           }
         }
         if (!accept) {
-          if (h.touching()) {
-            h.tangential_spring = {};
-            h.contact_force = {};
-            h.flags &= static_cast<std::uint8_t>(~ContactState::in_contact);
-          }
+          if (h.touching())
+            h.end_contact();
           continue;
         }
         if (n_taken < taken_points.size()) {
@@ -1214,27 +1176,16 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
         const Vec3 point = x[i] + ci;
         const Vec3 wall_v = wall.motion.velocity_at(point);
         g.contact_velocity = v[i] + cross(w[i], ci) - wall_v;
-        h.flags |= ContactState::in_contact;
-        const double fn = law.normal.force(-g.gap);
         DissipativePair p;
-        f[i] += g.normal * fn;
-        if (params_.scheme ==
-            DissipationScheme::Implicit) { // f_t is applied in the dissipative sweep
-          law.tangential.grow(g, h.tangential_spring, spring_dt);
-          p.k_t = law.tangential.k_t;
-        } else {
-          const Vec3 ft = law.tangential.spring_force(g, h.tangential_spring, fn, spring_dt);
-          f[i] += ft;
-          t[i] += cross(ci, ft);
-          p.spring_force = ft;
-        }
         p.i = static_cast<std::uint32_t>(i);
         p.normal = g.normal;
-        p.branch_i = g.branch_i;
-        p.history = &h;
-        p.elastic_normal = fn;
-        set_contact_damping(p, law);
         p.wall_velocity = wall_v;
+        const auto forces = wall_model_.touch(g, h, 0.0, spring_dt, scheme, p);
+        f[i] += g.normal * forces.normal;
+        if (scheme == DissipationScheme::Explicit) {
+          f[i] += forces.tangential;
+          t[i] += cross(ci, forces.tangential);
+        }
         push_dissipative(work, p);
         ++contacts;
       }
@@ -1260,23 +1211,26 @@ Energies Simulation::energies() const {
   const auto r = particles_.radius();
   const auto offsets = list_.offsets();
   const auto nbr = list_.neighbors();
-  for (std::size_t i = 0; i + 1 < offsets.size() && i < owned; ++i) {
-    for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
-      const double overlap = r[i] + r[nbr[s]] - norm(x[i] - x[nbr[s]]);
-      if (overlap > 0.0)
-        e.elastic += 0.5 * params_.particle.normal.k_n * overlap * overlap;
-      e.elastic +=
-          0.5 * params_.particle.tangential.k_t * norm2(pair_history_[s].tangential_spring);
-    }
-  }
+  std::visit(
+      [&](const auto& pair_law) {
+        for (std::size_t i = 0; i + 1 < offsets.size() && i < owned; ++i) {
+          for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
+            const double overlap = r[i] + r[nbr[s]] - norm(x[i] - x[nbr[s]]);
+            if (overlap > 0.0)
+              e.elastic += pair_law.normal_energy(overlap);
+            e.elastic += pair_law.tangential_energy(pair_history_[s]);
+          }
+        }
+      },
+      pair_model_);
   for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
     for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
       const Wall& wall = walls_[wall_slots_[s].wall];
       const double overlap =
           r[i] - wall.mesh.closest_point(wall_slots_[s].facet, wall.motion.to_body(x[i])).distance;
       if (overlap > 0.0 && wall_history_[s].touching())
-        e.elastic += 0.5 * params_.wall.normal.k_n * overlap * overlap;
-      e.elastic += 0.5 * params_.wall.tangential.k_t * norm2(wall_history_[s].tangential_spring);
+        e.elastic += wall_model_.normal_energy(overlap);
+      e.elastic += wall_model_.tangential_energy(wall_history_[s]);
     }
   }
   return e;

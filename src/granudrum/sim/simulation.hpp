@@ -2,14 +2,13 @@
 // and advances it by velocity-Verlet with the stable dissipative step (SPEC 1, 2, 4).
 #pragma once
 
+#include "granudrum/contact/contact_model.hpp"
 #include "granudrum/contact/contact_state.hpp"
 #include "granudrum/core/timer.hpp"
 #include "granudrum/integrate/dissipative_step.hpp"
 #include "granudrum/integrate/stability.hpp"
 #include "granudrum/liquid/bridge_liquid.hpp"
 #include "granudrum/liquid/liquid_model.hpp"
-#include "granudrum/models/linear_normal.hpp"
-#include "granudrum/models/linear_tangential.hpp"
 #include "granudrum/neighbor/verlet_list.hpp"
 #include "granudrum/parallel/history_record.hpp"
 #include "granudrum/particles/particle_store.hpp"
@@ -23,14 +22,6 @@
 #include <vector>
 
 namespace granudrum {
-
-/// One contact law: linear spring-dashpot normal, tangential spring-dashpot with Coulomb cap.
-struct ContactLaw {
-  LinearNormal normal{};
-  LinearTangential tangential{};
-  double gamma_n = 5e-5; ///< N s/m, normal dashpot
-  double gamma_t = 5e-5; ///< N s/m, tangential dashpot
-};
 
 struct SimulationParameters {
   double dt = 1e-7;              ///< s
@@ -274,12 +265,12 @@ private:
       ghost[k] += value;
     }
   };
-  template <class Capillary>
-  void pair_forces(double spring_dt, const Capillary* capillary, ThreadWork& work, ForceSink& sink);
+  /// The one loop over particle pairs: geometry and accumulation; the physics is the model's.
+  template <class Model>
+  void pair_forces(double spring_dt, const Model& model, ThreadWork& work, ForceSink& sink);
+  /// The loop over particle-facet contacts, with the same contact model (no bridges).
   void wall_forces(double spring_dt, ThreadWork& work);
   void push_dissipative(ThreadWork& work, const DissipativePair& p) const;
-  /// The contact dashpots and Coulomb coefficient of a touching pair.
-  void set_contact_damping(DissipativePair& p, const ContactLaw& law) const;
   int thread_count() const;
   void split_rows();
   void kick_and_dissipate(double half_dt);
@@ -300,6 +291,8 @@ private:
 
   ParticleStore particles_;
   SimulationParameters params_;
+  PairContactModel pair_model_; ///< chosen once from params_ (STYLE 4)
+  DryContactModel wall_model_;
   std::vector<Wall> walls_;
   VerletList list_;
   std::vector<ContactState> pair_history_, old_pair_history_;
