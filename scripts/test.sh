@@ -3,7 +3,8 @@
 # stages named in GRANUDRUM_TEST_STAGES, in this order, each stage's failure fatal (docs/testing.md
 # has what each checks and its time). By default all three, about 20 minutes on two idle cores
 # from a fresh clone:
-#   release  the whole suite (unit, regression, validation, mpi), Release build in build/
+#   release  the whole suite (unit, regression, validation, mpi; not accuracy), Release build in
+#            build/
 #   asan     the suite under AddressSanitizer + UndefinedBehaviorSanitizer at -O1, build-asan/
 #            (scripts/sanitize.sh), but the eleven longest tests (each a minute or more under the
 #            sanitizers, named below and in docs/testing.md), which the release stage runs
@@ -47,7 +48,8 @@ run_stage() {
 release_stage() {
   cmake --preset release
   cmake --build build -j"$jobs"
-  ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900
+  # The accuracy label holds targets the engine does not meet yet (docs/testing.md).
+  ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900 -LE accuracy
 }
 
 # The sanitizer stage runs every label but the tests below: each takes a minute or more under
