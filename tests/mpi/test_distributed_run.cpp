@@ -306,7 +306,20 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
       PortableState gathered = PortableState::load(back_in);
       EXPECT_EQ(gathered.cuts_m.size(), 1u);
       gathered.cuts_m.clear();
-      EXPECT_EQ(bytes_of(gathered), saved_by_one);
+      // The bridge volumes are recomputed after the lists are rebuilt, from the global pool of
+      // liquid: on ranks a sum in rank order, on one process in storage order, so they may
+      // differ in the last bits; everything else is the same bytes.
+      {
+        BinaryReader saved_in(saved_by_one, "saved");
+        PortableState saved = PortableState::load(saved_in);
+        ASSERT_EQ(gathered.pairs.size(), saved.pairs.size());
+        for (std::size_t q = 0; q < saved.pairs.size(); ++q) {
+          EXPECT_NEAR(gathered.pairs[q].state.bridge_volume, saved.pairs[q].state.bridge_volume,
+                      1e-14 * saved.pairs[q].state.bridge_volume);
+          gathered.pairs[q].state.bridge_volume = saved.pairs[q].state.bridge_volume;
+        }
+        EXPECT_EQ(bytes_of(gathered), bytes_of(saved));
+      }
       EXPECT_GT(gathered.pairs.size(), 100u);
       EXPECT_GT(gathered.walls.size(), 10u);
     }
@@ -334,7 +347,8 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
       const Apart order = apart(exact.simulation().particles(), reordered.simulation().particles());
       EXPECT_EQ(by_ranks.position_m, 0.0);
       EXPECT_EQ(order.position_m, 0.0);
-      // Measured over six states of this run: 1.25 to 1.45 times the reordered difference.
+      // Measured over six states of this run: 1.25 to 1.45 times the reordered difference (1.24
+      // with the exact pair step, whose isolated pairs do not depend on the order).
       EXPECT_LE(by_ranks.velocity_rms_m_s, 2.0 * order.velocity_rms_m_s + 1e-12)
           << "one process reordered: " << order.velocity_rms_m_s << " m/s";
     }

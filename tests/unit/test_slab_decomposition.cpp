@@ -291,7 +291,7 @@ TEST(ParticlePack, MalformedMigrationBuffersAreRefusedAndChangeNothing) {
   bad[16 + 4] = 2; // the wet flag of the first particle
   expect_refused(bad, "wet flag");
   bad = good;
-  bad[16 + packed_particle_bytes * 6 + 8 + packed_pair_record_bytes - 1] = 4; // unknown flag bit
+  bad[16 + packed_particle_bytes * 6 + 8 + packed_pair_record_bytes - 1] = 0x40; // unknown flag bit
   expect_refused(bad, "contact flags");
   {
     // The pair record's owner is not among the buffer's particles.

@@ -88,11 +88,12 @@ constexpr int fine_phases = 5;
 
 // The tangential motion is stiffer: gamma_t dt / m_t = 0.19 and omega_t dt = 0.018 for the
 // 10-10 um pair at 1e-9 s, where the engine's e_t is still 4 % above the reference (0.203 against
-// 0.195; 0.200 at 5e-10 s, 0.196 at 2.5e-10 s: it converges to it). The oblique check runs at
-// the step that makes gamma_t dt / m_t <= 0.05 and omega_t dt <= 0.01 (omega_t^2 = k_t / m_t).
+// 0.195; 0.200 at 5e-10 s, 0.196 at 2.5e-10 s: it converges to it, at first order). The oblique
+// check runs at the step that makes gamma_t dt / m_t <= 0.02 and omega_t dt <= 0.01
+// (omega_t^2 = k_t / m_t); at 0.05 the exact normal step's 10 um cases were 1.7 % off.
 double oblique_fine_dt(const StudyContact& c) {
   const double m_t = c.masses().tangential;
-  return std::min({fine_dt, 0.05 * m_t / c.gamma, 0.01 * std::sqrt(m_t / testing::study_k_t)});
+  return std::min({fine_dt, 0.02 * m_t / c.gamma, 0.01 * std::sqrt(m_t / testing::study_k_t)});
 }
 
 class FineStep : public ::testing::TestWithParam<StudyContact> {};

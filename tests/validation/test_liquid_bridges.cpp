@@ -357,13 +357,16 @@ std::vector<Frame> drop_on_floor(bool wet, bool liquid_on, std::uint64_t* bridge
   Simulation sim(std::move(p), sp);
   sim.add_wall(make_wall(floor_mesh(20.0 * r10), "floor"));
   std::vector<Frame> frames;
-  std::size_t wall_contacts = 0;
+  std::vector<bool> landed(2, false); // by id: the spheres bounce (e = 0.05), not at once
   for (int s = 0; s < 3000; ++s) {
     sim.step();
     frames.push_back(frame_by_id(sim.particles()));
-    wall_contacts = std::max(wall_contacts, sim.wall_contacts());
+    for (std::size_t k = 0; k < 2; ++k) {
+      const std::size_t i = sim.particles().index_of(static_cast<ParticleId>(k));
+      landed[k] = landed[k] || sim.particles().position()[i].y < r10;
+    }
   }
-  EXPECT_EQ(wall_contacts, 2u) << "both spheres must reach the floor";
+  EXPECT_TRUE(landed[0] && landed[1]) << "both spheres must reach the floor";
   *bridges = sim.bridges_formed();
   return frames;
 }

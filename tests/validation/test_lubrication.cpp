@@ -229,23 +229,34 @@ TEST(LubricationInContact, ImplicitStepStaysBoundedWhereExplicitDiverges) {
   ASSERT_TRUE(exact.finite);
   EXPECT_LE(exact.max_speed, u0 * (1.0 + 1e-9)) << "the dissipative step never amplifies";
   EXPECT_EQ(exact.ruptured, 0u);
-  // The first drift closes the pair by u0 dt and the dissipative step stops it; the spring
-  // then brings it back to the capillary equilibrium k_n overlap = kappa R, which the scheme
-  // keeps exactly (the damping acts on velocities only). The closed-form creep back, at the
-  // slow root of m_eff s^2 + c s + k_n = 0, takes 1/|s| = 24 us = 240 steps; the scheme relaxes
-  // within a few steps instead (a contact with gamma dt / m_eff >> 1 creeps by at least half
-  // a kick per step, docs/models.md), so only the bound and the statics are asserted here.
+  // The pair, alone, follows the exact clamped spring-dashpot step (docs/models.md): its
+  // overlap creeps back to the capillary equilibrium k_n overlap = kappa R as the over-damped
+  // closed form m_eff x'' + (gamma_n + c0) x' + k_n x = 0 says, x(0) = 0, x'(0) = u0:
+  // x(t) = u0 (e^{s1 t} - e^{s2 t}) / (s1 - s2), s1,2 the roots of m_eff s^2 + c s + k_n = 0
+  // (the slow one 1/|s1| = 24 us = 240 steps), and the equilibrium is kept exactly. The pair's
+  // first step is a drift: the exact step places the contact's start inside it, and the
+  // positions follow the exact motion from the next step on.
+  const double c = 1e-6 + c0, k = 100.0;
+  const double q = std::sqrt(c * c - 4.0 * m_eff * k);
+  const double s1 = (-c + q) / (2.0 * m_eff), s2 = (-c - q) / (2.0 * m_eff);
   ASSERT_EQ(exact.overlap_dev.size(), 1000u);
-  EXPECT_GT(exact.overlap_dev[0], 0.0);
-  EXPECT_LE(exact.overlap_dev[0], u0 * dt * (1.0 + 1e-6));
-  for (const double dev : exact.overlap_dev)
-    EXPECT_LE(std::abs(dev), u0 * dt * (1.0 + 1e-6)) << "never beyond the first closing";
+  double worst = 0.0;
+  for (std::size_t n = 0; n < exact.overlap_dev.size(); ++n) {
+    const double t = static_cast<double>(n + 1) * dt;
+    const double closed = u0 * (std::exp(s1 * t) - std::exp(s2 * t)) / (s1 - s2);
+    if (n > 0)
+      worst = std::max(worst, std::abs(exact.overlap_dev[n] - closed) / (u0 * dt));
+    EXPECT_LE(std::abs(exact.overlap_dev[n]), u0 * dt * (1.0 + 1e-6)) << "never beyond u0 dt";
+  }
+  EXPECT_LT(worst, 1e-6) << "the creep follows the closed form";
+  RecordProperty("creep_error_over_u0_dt", sci(worst));
+  const ContactRun settled = run_in_contact(0.1, DissipationScheme::Implicit, u0, 8000);
   const double overlap_eq =
       std::get<RichefeuCapillary>(wet_parameters(0.1, 0.072).liquid.capillary).kappa() * r10 /
       100.0;
-  EXPECT_LT(std::abs(exact.overlap_dev.back()), 1e-9 * overlap_eq) << "statics are exact";
+  EXPECT_LT(std::abs(settled.overlap_dev.back()), 1e-9 * overlap_eq) << "statics are exact";
   RecordProperty("final_overlap_error_over_equilibrium",
-                 sci(exact.overlap_dev.back() / overlap_eq));
+                 sci(settled.overlap_dev.back() / overlap_eq));
 
   // Control: without lubrication the explicit scheme is stable for this pair (z = 0.11).
   const ContactRun explicit_dry = run_in_contact(0.0, DissipationScheme::Explicit, u0, 1000);

@@ -196,7 +196,9 @@ TEST(DissipativeSweep, NeverRaisesTheKineticEnergyBetweenTheHalfKicks) {
       return e;
     };
     const double before = kinetic();
-    apply_dissipation(pairs, DissipativeState{v, w, inv_m, inv_i}, dt);
+    const std::vector<Vec3> no_force(n);
+    const std::vector<std::uint32_t> counts(n, 1);
+    apply_dissipation(pairs, DissipativeState{v, w, inv_m, inv_i, no_force, counts}, dt);
     ASSERT_LE(kinetic(), before * (1.0 + 1e-13)) << "trial " << trial;
   }
 }

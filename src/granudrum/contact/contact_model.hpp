@@ -100,6 +100,8 @@ struct ContactModel {
     p.branch_j = g.branch_j;
     p.history = &h;
     p.elastic_normal = fn;
+    p.k_n = normal.stiffness();
+    p.overlap = -g.gap;
     p.coulomb_extra = coulomb_extra;
     p.gamma_n = damping.normal_coefficient();
     p.gamma_t = damping.tangential_coefficient();

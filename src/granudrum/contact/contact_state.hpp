@@ -22,6 +22,10 @@ struct ContactState {
   /// normal share, and the tangential spring-dashpot force after the Coulomb cap. Written by
   /// the dissipative step; zero when not touching.
   Vec3 contact_force{};
+  /// The exact normal motion's rate minus the drift rate the step used (m/s), kept across a
+  /// step where the contact began, ended or was clamped (flag offset_valid): the next step
+  /// continues from the exact velocity (integrate/dissipative_step, docs/models.md).
+  double drift_offset = 0.0;
   std::uint8_t flags = 0;
   /// The struct's tail padding, named and zeroed: checkpoints store the table as raw bytes, and
   /// unnamed padding would carry whatever the memory held (two identical runs would write
@@ -30,6 +34,12 @@ struct ContactState {
 
   static constexpr std::uint8_t in_contact = 1;
   static constexpr std::uint8_t has_bridge = 2;
+  /// The sweep integrated this contact at the last step (it is not new).
+  static constexpr std::uint8_t swept = 4;
+  /// drift_offset holds the exact rate's offset (after an event inside the last step).
+  static constexpr std::uint8_t offset_valid = 8;
+  /// The last step ended with the contact clamped (overlapping, exerting nothing).
+  static constexpr std::uint8_t clamped = 16;
 
   bool touching() const { return (flags & in_contact) != 0; }
   bool bridged() const { return (flags & has_bridge) != 0; }
@@ -38,12 +48,14 @@ struct ContactState {
   void end_contact() {
     tangential_spring = {};
     contact_force = {};
-    flags &= static_cast<std::uint8_t>(~in_contact);
+    flags &= static_cast<std::uint8_t>(~(in_contact | swept | clamped));
   }
+  /// The exit velocity of a contact that opened inside the last step is still to be given.
+  bool separating() const { return (flags & (in_contact | offset_valid)) == offset_valid; }
   /// Holds history worth keeping.
-  bool active() const { return (flags & (in_contact | has_bridge)) != 0; }
+  bool active() const { return (flags & (in_contact | has_bridge | offset_valid)) != 0; }
 };
 
-static_assert(sizeof(ContactState) == 72, "the checkpoint stores ContactState as 72 raw bytes");
+static_assert(sizeof(ContactState) == 80, "the checkpoint stores ContactState as 80 raw bytes");
 
 } // namespace granudrum

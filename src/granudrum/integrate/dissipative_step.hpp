@@ -24,10 +24,15 @@ struct DissipativePair {
   static constexpr std::uint32_t wall_partner = 0xffffffffu;
   std::uint32_t i = 0;
   std::uint32_t j = wall_partner;
-  Vec3 normal{};                 ///< n, from j to i
-  double branch_i = 0.0;         ///< |c_i| (m)
-  double branch_j = 0.0;         ///< |c_j| (m)
-  double elastic_normal = 0.0;   ///< f_n^e (N, >= 0): the clamp and the Coulomb cap use it
+  Vec3 normal{};               ///< n, from j to i
+  double branch_i = 0.0;       ///< |c_i| (m)
+  double branch_j = 0.0;       ///< |c_j| (m)
+  double elastic_normal = 0.0; ///< f_n^e (N, >= 0): the clamp and the Coulomb cap use it
+  double k_n = 0.0;            ///< normal stiffness (N/m) of a touching pair
+  double overlap = 0.0;        ///< overlap x (m) of a touching pair at this force evaluation
+  /// A contact that ended inside the last step and has just opened: the sweep gives it the
+  /// velocity the exact motion had at the end of that step (DissipativePair::history is set).
+  bool separating = false;
   double capillary_normal = 0.0; ///< f_c of this pair along n (N, < 0 = attraction)
   double coulomb_extra = 0.0;    ///< extra normal force (N) the Coulomb cap sees (capillary option)
   /// The pair's history while touching (nullptr for a bridge beyond contact): the sweep reads
@@ -43,12 +48,17 @@ struct DissipativePair {
   Vec3 wall_velocity{};   ///< velocity of the wall at the contact point (m/s)
 };
 
-/// The velocity arrays the sweep updates.
+/// The velocity arrays the sweep updates, and what it reads of the loads.
 struct DissipativeState {
   std::span<Vec3> velocity;
   std::span<Vec3> angular_velocity;
   std::span<const double> inv_mass;
   std::span<const double> inv_inertia;
+  /// The conservative force on each particle at this step (N: gravity, springs, capillary).
+  std::span<const Vec3> force;
+  /// The contact pairs of each particle in the sweep (touching or separating): a body's load
+  /// is shared among them (docs/models.md).
+  std::span<const std::uint32_t> contact_count;
 };
 
 /// psi(z) = (1 - e^-z)/z - (1 + e^-z)/2: the weight of a pair's own conservative acceleration in

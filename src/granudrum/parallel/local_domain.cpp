@@ -369,6 +369,7 @@ void LocalDomain::pack_ghost_velocities(BinaryWriter& below, BinaryWriter& above
       const std::size_t i = sent_index(id);
       out.put(particles_.velocity()[i]);
       out.put(particles_.angular_velocity()[i]);
+      out.put(particles_.force()[i]); // the load the exact pair step shares (docs/models.md)
     }
   }
 }
@@ -411,6 +412,7 @@ void LocalDomain::apply_ghost_velocities(std::string_view bytes, std::span<const
       in.fail(fmt::format("ghost {} is not here", id));
     particles_.velocity()[i] = in.get<Vec3>();
     particles_.angular_velocity()[i] = in.get<Vec3>();
+    particles_.force()[i] = in.get<Vec3>();
   }
 }
 

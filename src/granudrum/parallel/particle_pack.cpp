@@ -9,7 +9,9 @@ namespace granudrum {
 
 namespace {
 constexpr std::uint32_t pack_magic = 0x4b504447; // "GDPK" in little-endian byte order
-constexpr std::uint8_t known_contact_flags = ContactState::in_contact | ContactState::has_bridge;
+constexpr std::uint8_t known_contact_flags = ContactState::in_contact | ContactState::has_bridge |
+                                             ContactState::swept | ContactState::offset_valid |
+                                             ContactState::clamped;
 } // namespace
 
 void put_pack_header(BinaryWriter& out, PackKind kind) {
@@ -88,6 +90,7 @@ void pack_contact_state(BinaryWriter& out, const ContactState& s) {
   out.put(s.bridge_volume);
   out.put(s.bridge_age);
   out.put(s.contact_force);
+  out.put(s.drift_offset);
   out.put(s.flags);
 }
 
@@ -97,6 +100,7 @@ ContactState unpack_contact_state(BinaryReader& in) {
   s.bridge_volume = in.get<double>();
   s.bridge_age = in.get<double>();
   s.contact_force = in.get<Vec3>();
+  s.drift_offset = in.get<double>();
   s.flags = in.get<std::uint8_t>();
   if ((s.flags & ~known_contact_flags) != 0) {
     in.fail(fmt::format("contact history flags {:#x} hold unknown bits", s.flags));

@@ -26,14 +26,15 @@ enum class PackKind : std::uint32_t {
 /// torque, radius, mass, inverse inertia, liquid volume. The inverse mass is 1 / mass, which
 /// the receiver recomputes bit for bit.
 inline constexpr std::size_t packed_particle_bytes = 4 + 1 + 5 * 24 + 4 * 8;
-/// Bytes of one ContactState: tangential spring, bridge volume and age, contact force, flags.
-inline constexpr std::size_t packed_contact_state_bytes = 24 + 8 + 8 + 24 + 1;
+/// Bytes of one ContactState: tangential spring, bridge volume and age, contact force, drift
+/// offset, flags.
+inline constexpr std::size_t packed_contact_state_bytes = 24 + 8 + 8 + 24 + 8 + 1;
 inline constexpr std::size_t packed_pair_record_bytes = 4 + 4 + packed_contact_state_bytes;
 inline constexpr std::size_t packed_wall_record_bytes = 4 + 4 + 4 + packed_contact_state_bytes;
 /// Bytes of one ghost update: position, velocity, angular velocity.
 inline constexpr std::size_t packed_ghost_update_bytes = 3 * 24;
-/// Bytes of one ghost velocity update: velocity, angular velocity.
-inline constexpr std::size_t packed_ghost_velocity_bytes = 2 * 24;
+/// Bytes of one ghost velocity update: velocity, angular velocity, force.
+inline constexpr std::size_t packed_ghost_velocity_bytes = 3 * 24;
 /// Bytes of one ghost value.
 inline constexpr std::size_t packed_ghost_value_bytes = 8;
 /// Bytes of a buffer's header and count.

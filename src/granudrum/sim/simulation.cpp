@@ -284,8 +284,7 @@ void Simulation::second_kick() {
 
 void Simulation::dissipate() {
   auto scope = timers_.scope(Phase::Dissipative);
-  const DissipativeState state{particles_.velocity(), particles_.angular_velocity(),
-                               particles_.inv_mass(), particles_.inv_inertia()};
+  const DissipativeState state = dissipative_state();
   // Owned-ghost pairs first, in the order of their ids: both ranks of such a pair sweep the same
   // pairs in the same order from the same velocities, so each applies the same impulses (and
   // writes the same history) as the other; then the pairs of owned particles, as in kick_and_
@@ -553,7 +552,8 @@ void Simulation::ensure_wall_grids() {
 
 namespace {
 constexpr std::uint32_t state_magic = 0x53444e47; // "GNDS"
-constexpr std::uint32_t state_version = 2;        // 2: ContactState without cached dashpot factors
+constexpr std::uint32_t state_version =
+    3; // 3: ContactState with the exact normal step's drift offset
 } // namespace
 
 void Simulation::save_state(BinaryWriter& out) const {
@@ -959,6 +959,8 @@ void Simulation::compute_forces(double spring_dt) {
                 return ids[a.i] != ids[b.i] ? ids[a.i] < ids[b.i] : ids[a.j] < ids[b.j];
               });
   }
+  if (params_.scheme == DissipationScheme::Implicit)
+    count_contacts();
   if (params_.scheme == DissipationScheme::Explicit) {
     for (const ThreadWork& w : work_) {
       add_explicit_damping(w.internal, particles_.velocity(), particles_.angular_velocity(), f, t);
@@ -967,9 +969,54 @@ void Simulation::compute_forces(double spring_dt) {
   }
 }
 
+void Simulation::set_ghost_contact_counts(std::span<const double> counts) {
+  for (std::size_t i = owned_count(); i < contact_count_.size() && i < counts.size(); ++i)
+    contact_count_[i] = static_cast<std::uint32_t>(counts[i]);
+}
+
+DissipativeState Simulation::dissipative_state() {
+  return {particles_.velocity(), particles_.angular_velocity(),
+          particles_.inv_mass(), particles_.inv_inertia(),
+          particles_.force(),    contact_count_};
+}
+
+void Simulation::count_contacts() {
+  contact_count_.resize(particles_.size());
+  std::uint32_t* counts = contact_count_.data();
+  const auto contact = [](const DissipativePair& p) { return p.history != nullptr; };
+  const auto wall = [](const DissipativePair& p) { return p.j == DissipativePair::wall_partner; };
+  // Each thread counts into its own rows (an internal pair has both particles there); the
+  // partners of the pairs that reach into another thread's rows are counted afterwards.
+  const int nt = static_cast<int>(work_.size());
+#pragma omp parallel for num_threads(nt) schedule(static, 1)
+  for (int k = 0; k < nt; ++k) {
+    const ThreadWork& w = work_[static_cast<std::size_t>(k)];
+    std::fill(counts + w.row_begin, counts + w.row_end, 0u);
+    for (const DissipativePair& p : w.internal) {
+      if (!contact(p))
+        continue;
+      ++counts[p.i];
+      if (!wall(p))
+        ++counts[p.j];
+    }
+    for (const DissipativePair& p : w.boundary)
+      counts[p.i] += contact(p) ? 1u : 0u;
+  }
+  for (const ThreadWork& w : work_) {
+    for (const DissipativePair& p : w.boundary)
+      counts[p.j] += contact(p) ? 1u : 0u;
+    for (const DissipativePair& p : w.cross) { // with ghosts: a ghost's own count comes from its
+      if (!contact(p))                         // owner (DistributedSimulation)
+        continue;
+      ++counts[p.i];
+      if (!wall(p))
+        ++counts[p.j];
+    }
+  }
+}
+
 void Simulation::kick_and_dissipate(double half_dt) {
-  const DissipativeState state{particles_.velocity(), particles_.angular_velocity(),
-                               particles_.inv_mass(), particles_.inv_inertia()};
+  const DissipativeState state = dissipative_state();
   const int nt = static_cast<int>(work_.size());
   const Kick kick_one = kicker();
   // Each thread kicks its own rows and sweeps the pairs inside them (disjoint particles, or a
@@ -1012,8 +1059,11 @@ void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& w
       if (!touching && h.touching())
         h.end_contact();
       const bool wet_pair = Model::forms_bridges && wet[i] != 0 && wet[j] != 0;
-      if (!touching && !(wet_pair && h.bridged()))
+      if (!touching && !(wet_pair && h.bridged())) {
+        if (h.separating())
+          push_separating(work, i, j, d, r[i] + r[j], h);
         continue;
+      }
 
       const double dist = std::sqrt(dist2);
       PairGeometry g;
@@ -1044,7 +1094,11 @@ void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& w
         }
       }
       p.capillary_normal = capillary_force;
-      if (!touching) { // bridge beyond contact: capillary and lubrication only
+      if (!touching) {        // bridge beyond contact: capillary and lubrication only
+        if (h.separating()) { // the bridge's own decay takes over from the exact contact
+          h.flags &= static_cast<std::uint8_t>(~ContactState::offset_valid);
+          h.drift_offset = 0.0;
+        }
         sink.force[i] += g.normal * capillary_force;
         sink.add(j, g.normal * -capillary_force);
         p.branch_i = r[i] + 0.5 * g.gap;
@@ -1080,6 +1134,33 @@ void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& w
     }
   }
   work.contacts = contacts;
+}
+
+void Simulation::push_separating(ThreadWork& work, std::size_t i, std::uint32_t j, const Vec3& d,
+                                 double touch, ContactState& h) {
+  const double dist = norm(d);
+  DissipativePair p;
+  p.i = static_cast<std::uint32_t>(i);
+  p.j = j;
+  p.normal = dist > 0.0 ? d / dist : Vec3{0.0, 0.0, 1.0};
+  p.branch_i = particles_.radius()[i] + 0.5 * (dist - touch);
+  p.branch_j = particles_.radius()[j] + 0.5 * (dist - touch);
+  p.history = &h;
+  p.separating = true;
+  push_dissipative(work, p);
+}
+
+void Simulation::push_separating_wall(ThreadWork& work, std::size_t i, std::uint32_t slot) {
+  const Wall& wall = walls_[wall_slots_[slot].wall];
+  const SurfacePoint& sp = wall_points_[slot];
+  DissipativePair p;
+  p.i = static_cast<std::uint32_t>(i);
+  p.normal = wall.motion.direction_to_world(sp.normal);
+  p.branch_i = sp.distance;
+  p.wall_velocity = wall.motion.velocity_at(particles_.position()[i] - p.normal * sp.distance);
+  p.history = &wall_history_[slot];
+  p.separating = true;
+  push_dissipative(work, p);
 }
 
 void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
@@ -1125,6 +1206,8 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
         ContactState& h = wall_history_[s];
         if (h.touching())
           h.end_contact();
+        if (h.separating())
+          push_separating_wall(work, i, s);
       }
       continue;
     }
@@ -1155,6 +1238,8 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
         if (!accept) {
           if (h.touching())
             h.end_contact();
+          if (h.separating())
+            push_separating_wall(work, i, s);
           continue;
         }
         if (n_taken < taken_points.size()) {

@@ -212,6 +212,12 @@ public:
   /// Local mode: V_b = V_li/n_i + V_lj/n_j with each particle's bridge count (`counts`, by
   /// storage index: bridge_counts() after liquid_share(), the ghosts' entries from their owners).
   void set_local_bridge_volumes(std::span<const double> counts);
+  /// Each particle's contacts in the sweep at the last force evaluation (touching or separating
+  /// pairs; ghosts' entries as counted here until set_ghost_contact_counts).
+  std::span<const std::uint32_t> contact_counts() const { return contact_count_; }
+  /// The ghosts' contact counts from their owners (`counts` by storage index; only the ghost
+  /// entries are read).
+  void set_ghost_contact_counts(std::span<const double> counts);
   /// Each particle's bridges in this rank's list (of the last liquid_share()).
   std::span<const std::uint32_t> bridge_counts() const { return bridge_count_; }
 
@@ -271,6 +277,15 @@ private:
   /// The loop over particle-facet contacts, with the same contact model (no bridges).
   void wall_forces(double spring_dt, ThreadWork& work);
   void push_dissipative(ThreadWork& work, const DissipativePair& p) const;
+  /// A contact that opened inside the last step, for the sweep to give its exit velocity
+  /// (`d` = x_i - x_j, `touch` = R_i + R_j).
+  void push_separating(ThreadWork& work, std::size_t i, std::uint32_t j, const Vec3& d,
+                       double touch, ContactState& h);
+  void push_separating_wall(ThreadWork& work, std::size_t i, std::uint32_t slot);
+  /// Counts each particle's contacts in the sweep (contact_count_), among which its load is
+  /// shared (docs/models.md).
+  void count_contacts();
+  DissipativeState dissipative_state();
   int thread_count() const;
   void split_rows();
   void kick_and_dissipate(double half_dt);
@@ -313,6 +328,7 @@ private:
   std::size_t pair_contacts_ = 0, wall_contacts_ = 0;
   std::vector<WetSlot> wet_slots_;
   std::vector<std::uint32_t> bridge_count_;
+  std::vector<std::uint32_t> contact_count_; ///< touching or separating pairs of each particle
   std::uint64_t bridges_formed_ = 0, bridges_ruptured_ = 0;
   std::uint64_t sorts_ = 0;
   std::optional<Diagnostic> diagnostic_;

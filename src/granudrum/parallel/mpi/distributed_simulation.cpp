@@ -241,8 +241,13 @@ void DistributedSimulation::step() {
   sim_.second_kick();
   {
     CommTimer timer(stats_.comm_seconds);
-    // The sweep of an owned-ghost pair needs the ghost's velocity after its second half-kick.
+    // The sweep of an owned-ghost pair needs the ghost's velocity after its second half-kick,
+    // and its whole force and number of contacts (the exact pair step, docs/models.md).
     with_domain([&] { exchange_.update_ghost_velocities(domain_); });
+    const auto counts = sim_.contact_counts();
+    values_.assign(counts.begin(), counts.end());
+    with_domain([&] { exchange_.update_ghost_values(domain_, values_); });
+    sim_.set_ghost_contact_counts(values_);
   }
   sim_.dissipate();
   finish_step();
