@@ -22,6 +22,10 @@ struct ContactState {
   /// normal share, and the tangential spring-dashpot force after the Coulomb cap. Written by
   /// the dissipative step; zero when not touching.
   Vec3 contact_force{};
+  /// Rolling resistance torque M_r on the owner i (N m; -M_r on j), in the current tangent
+  /// plane: the rolling spring of models/rolling_resistance.hpp, written by the dissipative step
+  /// after its cap. Zero without rolling resistance and when not touching.
+  Vec3 rolling_torque{};
   std::uint8_t flags = 0;
   /// The struct's tail padding, named and zeroed: checkpoints store the table as raw bytes, and
   /// unnamed padding would carry whatever the memory held (two identical runs would write
@@ -33,17 +37,18 @@ struct ContactState {
 
   bool touching() const { return (flags & in_contact) != 0; }
   bool bridged() const { return (flags & has_bridge) != 0; }
-  /// The contact ended (the pair no longer touches): its tangential history goes with it (SPEC
-  /// 2: the history lives exactly as long as the contact); a bridge may outlive it.
+  /// The contact ended (the pair no longer touches): its tangential and rolling history go with
+  /// it (SPEC 2: the history lives exactly as long as the contact); a bridge may outlive it.
   void end_contact() {
     tangential_spring = {};
     contact_force = {};
+    rolling_torque = {};
     flags &= static_cast<std::uint8_t>(~in_contact);
   }
   /// Holds history worth keeping.
   bool active() const { return (flags & (in_contact | has_bridge)) != 0; }
 };
 
-static_assert(sizeof(ContactState) == 72, "the checkpoint stores ContactState as 72 raw bytes");
+static_assert(sizeof(ContactState) == 96, "the checkpoint stores ContactState as 96 raw bytes");
 
 } // namespace granudrum

@@ -3,7 +3,7 @@
 // lubrication decay the relative velocity exactly (a bridge beyond contact adds its own
 // capillary pull exactly), and the tangential spring and dashpot are integrated by backward
 // Euler, so that the stiff rotational modes of a cluster (beyond the Verlet limit at the
-// study's dt) are stable (docs/models.md).
+// study's dt) are stable, and so is the rolling resistance spring (docs/models.md).
 #include "granudrum/integrate/dissipative_step.hpp"
 
 #include "granudrum/models/coulomb.hpp"
@@ -108,9 +108,29 @@ void apply_dissipation(std::span<const DissipativePair> pairs, const Dissipative
     if (coulomb_cap(impulse, p.mu * normal_total).sliding && implicit_spring)
       p.history->tangential_spring = impulse * (-1.0 / (p.k_t * dt));
     apply_point_impulse(p, s, impulse);
+    if (p.k_r > 0.0) // rolling resistance needs the tangential spring (k_r = k_t R_r^2)
+      apply_rolling(p, s, dt, normal_total);
     if (p.history)
       p.history->contact_force = n * (p.elastic_normal + contact_impulse / dt) + impulse / dt;
   }
+}
+
+void apply_rolling(const DissipativePair& p, const DissipativeState& s, double dt,
+                   double normal_impulse) {
+  const bool wall = p.j == DissipativePair::wall_partner;
+  const Vec3& n = p.normal;
+  Vec3 spin = s.angular_velocity[p.i] - (wall ? p.wall_angular_velocity : s.angular_velocity[p.j]);
+  spin -= n * dot(spin, n); // twisting about n is not rolling
+  const double inv_inertia = s.inv_inertia[p.i] + (wall ? 0.0 : s.inv_inertia[p.j]); // 1/I_eff
+  const Vec3& torque = p.history->rolling_torque; // in the tangent plane (turned in the force loop)
+  // Backward Euler, solved for the angular impulse L = dt M_r' on i.
+  Vec3 impulse = (torque - spin * (p.k_r * dt)) * (dt / (1.0 + p.k_r * dt * dt * inv_inertia));
+  // |M_r| <= mu_r R_r f_n: once capped the contact rolls with the constant resisting torque.
+  coulomb_cap(impulse, p.rolling_arm * normal_impulse);
+  p.history->rolling_torque = impulse * (1.0 / dt);
+  s.angular_velocity[p.i] += impulse * s.inv_inertia[p.i];
+  if (!wall)
+    s.angular_velocity[p.j] -= impulse * s.inv_inertia[p.j];
 }
 
 void add_explicit_damping(std::span<const DissipativePair> pairs, std::span<const Vec3> velocity,

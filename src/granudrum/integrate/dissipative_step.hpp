@@ -41,6 +41,12 @@ struct DissipativePair {
   double gamma_t = 0.0;   ///< tangential dashpot (N s/m), 0 when not touching
   double mu = 0.0;        ///< Coulomb coefficient
   Vec3 wall_velocity{};   ///< velocity of the wall at the contact point (m/s)
+  /// Rolling resistance (implicit scheme; models/rolling_resistance.hpp): the rolling stiffness
+  /// k_r (N m/rad; 0 = none), the cap arm mu_r R_r (m) and the wall's angular velocity (rad/s),
+  /// the partner's spin of a wall contact. The torque lives in history->rolling_torque.
+  double k_r = 0.0;
+  double rolling_arm = 0.0;
+  Vec3 wall_angular_velocity{};
 };
 
 /// The velocity arrays the sweep updates.
@@ -66,9 +72,20 @@ inline double dissipative_psi(double z) {
 /// a dt psi(z), so that its lubricated approach is exact. Tangential: backward Euler on the
 /// spring and dashpot, J = -dt [k_t (delta + dt w') + gamma_t w'], capped by Coulomb (the spring
 /// rescaled on sliding). Every update is a pairwise contraction of the velocities between the
-/// half-kicks, which keeps the sweep stable however many contacts a particle has.
+/// half-kicks, which keeps the sweep stable however many contacts a particle has. Rolling
+/// resistance, where a pair has it, follows its tangential part (apply_rolling).
 void apply_dissipation(std::span<const DissipativePair> pairs, const DissipativeState& state,
                        double dt);
+
+/// The rolling part of one touching pair (p.k_r > 0, p.history set), after its tangential part:
+/// backward Euler on the rolling spring and the relative spin of the two bodies,
+/// M_r' = M_r - k_r dt omega_r', I_eff (omega_r' - omega_r) = M_r' dt (omega_r = omega_i -
+/// omega_j in the tangent plane, 1/I_eff = 1/I_i + 1/I_j, or 1/I_i on a wall), so
+/// L = dt (M_r - k_r dt omega_r) / (1 + k_r dt^2 / I_eff); then the cap
+/// |L| <= mu_r R_r `normal_impulse` (N s: the normal impulse of the step the Coulomb cap sees),
+/// +L on i and -L on j, and the history keeps M_r' = L / dt.
+void apply_rolling(const DissipativePair& p, const DissipativeState& state, double dt,
+                   double normal_impulse);
 
 /// Explicit dashpot forces f = -gamma u for each pair, added to the force and torque arrays
 /// (the normal part clamped so that the contact never pulls, the total tangential force capped

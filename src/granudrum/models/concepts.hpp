@@ -45,4 +45,17 @@ concept LubricationLaw = requires(const T law, double gap, double r) {
   { law.coefficient(gap, r, r) } -> std::same_as<double>;
 };
 
+/// Rolling resistance: whether it acts at all (false: compiled away), its stiffness (N m/rad)
+/// and cap arm mu_r R_r (m) at a rolling radius (m), the turn of the stored torque (N m) into the
+/// current tangent plane and its stored energy (J).
+template <class T>
+concept RollingLaw = requires(const T law, const PairGeometry& g, Vec3& torque,
+                              const Vec3& const_torque, double rolling_radius) {
+  { T::acts } -> std::convertible_to<bool>;
+  { law.stiffness(rolling_radius) } -> std::same_as<double>;
+  { law.cap_arm(rolling_radius) } -> std::same_as<double>;
+  { law.turn(g, torque) } -> std::same_as<void>;
+  { law.energy(const_torque, rolling_radius) } -> std::same_as<double>;
+};
+
 } // namespace granudrum

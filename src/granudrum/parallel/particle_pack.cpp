@@ -88,6 +88,7 @@ void pack_contact_state(BinaryWriter& out, const ContactState& s) {
   out.put(s.bridge_volume);
   out.put(s.bridge_age);
   out.put(s.contact_force);
+  out.put(s.rolling_torque);
   out.put(s.flags);
 }
 
@@ -97,6 +98,7 @@ ContactState unpack_contact_state(BinaryReader& in) {
   s.bridge_volume = in.get<double>();
   s.bridge_age = in.get<double>();
   s.contact_force = in.get<Vec3>();
+  s.rolling_torque = in.get<Vec3>();
   s.flags = in.get<std::uint8_t>();
   if ((s.flags & ~known_contact_flags) != 0) {
     in.fail(fmt::format("contact history flags {:#x} hold unknown bits", s.flags));

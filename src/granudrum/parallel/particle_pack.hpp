@@ -26,8 +26,9 @@ enum class PackKind : std::uint32_t {
 /// torque, radius, mass, inverse inertia, liquid volume. The inverse mass is 1 / mass, which
 /// the receiver recomputes bit for bit.
 inline constexpr std::size_t packed_particle_bytes = 4 + 1 + 5 * 24 + 4 * 8;
-/// Bytes of one ContactState: tangential spring, bridge volume and age, contact force, flags.
-inline constexpr std::size_t packed_contact_state_bytes = 24 + 8 + 8 + 24 + 1;
+/// Bytes of one ContactState: tangential spring, bridge volume and age, contact force, rolling
+/// torque, flags.
+inline constexpr std::size_t packed_contact_state_bytes = 24 + 8 + 8 + 24 + 24 + 1;
 inline constexpr std::size_t packed_pair_record_bytes = 4 + 4 + packed_contact_state_bytes;
 inline constexpr std::size_t packed_wall_record_bytes = 4 + 4 + 4 + packed_contact_state_bytes;
 /// Bytes of one ghost update: position, velocity, angular velocity.

@@ -34,6 +34,7 @@ ContactLaw contact_law(const ContactLawConfig& c) {
   law.tangential.mu = c.friction;
   law.gamma_n = c.gamma_n_Ns_m;
   law.gamma_t = c.gamma_t_Ns_m;
+  law.rolling_friction = c.rolling_friction;
   return law;
 }
 
@@ -159,7 +160,8 @@ void check_particles_inside(const ParticleStore& particles, const DrumGeometry& 
 namespace {
 
 constexpr std::string_view checkpoint_magic = "GRANUDRUM-CHECKPOINT\n";
-constexpr std::uint32_t checkpoint_version = 1;
+// 2: the contact history holds the rolling resistance torque (a version 1 file is refused)
+constexpr std::uint32_t checkpoint_version = 2;
 
 const std::vector<std::string>& series_columns() {
   static const std::vector<std::string> columns = {
@@ -854,8 +856,10 @@ std::string read_checkpoint_payload(const std::filesystem::path& path) {
   BinaryReader header(std::string_view(bytes).substr(checkpoint_magic.size()), what);
   const auto version = header.get<std::uint32_t>();
   if (version != checkpoint_version) {
-    throw Error(fmt::format("{} has format version {}; this granudrum reads version {}", what,
-                            version, checkpoint_version));
+    throw Error(fmt::format("{} has format version {}; this granudrum reads version {} (a "
+                            "checkpoint of another granudrum version: resume it with that "
+                            "version, or start the run again from its bed)",
+                            what, version, checkpoint_version));
   }
   const auto size = header.get<std::uint64_t>();
   const auto sum = header.get<std::uint64_t>();

@@ -15,7 +15,7 @@ namespace granudrum {
 namespace {
 
 constexpr std::uint32_t portable_magic = 0x53504447; // "GDPS"
-constexpr std::uint32_t portable_version = 1;
+constexpr std::uint32_t portable_version = 2;        // 2: contact records hold the rolling torque
 
 auto pair_key(const PairHistoryRecord& r) {
   return std::tuple(r.owner, r.other);

@@ -18,9 +18,21 @@ namespace granudrum {
 Simulation::Simulation(ParticleStore particles, SimulationParameters params, bool allow_empty)
     : particles_(std::move(particles)), params_(params),
       pair_model_(make_pair_model(params.particle, params.liquid)),
-      wall_model_(dry_contact_model<DryContactModel>(params.wall)) {
+      wall_model_(make_wall_model(params.wall)) {
   if (particles_.empty() && !allow_empty)
     throw Error("the simulation has no particles");
+  // The rolling spring is integrated by the implicit sweep only (docs/models.md), and its
+  // stiffness k_r = k_t R_r^2 follows the tangential spring: without one it would do nothing.
+  for (const ContactLaw* law : {&params_.particle, &params_.wall}) {
+    if (law->rolling_friction > 0.0 && params_.scheme != DissipationScheme::Implicit)
+      throw Error(
+          "rolling resistance (rolling_friction > 0) needs the implicit dissipative scheme");
+    if (law->rolling_friction > 0.0 && !(law->tangential.k_t > 0.0))
+      throw Error(
+          fmt::format("rolling_friction = {} needs k_t_N_m > 0: the rolling stiffness is k_t R_r^2 "
+                      "(docs/models.md); set k_t_N_m or rolling_friction = 0",
+                      law->rolling_friction));
+  }
   if (!(params_.dt > 0.0))
     throw Error(fmt::format("time step dt = {} s must be positive", params_.dt));
   if (!(params_.skin > 0.0))
@@ -553,7 +565,8 @@ void Simulation::ensure_wall_grids() {
 
 namespace {
 constexpr std::uint32_t state_magic = 0x53444e47; // "GNDS"
-constexpr std::uint32_t state_version = 2;        // 2: ContactState without cached dashpot factors
+// 2: ContactState without cached dashpot factors; 3: ContactState with the rolling torque
+constexpr std::uint32_t state_version = 3;
 } // namespace
 
 void Simulation::save_state(BinaryWriter& out) const {
@@ -941,7 +954,7 @@ void Simulation::compute_forces(double spring_dt) {
     }
     {
       auto scope = timers_.scope(Phase::WallForces, tid == 0);
-      wall_forces(spring_dt, work);
+      std::visit([&](const auto& model) { wall_forces(spring_dt, model, work); }, wall_model_);
     }
   }
   std::size_t wall_contacts = 0;
@@ -1082,7 +1095,8 @@ void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& w
   work.contacts = contacts;
 }
 
-void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
+template <class Model>
+void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& work) {
   const auto x = particles_.position();
   const auto v = particles_.velocity();
   const auto w = particles_.angular_velocity();
@@ -1180,7 +1194,9 @@ void Simulation::wall_forces(double spring_dt, ThreadWork& work) {
         p.i = static_cast<std::uint32_t>(i);
         p.normal = g.normal;
         p.wall_velocity = wall_v;
-        const auto forces = wall_model_.touch(g, h, 0.0, spring_dt, scheme, p);
+        if constexpr (Model::resists_rolling)
+          p.wall_angular_velocity = wall.motion.axis_direction() * wall.motion.omega();
+        const auto forces = model.touch(g, h, 0.0, spring_dt, scheme, p);
         f[i] += g.normal * forces.normal;
         if (scheme == DissipationScheme::Explicit) {
           f[i] += forces.tangential;
@@ -1219,20 +1235,29 @@ Energies Simulation::energies() const {
             if (overlap > 0.0)
               e.elastic += pair_law.normal_energy(overlap);
             e.elastic += pair_law.tangential_energy(pair_history_[s]);
+            if constexpr (std::decay_t<decltype(pair_law)>::resists_rolling)
+              e.elastic += pair_law.rolling_energy(pair_history_[s], r[i], r[nbr[s]], false);
           }
         }
       },
       pair_model_);
-  for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
-    for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
-      const Wall& wall = walls_[wall_slots_[s].wall];
-      const double overlap =
-          r[i] - wall.mesh.closest_point(wall_slots_[s].facet, wall.motion.to_body(x[i])).distance;
-      if (overlap > 0.0 && wall_history_[s].touching())
-        e.elastic += wall_model_.normal_energy(overlap);
-      e.elastic += wall_model_.tangential_energy(wall_history_[s]);
-    }
-  }
+  std::visit(
+      [&](const auto& wall_law) {
+        for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
+          for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
+            const Wall& wall = walls_[wall_slots_[s].wall];
+            const double overlap =
+                r[i] -
+                wall.mesh.closest_point(wall_slots_[s].facet, wall.motion.to_body(x[i])).distance;
+            if (overlap > 0.0 && wall_history_[s].touching())
+              e.elastic += wall_law.normal_energy(overlap);
+            e.elastic += wall_law.tangential_energy(wall_history_[s]);
+            if constexpr (std::decay_t<decltype(wall_law)>::resists_rolling)
+              e.elastic += wall_law.rolling_energy(wall_history_[s], r[i], 0.0, true);
+          }
+        }
+      },
+      wall_model_);
   return e;
 }
 

@@ -268,8 +268,9 @@ private:
   /// The one loop over particle pairs: geometry and accumulation; the physics is the model's.
   template <class Model>
   void pair_forces(double spring_dt, const Model& model, ThreadWork& work, ForceSink& sink);
-  /// The loop over particle-facet contacts, with the same contact model (no bridges).
-  void wall_forces(double spring_dt, ThreadWork& work);
+  /// The loop over particle-facet contacts, with the wall's contact model (no bridges).
+  template <class Model>
+  void wall_forces(double spring_dt, const Model& model, ThreadWork& work);
   void push_dissipative(ThreadWork& work, const DissipativePair& p) const;
   int thread_count() const;
   void split_rows();
@@ -292,7 +293,7 @@ private:
   ParticleStore particles_;
   SimulationParameters params_;
   PairContactModel pair_model_; ///< chosen once from params_ (STYLE 4)
-  DryContactModel wall_model_;
+  WallContactModel wall_model_; ///< chosen once from params_.wall
   std::vector<Wall> walls_;
   VerletList list_;
   std::vector<ContactState> pair_history_, old_pair_history_;
