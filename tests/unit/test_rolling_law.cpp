@@ -3,10 +3,13 @@
 // pairwise opposite torques, the turn of the stored torque, its energy, and the model choice.
 #include "granudrum/contact/contact_model.hpp"
 #include "granudrum/integrate/dissipative_step.hpp"
+#include "granudrum/integrate/stability.hpp"
 #include "granudrum/sim/simulation.hpp"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <string>
 #include <vector>
 
 namespace granudrum {
@@ -153,6 +156,33 @@ TEST(RollingLaw, ASimulationRefusesRollingWithoutTangentialStiffnessOrWithTheExp
   EXPECT_THROW(Simulation(p, sp), Error);
   sp.scheme = DissipationScheme::Implicit;
   EXPECT_NO_THROW(Simulation(p, sp));
+}
+
+TEST(RollingLaw, TheStabilityReportListsTheRollingSpringsAsImplicit) {
+  // 10 um spheres (m = 1.8326e-12 kg), k_t = 80 N/m, dt = 1e-7 s: omega dt of the rolling spring
+  // is sqrt(1.25 k_t/m) dt = 0.739 for a pair and sqrt(2.5 k_t/m) dt = 1.045 on a wall.
+  StabilityInputs in;
+  in.dt = 1e-7;
+  in.min_mass = 3500.0 * 4.0 / 3.0 * 3.141592653589793 * 125e-18;
+  in.particle = {100.0, 80.0, 5e-5, 5e-5};
+  in.wall = in.particle;
+  const auto rolling_entries = [](const StabilityReport& r) {
+    std::vector<StabilityEntry> out;
+    for (const StabilityEntry& e : r.entries) {
+      if (e.name.find("rolling") != std::string::npos)
+        out.push_back(e);
+    }
+    return out;
+  };
+  EXPECT_TRUE(rolling_entries(stability_report(in)).empty()); // off: not reported
+  in.particle.rolling = in.wall.rolling = true;
+  const StabilityReport r = stability_report(in);
+  const auto e = rolling_entries(r);
+  ASSERT_EQ(e.size(), 2U);
+  EXPECT_NEAR(e[0].value, std::sqrt(1.25 * 80.0 / in.min_mass) * 1e-7, 1e-12);
+  EXPECT_NEAR(e[1].value, std::sqrt(2.5 * 80.0 / in.min_mass) * 1e-7, 1e-12);
+  EXPECT_TRUE(e[0].implicit && e[1].implicit); // no Verlet limit
+  EXPECT_TRUE(r.stable());
 }
 
 } // namespace

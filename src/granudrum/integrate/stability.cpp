@@ -13,6 +13,10 @@ namespace {
 // For solid spheres (I = 2/5 m R^2) the tangential motion of the contact point responds to an
 // impulse with 1/m_t = sum over the bodies of (1/m + R^2/I) = 3.5/m per body.
 constexpr double tangential_mass_factor = 3.5;
+// The rolling spring k_r = k_t R_r^2 on the relative spin, omega^2 = k_r / I_eff: for two equal
+// spheres R_r = R/2 and 1/I_eff = 2/I = 5/(m R^2), so omega^2 = 1.25 k_t/m; on a wall R_r = R
+// and 1/I = 2.5/(m R^2), so omega^2 = 2.5 k_t/m (models/rolling_resistance.hpp).
+constexpr double rolling_pair_factor = 1.25, rolling_wall_factor = 2.5;
 } // namespace
 
 StabilityReport stability_report(const StabilityInputs& in) {
@@ -45,11 +49,17 @@ StabilityReport stability_report(const StabilityInputs& in) {
   add("tangential spring k_t (particle-particle)", in.particle.k_t, inv_pair_t, true, it);
   add("normal dashpot gamma_n (particle-particle)", in.particle.gamma_n, inv_pair, false);
   add("tangential dashpot gamma_t (particle-particle)", in.particle.gamma_t, inv_pair_t, false);
+  if (in.particle.rolling) // always implicit: the rolling spring is in the dissipative step
+    add("rolling spring k_t R_r^2 (particle-particle)", in.particle.k_t, rolling_pair_factor / m,
+        true, true);
   if (in.has_walls) {
     add("normal spring k_n (particle-wall)", in.wall.k_n, inv_wall, true);
     add("tangential spring k_t (particle-wall)", in.wall.k_t, inv_wall_t, true, it);
     add("normal dashpot gamma_n (particle-wall)", in.wall.gamma_n, inv_wall, false);
     add("tangential dashpot gamma_t (particle-wall)", in.wall.gamma_t, inv_wall_t, false);
+    if (in.wall.rolling)
+      add("rolling spring k_t R_r^2 (particle-wall)", in.wall.k_t, rolling_wall_factor / m, true,
+          true);
   }
   if (in.lubrication_gamma_max > 0.0)
     add("lubrication in contact (wet pair)", in.lubrication_gamma_max, inv_pair, false);

@@ -1,5 +1,6 @@
-// StabilityReport: the stability figures of a run (SPEC 4) — omega dt of the stiffest normal
-// and tangential springs, gamma dt / m_eff of the stiffest dashpots — and the time-step choice.
+// StabilityReport: the stability figures of a run (SPEC 4) — omega dt of the stiffest normal,
+// tangential and rolling springs, gamma dt / m_eff of the stiffest dashpots — and the time-step
+// choice.
 #pragma once
 
 #include <string>
@@ -9,6 +10,7 @@ namespace granudrum {
 
 struct SpringDashpot {
   double k_n = 0.0, k_t = 0.0, gamma_n = 0.0, gamma_t = 0.0;
+  bool rolling = false; ///< rolling resistance on (its spring k_t R_r^2 is then reported)
 };
 
 struct StabilityInputs {

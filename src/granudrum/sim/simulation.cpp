@@ -65,7 +65,8 @@ StabilityInputs Simulation::stability_inputs() const {
   in.min_radius = particles_.min_radius();
   in.implicit_tangential = params_.scheme == DissipationScheme::Implicit;
   const auto copy = [](const ContactLaw& law) {
-    return SpringDashpot{law.normal.k_n, law.tangential.k_t, law.gamma_n, law.gamma_t};
+    return SpringDashpot{law.normal.k_n, law.tangential.k_t, law.gamma_n, law.gamma_t,
+                         law.rolling_friction > 0.0};
   };
   in.particle = copy(params_.particle);
   in.wall = copy(params_.wall);
