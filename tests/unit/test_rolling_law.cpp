@@ -4,12 +4,18 @@
 #include "granudrum/contact/contact_model.hpp"
 #include "granudrum/integrate/dissipative_step.hpp"
 #include "granudrum/integrate/stability.hpp"
+#include "granudrum/parallel/particle_pack.hpp"
+#include "granudrum/sim/drum_run.hpp"
 #include "granudrum/sim/simulation.hpp"
+#include "granudrum/walls/facet_mesh.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <string>
+#include <unistd.h>
 #include <vector>
 
 namespace granudrum {
@@ -183,6 +189,99 @@ TEST(RollingLaw, TheStabilityReportListsTheRollingSpringsAsImplicit) {
   EXPECT_NEAR(e[1].value, std::sqrt(2.5 * 80.0 / in.min_mass) * 1e-7, 1e-12);
   EXPECT_TRUE(e[0].implicit && e[1].implicit); // no Verlet limit
   EXPECT_TRUE(r.stable());
+}
+
+// A 100 um sphere at rest on the plane y = 0 tilted by tan(theta) = 0.05, below mu_r = 0.1: the
+// rolling spring holds the torque of the friction force, |M_r| = m g sin(theta) h with h the
+// distance from the centre to the plane.
+Simulation resting_sphere() {
+  constexpr double r = 50e-6, rho = 3500.0, g = 9.81;
+  const double theta = std::atan(0.05);
+  const double m = rho * 4.0 / 3.0 * 3.141592653589793 * r * r * r;
+  ParticleStore p;
+  p.add({0.0, r - m * g * std::cos(theta) / 100.0, 0.0}, r, rho);
+  SimulationParameters sp;
+  sp.gravity = {g * std::sin(theta), -g * std::cos(theta), 0.0};
+  sp.wall.rolling_friction = 0.1;
+  sp.skin = 0.05 * r;
+  Simulation sim(std::move(p), sp);
+  FacetMesh plane;
+  plane.add_polygon(std::array<Vec3, 4>{Vec3{-1e-3, 0.0, -1e-3}, Vec3{-1e-3, 0.0, 1e-3},
+                                        Vec3{1e-3, 0.0, 1e-3}, Vec3{1e-3, 0.0, -1e-3}});
+  Wall w;
+  w.name = "plane";
+  w.mesh = plane;
+  sim.add_wall(std::move(w));
+  return sim;
+}
+
+const ContactState& only_wall_contact(const Simulation& sim) {
+  for (const ContactState& h : sim.wall_history()) {
+    if (h.touching())
+      return h;
+  }
+  throw Error("no wall contact");
+}
+
+TEST(RollingHistory, TheRestingTorqueIsTheFrictionTorqueAndSurvivesCheckpointsAndRecords) {
+  Simulation sim = resting_sphere();
+  sim.run(20000); // 2 ms: the springs have rung down to 1e-3 of the load (measured)
+  const ContactState h = only_wall_contact(sim);
+  const double m = sim.particles().mass()[0], g = 9.81, theta = std::atan(0.05);
+  const double arm = sim.particles().position()[0].y;
+  EXPECT_NEAR(norm(h.rolling_torque), m * g * std::sin(theta) * arm,
+              1e-2 * m * g * std::sin(theta) * arm);
+  EXPECT_GT(h.rolling_torque.z, 0.0); // it holds the sphere back: spin down the slope is -z
+
+  // The packed record (MPI migration, portable checkpoints) carries it bit for bit.
+  BinaryWriter w;
+  pack_contact_state(w, h);
+  EXPECT_EQ(w.bytes().size(), packed_contact_state_bytes);
+  BinaryReader rd(w.bytes(), "record");
+  EXPECT_EQ(unpack_contact_state(rd).rolling_torque, h.rolling_torque);
+
+  // The exact state and the portable state both put it back, and the runs go on identically.
+  BinaryWriter exact;
+  sim.save_state(exact);
+  Simulation loaded = resting_sphere();
+  BinaryReader in(exact.bytes(), "state");
+  loaded.load_state(in);
+  Simulation restored = resting_sphere();
+  BinaryWriter portable;
+  sim.export_state().save(portable);
+  BinaryReader pin(portable.bytes(), "portable");
+  restored.restore(PortableState::load(pin));
+  EXPECT_EQ(only_wall_contact(restored).rolling_torque, h.rolling_torque);
+  sim.run(500);
+  loaded.run(500);
+  restored.run(500);
+  EXPECT_EQ(only_wall_contact(loaded).rolling_torque, only_wall_contact(sim).rolling_torque);
+  EXPECT_EQ(only_wall_contact(restored).rolling_torque, only_wall_contact(sim).rolling_torque);
+  EXPECT_EQ(loaded.particles().angular_velocity()[0], sim.particles().angular_velocity()[0]);
+}
+
+TEST(RollingHistory, ACheckpointOfTheFormatBeforeTheRollingTorqueIsRefusedClearly) {
+  // Framing of a version 1 file: magic, version, payload size, checksum.
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("granudrum-old-checkpoint-" + std::to_string(getpid()) + ".bin");
+  {
+    BinaryWriter head;
+    head.put<std::uint32_t>(1);
+    head.put<std::uint64_t>(0);
+    head.put<std::uint64_t>(0);
+    std::ofstream out(path, std::ios::binary);
+    out << "GRANUDRUM-CHECKPOINT\n" << head.bytes();
+  }
+  try {
+    read_checkpoint_payload(path);
+    ADD_FAILURE() << "a version 1 checkpoint was read";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("format version 1"), std::string::npos) << what;
+    EXPECT_NE(what.find("reads version 2"), std::string::npos) << what;
+    EXPECT_NE(what.find("start the run again from its bed"), std::string::npos) << what;
+  }
+  std::filesystem::remove(path);
 }
 
 } // namespace
