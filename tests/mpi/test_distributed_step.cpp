@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <iterator>
@@ -388,6 +389,70 @@ TEST_F(DistributedStep, AContactAndABridgeKeepTheirHistoryAcrossTheCut) {
   EXPECT_EQ(d.stats().rebalances, 0u);
   RecordProperty("crossed_at_step", crossed_at);
   RecordProperty("max_spring_difference_m", fmt::format("{:.3g}", worst_spring));
+}
+
+TEST_F(DistributedStep, TheRollingTorqueKeepsItsHistoryAcrossTheCut) {
+  // The same pair with rolling resistance (mu_r = 0.1 for the pair and the floor; tan(20 deg) =
+  // 0.36 > mu_r, so it rolls on across the cut): the rolling torque of the pair and of a's floor
+  // contact, carried by the history records, follow the one-rank ones to round-off.
+  if (world().size != 2)
+    GTEST_SKIP() << "needs two ranks";
+  Scene s = rolling_pair_scene();
+  s.params.particle.rolling_friction = 0.1;
+  s.params.wall.rolling_friction = 0.1;
+  Simulation ref = one_rank(s);
+  ref.prepare();
+  DistributedSettings settings;
+  settings.initial_cuts_m = {500e-6};
+  settings.rebalance_threshold = 1e9;
+  DistributedSimulation d = distributed(s, settings);
+  d.prepare();
+  const ParticleId a = 2, b = 1;
+  // The torques (pair, a's floor contact) as the rank owning a holds them, gathered to all.
+  const auto distributed_torques = [&] {
+    const Simulation& sim = d.simulation();
+    std::vector<std::array<Vec3, 2>> mine;
+    if (sim.particles().index_of(a) < d.owned()) {
+      std::array<Vec3, 2> t{};
+      if (const auto slot = testing::pair_slot(sim, a, b))
+        t[0] = sim.pair_history()[*slot].rolling_torque;
+      if (const auto ws = testing::wall_slot(sim, a, 0, 0))
+        t[1] = sim.wall_history()[*ws].rolling_torque;
+      mine.push_back(t);
+    }
+    const auto all = allgather(mine);
+    return all.size() == 1 ? all.front() : std::array<Vec3, 2>{};
+  };
+  const auto owner_rank = [&] {
+    const std::vector<int> r =
+        allgather(d.simulation().particles().index_of(a) < d.owned() ? std::vector<int>{d.rank()}
+                                                                     : std::vector<int>{});
+    return r.size() == 1 ? r.front() : -1;
+  };
+  double worst = 0.0, scale = 0.0;
+  int crossed_at = -1;
+  constexpr int steps = 1500;
+  for (int k = 1; k <= steps; ++k) {
+    ref.step();
+    d.step();
+    const auto got = distributed_torques();
+    Vec3 want_pair{}, want_wall{};
+    if (const auto slot = testing::pair_slot(ref, a, b))
+      want_pair = ref.pair_history()[*slot].rolling_torque;
+    if (const auto ws = testing::wall_slot(ref, a, 0, 0))
+      want_wall = ref.wall_history()[*ws].rolling_torque;
+    worst = std::max({worst, norm(got[0] - want_pair), norm(got[1] - want_wall)});
+    scale = std::max({scale, norm(want_pair), norm(want_wall)});
+    if (crossed_at < 0 && owner_rank() == 1)
+      crossed_at = k;
+  }
+  EXPECT_GT(crossed_at, 10);
+  EXPECT_LT(crossed_at, steps - 10);
+  EXPECT_GT(scale, 0.0);
+  const auto end = distributed_torques();
+  EXPECT_GT(norm(end[1]), 1e-3 * scale); // the floor contact's torque lived through the crossing
+  EXPECT_LE(worst, 1e-9 * scale);
+  RecordProperty("max_rolling_torque_difference_N_m", fmt::format("{:.3g}", worst));
 }
 
 // A cloud of 600 particles (radii 5, 15, 25 um) with random velocities in free flight under
