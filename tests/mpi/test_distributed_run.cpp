@@ -138,9 +138,15 @@ TEST_F(DistributedRun, TwoRanksMatchOneProcessOverARotation) {
   MpiRunComm ranks(MPI_COMM_WORLD);
   const RunResult r = run_drum(config, quick_bed(), options_for(two, &ranks));
   EXPECT_TRUE(r.completed);
+  // A second realisation of the one-process run (two threads: another order of the sums, the
+  // same physics) gives the spread that a single chaotic realisation has.
+  const fs::path other = shared_dir("one-two-threads");
+  const Config config_2t = quick_wet({"run.rotations=1.0", "run.checkpoint_every_rotations=0.5",
+                                      "run.snapshot_every_rotations=0.5", "run.threads=2"});
+  on_rank0([&] { run_drum(config_2t, quick_bed(), options_for(other, nullptr)); });
   if (world().rank != 0)
     return;
-  const Series a = read_series(one), b = read_series(two);
+  const Series a = read_series(one), b = read_series(two), a2 = read_series(other);
   ASSERT_EQ(a.rows.size(), b.rows.size());
   ASSERT_GT(a.rows.size(), 50u);
   const std::size_t liquid = a.col("liquid_total_m3"), step = a.col("step");
@@ -164,7 +170,11 @@ TEST_F(DistributedRun, TwoRanksMatchOneProcessOverARotation) {
               0.1 * a.mean("mean_speed_m_s", half));
   EXPECT_NEAR(b.mean("contacts"), a.mean("contacts"), 0.08 * a.mean("contacts"));
   EXPECT_NEAR(b.mean("bridges"), a.mean("bridges"), 0.08 * a.mean("bridges"));
-  EXPECT_NEAR(b.mean("N_g"), a.mean("N_g"), 0.2 * a.mean("N_g"));
+  // The granule's size is the most variable of these (it may split in one realisation and not
+  // in another): within 20 %, or twice the difference of the two one-process realisations.
+  const double ng_spread = std::abs(a2.mean("N_g") - a.mean("N_g"));
+  EXPECT_NEAR(b.mean("N_g"), a.mean("N_g"), std::max(0.2 * a.mean("N_g"), 2.0 * ng_spread))
+      << "two one-process realisations: " << a.mean("N_g") << " and " << a2.mean("N_g");
   // Every particle once in the last snapshot; the seed granule of the first has the same members.
   const Snapshot first_a = read_snapshot(one / "snapshots/frame_000000.csv");
   const Snapshot first_b = read_snapshot(two / "snapshots/frame_000000.csv");

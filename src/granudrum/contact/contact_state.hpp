@@ -26,6 +26,10 @@ struct ContactState {
   /// step where the contact began, ended or was clamped (flag offset_valid): the next step
   /// continues from the exact velocity (integrate/dissipative_step, docs/models.md).
   double drift_offset = 0.0;
+  /// Rolling resistance torque M_r on the owner i (N m; -M_r on j), in the current tangent
+  /// plane: the rolling spring of models/rolling_resistance.hpp, written by the dissipative step
+  /// after its cap. Zero without rolling resistance and when not touching.
+  Vec3 rolling_torque{};
   std::uint8_t flags = 0;
   /// The struct's tail padding, named and zeroed: checkpoints store the table as raw bytes, and
   /// unnamed padding would carry whatever the memory held (two identical runs would write
@@ -43,11 +47,12 @@ struct ContactState {
 
   bool touching() const { return (flags & in_contact) != 0; }
   bool bridged() const { return (flags & has_bridge) != 0; }
-  /// The contact ended (the pair no longer touches): its tangential history goes with it (SPEC
-  /// 2: the history lives exactly as long as the contact); a bridge may outlive it.
+  /// The contact ended (the pair no longer touches): its tangential and rolling history go with
+  /// it (SPEC 2: the history lives exactly as long as the contact); a bridge may outlive it.
   void end_contact() {
     tangential_spring = {};
     contact_force = {};
+    rolling_torque = {};
     flags &= static_cast<std::uint8_t>(~(in_contact | swept | clamped));
   }
   /// The exit velocity of a contact that opened inside the last step is still to be given.
@@ -56,6 +61,6 @@ struct ContactState {
   bool active() const { return (flags & (in_contact | has_bridge | offset_valid)) != 0; }
 };
 
-static_assert(sizeof(ContactState) == 80, "the checkpoint stores ContactState as 80 raw bytes");
+static_assert(sizeof(ContactState) == 104, "the checkpoint stores ContactState as 104 raw bytes");
 
 } // namespace granudrum

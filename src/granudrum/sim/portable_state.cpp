@@ -15,7 +15,7 @@ namespace granudrum {
 namespace {
 
 constexpr std::uint32_t portable_magic = 0x53504447; // "GDPS"
-constexpr std::uint32_t portable_version = 2;        // 2: ContactState of 80 bytes
+constexpr std::uint32_t portable_version = 2; // 2: records with the drift offset and rolling torque
 
 auto pair_key(const PairHistoryRecord& r) {
   return std::tuple(r.owner, r.other);
