@@ -1,9 +1,10 @@
-# Five CTest labels: unit (hand-worked values), regression (recorded references),
-# validation (closed-form physics), mpi (below) and style (the format check at the end). Each
+# Six CTest labels: unit (hand-worked values), regression (recorded references), hostile (the
+# hostile user's probes, docs/testing.md), validation (closed-form physics), mpi (below) and style
+# (the format check at the end). Each
 # tests/<tier>/test_*.cpp is one executable.
 find_package(GTest REQUIRED)
 include(GoogleTest)
-foreach(tier unit regression validation)
+foreach(tier unit regression validation hostile)
   file(GLOB tier_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${tier}/test_*.cpp)
   foreach(src ${tier_sources})
     get_filename_component(name ${src} NAME_WE)

@@ -27,8 +27,8 @@ namespace {
 
 using namespace granudrum;
 
-// The one piece of global state: set by SIGINT/SIGTERM so that a run stops at the next chunk
-// with a checkpoint (a signal handler can reach nothing else).
+// The one piece of global state: set by SIGINT/SIGTERM/SIGHUP so that a run stops at the next
+// chunk with a checkpoint and a fill within a step (a signal handler can reach nothing else).
 std::atomic<bool> stop_requested{false};
 extern "C" void request_stop(int) {
   stop_requested.store(true);
@@ -123,6 +123,8 @@ int main(int argc, char** argv) {
       "command line with --set section.key=value (e.g. --set run.rotations=2)."};
   app.set_version_flag("--version", "granudrum " GRANUDRUM_VERSION);
   app.require_subcommand(1);
+  // Options of the program (-q) are taken after the command too: granudrum run ... -q.
+  app.fallthrough();
   bool quiet = false;
   app.add_flag("-q,--quiet", quiet, "print nothing but errors");
 
@@ -178,14 +180,14 @@ int main(int argc, char** argv) {
                    "parameter set: study (gamma 5e-5, dt 1e-7) or peer (gamma 5e-6, dt 2e-8)")
       ->check(CLI::IsMember({"study", "peer"}));
   bench_cmd->add_option("--threads", bench_opts.threads, "OpenMP threads (0 = all)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0, 1 << 20));
   bench_cmd->add_option("--steps", bench_opts.steps, "timed steps per case")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1, 1 << 30));
   bench_cmd->add_option("--warmup", bench_opts.warmup, "untimed steps before the timing");
   bench_cmd
       ->add_option("--repeat", bench_opts.repeats,
                    "runs per case from its bed; the median is reported")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1, 1 << 30));
   bench_cmd->add_option("--sample-every", bench_opts.sample_every,
                         "a run's per-sample analysis every N steps, timed as 'output' (0 = never)");
   bench_cmd->add_option("--json", bench_json, "write the results as JSON to this file");
@@ -212,7 +214,7 @@ int main(int argc, char** argv) {
   sweep_cmd->add_option("-o,--output", sweep_out,
                         "sweep folder (a rerun of the same sweep resumes it)");
   sweep_cmd->add_option("-j,--jobs", sweep_jobs, "runs at once on this machine")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1, 1 << 30));
   sweep_cmd->add_option("--part", sweep_part,
                         "run only part K of N of the runs (array jobs; then --collect)");
   sweep_cmd->add_option("--set", overrides,
@@ -220,7 +222,7 @@ int main(int argc, char** argv) {
   sweep_cmd
       ->add_option("--threads-per-run", sweep_threads,
                    "run.threads of each run (default: 1 with -j > 1, else the configuration's)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0, 1 << 20));
   sweep_cmd->add_flag("--force", force, "use a folder that holds other files or another sweep");
   sweep_cmd->add_flag("--retry-failed", sweep_retry, "run the runs that failed before again");
   sweep_cmd->add_flag("--no-plots", sweep_no_plots, "write the tables but no plots");
@@ -232,7 +234,26 @@ int main(int argc, char** argv) {
                    "(no SWEEP, -o)")
       ->check(CLI::ExistingDirectory);
 
-  CLI11_PARSE(app, argc, argv);
+  // Every command-line error is a user error, exit status 1 (CLI11's own codes are 100 and up),
+  // and names the command when it is not one.
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0)
+      return app.exit(e); // --help, --version
+    std::string what = e.what();
+    const std::vector<std::string> commands = {"fill", "run", "fit", "bench", "sweep"};
+    if (argc > 1 && argv[1][0] != '-' &&
+        std::find(commands.begin(), commands.end(), argv[1]) == commands.end()) {
+      what = fmt::format("'{}' is not a command; the commands are fill, run, fit, bench and sweep",
+                         argv[1]);
+    }
+    std::fprintf(stderr,
+                 "granudrum: error: %s\nrun 'granudrum --help' or 'granudrum COMMAND --help' for "
+                 "the usage\n",
+                 what.c_str());
+    return 1;
+  }
 
   // On MPI ranks only rank 0 reports; the others print only their own errors.
   ProgressPrinter printer(quiet || rank != 0);
@@ -287,8 +308,9 @@ int main(int argc, char** argv) {
             "granudrum: error: a bench case was stopped by the engine (see FAILED above)\n");
       return failed ? 1 : 0;
     }
-    std::signal(SIGINT, request_stop);
-    std::signal(SIGTERM, request_stop);
+    // Every stop request is honoured: a closed terminal (SIGHUP) too, with a checkpoint.
+    for (int sig : {SIGINT, SIGTERM, SIGHUP})
+      std::signal(sig, request_stop);
     if (sweep_cmd->parsed()) {
       if (!collect_dir.empty()) {
         if (!sweep_file.empty() || !sweep_out.empty()) {
@@ -368,6 +390,12 @@ int main(int argc, char** argv) {
         throw Error("--resume continues a run with its own saved configuration; give no CONFIG, "
                     "--bed or --set");
       }
+      if (!out_path.empty() || force) {
+        throw Error(fmt::format(
+            "--resume continues the run in its own folder '{}'; give no -o or --force (to "
+            "start again elsewhere: granudrum run {}/config.toml --bed {}/bed.txt -o NEW)",
+            resume_dir, resume_dir, resume_dir));
+      }
       RunOptions options;
       options.outdir = resume_dir;
       options.tools_dir = tools_dir(argv[0]);
@@ -399,12 +427,9 @@ int main(int argc, char** argv) {
     if (!config)
       config = parse_config(config_text, config_path);
     if (fill->parsed()) {
-      processes.on_writer([&] { // the fill runs on one process
-        if (std::filesystem::exists(bed_path) && !force) {
-          throw Error(fmt::format("bed file '{}' already exists; choose another -o or pass --force",
-                                  bed_path));
-        }
-        const Bed bed = make_bed(*config, progress);
+      processes.on_writer([&] {            // the fill runs on one process
+        check_bed_output(bed_path, force); // before the fill, not after it
+        const Bed bed = make_bed(*config, progress, &stop_requested);
         printer.end_line();
         write_bed(bed_path, bed);
         log(fmt::format(
@@ -415,13 +440,15 @@ int main(int argc, char** argv) {
       });
       return 0;
     }
+    const std::vector<std::filesystem::path> inputs = {config_path, bed_path};
     std::optional<Bed> bed;
     std::string bed_text;
     processes.on_writer([&] {
+      check_output_folder(out_path, force, inputs);
       if (bed_path.empty()) {
         log(processes.ranks() > 1 ? "no --bed given: filling the drum first (on rank 0)"
                                   : "no --bed given: filling the drum first");
-        bed = make_bed(*config, progress);
+        bed = make_bed(*config, progress, &stop_requested);
         printer.end_line();
         log(fmt::format("bed: fill level s_f = {:.4f}, packing fraction {:.4f}", bed->fill_level,
                         bed->packing_fraction));
@@ -438,6 +465,8 @@ int main(int argc, char** argv) {
     options.comm = &processes;
     options.outdir = out_path;
     options.force = force;
+    options.inputs = inputs;
+    options.bed_name = bed_path.empty() ? std::string("the filled bed") : bed_path;
     options.tools_dir = tools_dir(argv[0]);
     options.progress = progress;
     options.log = log;
@@ -452,6 +481,11 @@ int main(int argc, char** argv) {
                     out_path,
                     r.picture_written ? " (pictures: cross_section.png and others)" : ""));
     return 0;
+  } catch (const granudrum::FillStopped& e) {
+    printer.end_line();
+    if (rank == 0)
+      std::fprintf(stderr, "granudrum: stopped: %s\n", e.what());
+    return 3;
   } catch (const granudrum::PeerStopped&) {
     return 1; // rank 0 stopped the run and said why
   } catch (const granudrum::Error& e) {

@@ -204,13 +204,10 @@ TEST_F(DistributedRun, StoppedAndResumedOnTwoRanksIsBitIdentical) {
   if (world().rank == 0) {
     EXPECT_EQ(read_text(a / "timeseries.csv"), read_text(b / "timeseries.csv"));
     EXPECT_EQ(read_text(a / "velocity_profile.csv"), read_text(b / "velocity_profile.csv"));
-    // The final states are the same bits: the checkpoints' payloads but for their last field
-    // (the wall-clock seconds of the run, for the summary only).
-    std::string pa = read_checkpoint_payload(a / "checkpoint.bin");
-    std::string pb = read_checkpoint_payload(b / "checkpoint.bin");
-    ASSERT_EQ(pa.size(), pb.size());
-    pa.resize(pa.size() - sizeof(double));
-    pb.resize(pb.size() - sizeof(double));
+    // The final states are the same bits, and so are the whole checkpoints (they hold no
+    // wall-clock time).
+    const std::string pa = read_checkpoint_payload(a / "checkpoint.bin");
+    const std::string pb = read_checkpoint_payload(b / "checkpoint.bin");
     EXPECT_TRUE(pa == pb) << "the final states differ";
     for (const auto& e : fs::directory_iterator(a / "snapshots")) {
       EXPECT_EQ(read_text(e.path()), read_text(b / "snapshots" / e.path().filename()))

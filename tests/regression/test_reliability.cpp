@@ -263,12 +263,24 @@ TEST(Threads, TheSameRunWritesTheSameCheckpointBytes) {
 
 TEST(Diagnostics, RunawayOverlapStopsWithADiagnostic) {
   Bed bed = shared_bed();
-  // Push particle 1 half into particle 0: an overlap no stable run produces.
+  // Shoot particle 0 and its nearest neighbour into each other, each by 0.3 of the smaller
+  // radius in one step: an overlap no stable run produces. (A bed that overlaps so much from the
+  // start is refused before the first step: ImpossibleBedsAreRefusedByName.)
   ParticleStore& p = bed.particles;
-  p.position()[1] = p.position()[0] + Vec3{0.5 * (p.radius()[0] + p.radius()[1]), 0.0, 0.0};
+  std::size_t j = 1;
+  for (std::size_t k = 1; k < p.size(); ++k) {
+    if (norm(p.position()[k] - p.position()[0]) < norm(p.position()[j] - p.position()[0]))
+      j = k;
+  }
+  const Config config = quick_wet({"granulation.enabled=false"});
+  const double dt = simulation_parameters(config, p).dt;
+  const Vec3 u = (p.position()[j] - p.position()[0]) / norm(p.position()[j] - p.position()[0]);
+  const double speed = 0.3 * std::min(p.radius()[0], p.radius()[j]) / dt;
+  p.velocity()[0] = u * speed;
+  p.velocity()[j] = u * -speed;
   const fs::path dir = fresh_dir("overlap");
   try {
-    run_drum(quick_wet({"granulation.enabled=false"}), bed, options_for(dir));
+    run_drum(config, bed, options_for(dir));
     ADD_FAILURE() << "no diagnostic";
   } catch (const SimulationError& e) {
     const std::string what = e.what();

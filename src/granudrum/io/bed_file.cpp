@@ -2,6 +2,8 @@
 #include "granudrum/io/bed_file.hpp"
 
 #include "granudrum/core/error.hpp"
+#include "granudrum/io/json_file.hpp"
+#include "granudrum/io/run_folder.hpp"
 
 #include <charconv>
 #include <cmath>
@@ -9,6 +11,7 @@
 #include <fmt/format.h>
 #include <fstream>
 #include <sstream>
+#include <unordered_map>
 #include <vector>
 
 namespace granudrum {
@@ -47,24 +50,45 @@ std::string format_bed(const Bed& bed) {
 }
 
 void write_bed(const std::filesystem::path& path, const Bed& bed) {
-  const std::string text = format_bed(bed);
-  std::filesystem::path tmp = path;
-  tmp += ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out)
-      throw Error(
-          fmt::format("cannot write bed file '{}': {}", tmp.string(), std::strerror(errno)));
-    out.write(text.data(), static_cast<std::streamsize>(text.size()));
-    out.flush();
-    if (!out)
-      throw Error(fmt::format("writing bed file '{}' failed (disk full?)", tmp.string()));
+  try {
+    write_file_atomic(path, format_bed(bed));
+  } catch (const OutputError& e) {
+    // "cannot write bed file 'P': why", naming the file as a bed.
+    std::string why = e.what();
+    const std::string prefix = fmt::format("cannot write '{}': ", path.string());
+    if (why.starts_with(prefix))
+      why.erase(0, prefix.size());
+    throw OutputError(fmt::format("cannot write bed file '{}': {}", path.string(), why), e.path(),
+                      e.error_code());
   }
+}
+
+void check_bed_output(const std::filesystem::path& path, bool force) {
+  namespace fs = std::filesystem;
+  require_regular_or_absent(path, "bed file");
   std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec)
-    throw Error(
-        fmt::format("cannot rename '{}' to '{}': {}", tmp.string(), path.string(), ec.message()));
+  const fs::path parent = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  if (!fs::is_directory(parent, ec)) {
+    throw Error(fmt::format("cannot write bed file '{}': the folder '{}' does not exist; create it "
+                            "first or choose another -o",
+                            path.string(), parent.string()));
+  }
+  if (!fs::exists(path, ec))
+    return;
+  if (!force) {
+    throw Error(fmt::format("bed file '{}' already exists; choose another -o or pass --force",
+                            path.string()));
+  }
+  // --force replaces a bed, never a file that granudrum did not write.
+  std::ifstream in(path, std::ios::binary);
+  std::string head(14, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  if (!in || head != "granudrum-bed ") {
+    throw Error(fmt::format("--force replaces only a bed file of granudrum, and '{}' is not one "
+                            "(it does not start with 'granudrum-bed'); choose another -o, or "
+                            "delete it yourself if you mean it",
+                            path.string()));
+  }
 }
 
 namespace {
@@ -214,6 +238,71 @@ Bed parse_bed(std::string_view text, std::string_view name) {
   if (r.next(line) && !line.starts_with("checksum "))
     r.fail("unexpected content after the particles");
   return bed;
+}
+
+void check_bed_geometry(const Bed& bed, std::string_view name) {
+  const auto refuse = [&](const std::string& what) {
+    throw Error(fmt::format("bed '{}' cannot be simulated: {}", name, what));
+  };
+  const double R = 0.5 * bed.drum_diameter_m, L = bed.drum_length_m;
+  if (!(R > 0.0) || !(L > 0.0) || !std::isfinite(R) || !std::isfinite(L)) {
+    refuse(fmt::format("its drum is {} m wide and {} m long (both must be positive); fill a new "
+                       "bed (granudrum fill)",
+                       bed.drum_diameter_m, L));
+  }
+  if (bed.drum_n_facets < 3)
+    refuse(fmt::format("its drum has {} facets (at least 3)", bed.drum_n_facets));
+  const ParticleStore& p = bed.particles;
+  const auto x = p.position();
+  const auto r = p.radius();
+  double r_max = 0.0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    r_max = std::max(r_max, r[i]);
+    if (r[i] >= R) {
+      refuse(fmt::format("particle {} has a radius of {:.6g} m, as large as the drum's ({:.6g} m)",
+                         p.id()[i], r[i], R));
+    }
+    const double rho = std::hypot(x[i].x, x[i].y);
+    if (rho + 0.5 * r[i] > R || x[i].z < 0.5 * r[i] || x[i].z > L - 0.5 * r[i]) {
+      refuse(fmt::format("particle {} at ({:.6g}, {:.6g}, {:.6g}) m lies outside the drum "
+                         "(radius {:.6g} m, length {:.6g} m): the bed belongs to another drum or "
+                         "was edited; fill a new bed (granudrum fill)",
+                         p.id()[i], x[i].x, x[i].y, x[i].z, R, L));
+    }
+  }
+  // Deep overlaps, found on a grid of cells as wide as the largest particle.
+  const double cell = 2.0 * r_max;
+  const auto key = [&](long a, long b, long c) {
+    return (static_cast<std::uint64_t>(a) * 73856093u) ^
+           (static_cast<std::uint64_t>(b) * 19349663u) ^
+           (static_cast<std::uint64_t>(c) * 83492791u);
+  };
+  const auto index = [&](double v) { return static_cast<long>(std::floor(v / cell)); };
+  std::unordered_map<std::uint64_t, std::vector<std::size_t>> grid;
+  grid.reserve(p.size());
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const long a = index(x[i].x), b = index(x[i].y), c = index(x[i].z);
+    for (long da = -1; da <= 1; ++da)
+      for (long db = -1; db <= 1; ++db)
+        for (long dc = -1; dc <= 1; ++dc) {
+          const auto it = grid.find(key(a + da, b + db, c + dc));
+          if (it == grid.end())
+            continue;
+          for (std::size_t j : it->second) {
+            const double overlap = r[i] + r[j] - norm(x[i] - x[j]);
+            // The engine's own guard (SimulationParameters::max_overlap_fraction) stops a run
+            // at a quarter of the smaller radius: a bed beyond it would fail at its first step.
+            if (overlap > 0.25 * std::min(r[i], r[j])) {
+              refuse(fmt::format("particles {} and {} overlap by {:.3g} m ({:.0f} % of the smaller "
+                                 "radius): this is not a settled bed; fill a new bed (granudrum "
+                                 "fill)",
+                                 p.id()[j], p.id()[i], overlap,
+                                 100.0 * overlap / std::min(r[i], r[j])));
+            }
+          }
+        }
+    grid[key(a, b, c)].push_back(i);
+  }
 }
 
 Bed read_bed(const std::filesystem::path& path) {

@@ -2,6 +2,7 @@
 #include "granudrum/io/json_file.hpp"
 
 #include "granudrum/core/error.hpp"
+#include "granudrum/io/run_folder.hpp"
 
 #include <fmt/format.h>
 
@@ -34,6 +35,8 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
   if (path.filename().empty()) {
     throw Error(fmt::format("cannot write '{}': the path names no file", path.string()));
   }
+  // The rename below would replace a FIFO or a device node by a plain file (as root, /dev/null).
+  require_regular_or_absent(path, "output");
   const fs::path tmp =
       path.parent_path() / fmt::format(".{}.tmp-{}", path.filename().string(), ::getpid());
   const auto fail = [&](const std::string& what, int err) {

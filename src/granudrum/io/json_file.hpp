@@ -36,7 +36,8 @@ private:
 /// Throws OutputError naming `path` and the system error text when the folder is missing or
 /// unwritable, the disk is full (every write and the close are checked), or the rename fails; the
 /// temporary file is removed in that case and an existing `path` is left as it was. Does not fsync:
-/// the file survives a killed process, not a power cut.
+/// the file survives a killed process, not a power cut. An existing `path` that is not a regular
+/// file (a folder, FIFO, device or socket) is refused with Error and left alone.
 void write_file_atomic(const std::filesystem::path& path, std::string_view contents);
 
 /// Writes `value` pretty-printed (2-space indent, trailing newline) with write_file_atomic.

@@ -8,6 +8,7 @@
 #include "granudrum/io/binary_io.hpp"
 #include "granudrum/io/csv_writer.hpp"
 #include "granudrum/io/json_file.hpp"
+#include "granudrum/io/run_folder.hpp"
 #include "granudrum/io/snapshot_csv.hpp"
 #include "granudrum/io/vtk_writer.hpp"
 #include "granudrum/liquid/wetting.hpp"
@@ -19,10 +20,14 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <fmt/format.h>
 #include <fstream>
+#include <iterator>
 #include <optional>
+#include <span>
 #include <sstream>
+#include <unistd.h>
 
 namespace granudrum {
 
@@ -107,8 +112,45 @@ DrumGeometry drum_geometry(const Config& config, double solid_volume_m3) {
   return d;
 }
 
-Bed make_bed(const Config& config, const ProgressCallback& progress) {
+double estimated_run_bytes(std::size_t particles) {
+  // Measured from the peak resident size of quick-drum fills and runs of 200 and 600 particles:
+  // about 2 kB a particle (the store, the neighbour list with its history, the wall list, the
+  // analysis). Half of it is the bound, so that a refusal is never wrong.
+  constexpr double bytes_per_particle = 1000.0;
+  return bytes_per_particle * static_cast<double>(particles);
+}
+
+double available_memory_bytes() {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  double bytes = pages > 0 && page > 0 ? static_cast<double>(pages) * static_cast<double>(page) : 0;
+  // A container's limit (cgroup v2, then v1) is what the kernel enforces with its OOM killer.
+  for (const char* limit_file :
+       {"/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"}) {
+    std::ifstream in(limit_file);
+    double limit = 0.0;
+    if (in >> limit && limit > 0.0 && (bytes == 0.0 || limit < bytes))
+      bytes = limit;
+  }
+  return bytes;
+}
+
+void check_memory_fits(std::size_t particles, double available_bytes, const std::string& what) {
+  const double need = estimated_run_bytes(particles);
+  if (available_bytes > 0.0 && need > available_bytes) {
+    constexpr double gib = 1024.0 * 1024.0 * 1024.0;
+    throw Error(fmt::format(
+        "{} needs at least {:.3g} GiB of memory ({} particles at about {:.0f} bytes each), and "
+        "this machine has {:.3g} GiB; use fewer particles or a machine with more memory (or "
+        "MPI ranks on several nodes, docs/mpi.md)",
+        what, need / gib, particles, need / static_cast<double>(particles), available_bytes / gib));
+  }
+}
+
+Bed make_bed(const Config& config, const ProgressCallback& progress,
+             const std::atomic<bool>* stop_requested) {
   const auto& pc = config.particles;
+  check_memory_fits(pc.count, available_memory_bytes(),
+                    fmt::format("particles.count = {}", pc.count));
   const SizeDistribution dist(pc.d_min_m, pc.alpha, pc.distribution);
   Rng rng(pc.seed);
   const std::vector<double> diameters = dist.sample(pc.count, rng);
@@ -122,6 +164,7 @@ Bed make_bed(const Config& config, const ProgressCallback& progress) {
   fp.ke_per_particle_J = config.fill.ke_per_particle_J;
   fp.max_time_s = config.fill.max_time_s;
   fp.seed = pc.seed;
+  fp.stop_requested = stop_requested;
   const auto cb = [&](const FillProgress& f) {
     if (progress)
       progress({"fill", f.time_s, static_cast<double>(f.inserted), 0.0, f.ke_per_particle_J});
@@ -156,10 +199,164 @@ void check_particles_inside(const ParticleStore& particles, const DrumGeometry& 
   }
 }
 
+void check_output_folder(const std::filesystem::path& dir, bool force,
+                         std::span<const std::filesystem::path> inputs) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::exists(fs::symlink_status(dir, ec)))
+    return;
+  if (!force) {
+    throw Error(fmt::format("output folder '{}' already exists; choose another -o, pass --force to "
+                            "replace it, or --resume to continue the run in it",
+                            dir.string()));
+  }
+  check_run_folder_replaceable(dir, inputs);
+  if (RunFolderLock::held_elsewhere(dir)) {
+    throw Error(fmt::format("--force will not replace '{}': another granudrum process is running "
+                            "in it; wait for it to end or stop it first",
+                            dir.string()));
+  }
+}
+
 namespace {
 
 constexpr std::string_view checkpoint_magic = "GRANUDRUM-CHECKPOINT\n";
-constexpr std::uint32_t checkpoint_version = 1;
+// Version 2 ends with the folder identity (below) instead of the wall-clock time of version 1,
+// so that its bytes depend on the state alone. Version 1 is still read (without the checks).
+constexpr std::uint32_t checkpoint_version = 2;
+constexpr std::string_view wall_time_file = ".granudrum-wall-time";
+
+// What a checkpoint belongs to, so that a resume can check that the folder's other files are
+// the ones it was written with: the resolved configuration (run.threads aside, which may change
+// between segments), the bed and the time series up to the checkpoint's step.
+struct FolderIdentity {
+  std::string config;
+  std::uint64_t bed_hash = 0;
+  std::uint64_t step = 0;
+  std::uint64_t series_rows = 0, series_bytes = 0, series_hash = 0;
+
+  // Written last in the payload, followed by its own size, so that a resume finds it before
+  // it parses the rest.
+  void append_to(BinaryWriter& w) const {
+    BinaryWriter block;
+    block.put_string(config);
+    block.put(bed_hash);
+    block.put(step);
+    block.put(series_rows);
+    block.put(series_bytes);
+    block.put(series_hash);
+    w.put_string(block.bytes());
+    w.put<std::uint64_t>(block.bytes().size());
+  }
+  // Splits the identity off the end of `payload`.
+  static FolderIdentity split_from(std::string& payload, const std::string& what) {
+    if (payload.size() < 8)
+      throw Error(what + " is truncated (no folder identity)");
+    std::uint64_t size = 0;
+    std::memcpy(&size, payload.data() + payload.size() - 8, 8);
+    if (size > payload.size() - 16)
+      throw Error(what + " has a malformed folder identity");
+    const std::size_t start = payload.size() - 16 - size;
+    BinaryReader in(std::string_view(payload).substr(start, size + 8), what);
+    if (in.get<std::uint64_t>() != size) // the block's length prefix repeats its size
+      in.fail("malformed folder identity");
+    FolderIdentity id;
+    id.config = in.get_string();
+    id.bed_hash = in.get<std::uint64_t>();
+    id.step = in.get<std::uint64_t>();
+    id.series_rows = in.get<std::uint64_t>();
+    id.series_bytes = in.get<std::uint64_t>();
+    id.series_hash = in.get<std::uint64_t>();
+    if (!in.at_end())
+      in.fail("malformed folder identity");
+    payload.resize(start);
+    return id;
+  }
+};
+
+std::string canonical_config(const Config& config) {
+  Config c = config;
+  c.run.threads = 0;
+  return to_toml(c);
+}
+
+struct SeriesText {
+  std::string text;
+  std::uint64_t rows = 0;
+};
+
+// The rows of a series file up to and including `step` (all of them when step is the largest
+// value), as whole lines; nullopt when the file is missing.
+std::optional<SeriesText> series_up_to(const std::filesystem::path& path, std::uint64_t step) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in)
+    return std::nullopt;
+  SeriesText kept;
+  std::string line;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (in.eof())
+      break; // a partial last line (a run killed mid-row)
+    if (header) {
+      kept.text += line + "\n";
+      header = false;
+      continue;
+    }
+    const auto comma = line.find(',');
+    if (comma == std::string::npos)
+      break;
+    double s = 0.0;
+    try {
+      s = std::stod(line.substr(0, comma));
+    } catch (const std::exception&) {
+      break;
+    }
+    if (s > static_cast<double>(step))
+      break;
+    kept.text += line + "\n";
+    ++kept.rows;
+  }
+  return kept;
+}
+
+// The keys whose lines differ between two resolved configurations ("granulation.enabled = false
+// here, true in the checkpoint").
+std::string config_differences(const std::string& saved, const std::string& here) {
+  const auto lines = [](const std::string& t) {
+    std::vector<std::string> out;
+    std::istringstream in(t);
+    std::string l;
+    while (std::getline(in, l))
+      out.push_back(l);
+    return out;
+  };
+  const auto a = lines(saved), b = lines(here);
+  if (a.size() != b.size())
+    return "its keys differ";
+  std::string section, out;
+  int shown = 0;
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    if (a[k].starts_with('['))
+      section = a[k].substr(1, a[k].find(']') - 1);
+    if (a[k] == b[k])
+      continue;
+    if (shown++ == 6) {
+      out += "; and more";
+      break;
+    }
+    const auto eq_a = a[k].find(" = "), eq_b = b[k].find(" = ");
+    if (eq_a != std::string::npos && eq_b != std::string::npos &&
+        a[k].substr(0, eq_a) == b[k].substr(0, eq_b)) {
+      out += fmt::format("{}{}.{} = {} in config.toml, {} when the checkpoint was written",
+                         out.empty() ? "" : "; ", section, a[k].substr(0, eq_a),
+                         b[k].substr(eq_b + 3), a[k].substr(eq_a + 3));
+    } else {
+      out += fmt::format("{}[{}] '{}' in config.toml, '{}' when the checkpoint was written",
+                         out.empty() ? "" : "; ", section, b[k], a[k]);
+    }
+  }
+  return out;
+}
 
 const std::vector<std::string>& series_columns() {
   static const std::vector<std::string> columns = {
@@ -170,24 +367,23 @@ const std::vector<std::string>& series_columns() {
   return columns;
 }
 
-void prepare_outdir(const std::filesystem::path& dir, bool force) {
+// Makes the run folder, with its marker, and locks it. --force deletes an existing folder only
+// when granudrum made it and it holds neither the current folder nor an input of the run.
+RunFolderLock prepare_outdir(const std::filesystem::path& dir, bool force,
+                             std::span<const std::filesystem::path> inputs) {
   namespace fs = std::filesystem;
-  if (fs::exists(dir)) {
-    if (!force) {
-      throw Error(fmt::format(
-          "output folder '{}' already exists; choose another -o, pass --force to replace it, "
-          "or --resume to continue the run in it",
-          dir.string()));
-    }
-    fs::remove_all(dir);
-  }
   std::error_code ec;
+  check_output_folder(dir, force, inputs);
+  if (fs::exists(fs::symlink_status(dir, ec)))
+    fs::remove_all(dir);
   fs::create_directories(dir / "snapshots", ec);
   if (ec) {
     throw OutputError(
         fmt::format("cannot create output folder '{}': {}", dir.string(), ec.message()), dir,
         ec.value());
   }
+  write_run_marker(dir);
+  return RunFolderLock(dir);
 }
 
 DrumGeometry run_drum_geometry(const Config& config, const Bed& bed) {
@@ -278,18 +474,30 @@ struct RunState {
   std::vector<double> frame_times;
   std::string tracker; // GranuleTracker::serialize(), empty before wetting
   VelocityProfile profile;
-  double wall_seconds = 0.0; // summary only, never in the results
 };
+
+constexpr double max_steps = 9007199254740992.0; // 2^53
 
 class DrumRun {
 public:
   DrumRun(const Config& config, const Bed& bed, const RunOptions& options, RunComm& comm)
       : config_(config), options_(options), comm_(comm), drum_(run_drum_geometry(config, bed)),
         params_(contained(simulation_parameters(config, bed.particles), drum_)), bed_(bed) {
-    engine_ = comm_.make_engine(bed.particles, params_, make_drum_wall(drum_));
     period_s_ = 2.0 * pi / std::abs(drum_.omega_rad_s);
-    total_steps_ =
-        static_cast<std::uint64_t>(std::llround(config_.run.rotations * period_s_ / params_.dt));
+    // Beyond 2^53 steps the step count is no longer exact in a double (and llround overflows).
+    const double steps = config_.run.rotations * period_s_ / params_.dt;
+    if (!(steps < max_steps)) {
+      throw Error(fmt::format("run.rotations = {} takes {:.3g} steps of dt = {:.3g} s, more than "
+                              "a run can count ({:.3g}); give fewer rotations",
+                              config_.run.rotations, steps, params_.dt, max_steps));
+    }
+    check_bed_geometry(bed, options_.bed_name);
+    if (comm_.ranks() == 1) {
+      check_memory_fits(bed.particles.size(), available_memory_bytes(),
+                        fmt::format("the bed of {} particles", bed.particles.size()));
+    }
+    engine_ = comm_.make_engine(bed.particles, params_, make_drum_wall(drum_));
+    total_steps_ = static_cast<std::uint64_t>(std::llround(steps));
     sample_every_ = std::max<std::uint64_t>(1, config_.run.sample_every_steps);
     snapshot_every_ = steps_for(config_.run.snapshot_every_rotations);
     checkpoint_every_ = steps_for(config_.run.checkpoint_every_rotations);
@@ -298,7 +506,7 @@ public:
 
   void start_fresh() {
     comm_.on_writer([&] {
-      prepare_outdir(options_.outdir, options_.force);
+      lock_ = prepare_outdir(options_.outdir, options_.force, options_.inputs);
       write_file_atomic(options_.outdir / "config.toml", to_toml(config_));
       write_file_atomic(options_.outdir / "bed.txt", format_bed(bed_)); // OutputError on failure
     });
@@ -321,10 +529,22 @@ public:
   void start_resumed() {
     const std::filesystem::path path = options_.outdir / "checkpoint.bin";
     std::string payload;
-    comm_.on_writer([&] { payload = read_checkpoint_payload(path); });
+    std::optional<SeriesText> series;
+    comm_.on_writer([&] {
+      lock_ = RunFolderLock(options_.outdir);
+      std::uint32_t version = 0;
+      payload = read_checkpoint_file(path, &version);
+      if (version >= 2) {
+        series = check_folder(FolderIdentity::split_from(payload, describe(path)));
+      } else {
+        payload.resize(payload.size() - std::min<std::size_t>(payload.size(), sizeof(double)));
+        log(fmt::format("note: {} was written by an older granudrum; the folder's bed, "
+                        "configuration and time series cannot be checked against it",
+                        path.string()));
+      }
+    });
     comm_.broadcast(payload);
-    const std::string what = fmt::format("checkpoint '{}'", path.string());
-    BinaryReader r(payload, what);
+    BinaryReader r(payload, describe(path));
     engine_->load_state(r);
     state_.frame = r.get<int>();
     state_.next_snapshot = r.get<std::uint64_t>();
@@ -336,7 +556,6 @@ public:
     state_.frame_times = r.get_vector<double>();
     state_.tracker = r.get_string();
     state_.profile.load(r);
-    state_.wall_seconds = r.get<double>();
     if (!r.at_end())
       r.fail("trailing data");
     if (!state_.tracker.empty())
@@ -346,8 +565,15 @@ public:
     comm_.on_writer([&] {
       for (std::size_t k = 0; k < state_.frame_times.size(); ++k)
         add_frame_to_pvd(static_cast<int>(k), state_.frame_times[k]);
-      truncate_series_after(engine_->step_count());
-      series_.emplace(options_.outdir / "timeseries.csv", series_columns(), true);
+      // The samples written after the checkpoint are dropped, so that the series continues as
+      // if the run had never stopped.
+      const std::filesystem::path csv = options_.outdir / "timeseries.csv";
+      if (!series)
+        series = series_up_to(csv, engine_->step_count());
+      if (series)
+        write_file_atomic(csv, series->text);
+      series_.emplace(csv, series_columns(), true);
+      wall_before_ = read_wall_time();
     });
     log(fmt::format("resumed from step {} (N_r = {:.4f}){}", engine_->step_count(),
                     rotations(drum_.omega_rad_s, engine_->time()),
@@ -357,6 +583,7 @@ public:
 
   RunResult run() {
     const auto wall_start = std::chrono::steady_clock::now();
+    segment_start_ = wall_start;
     auto last_report = wall_start;
     RunResult result;
     const double stop_at = options_.stop_at_rotations;
@@ -365,6 +592,15 @@ public:
                               "--stop-at-rotations {}; give a later stop or none",
                               rotations(drum_.omega_rad_s, engine_->time()), stop_at));
     }
+    const auto stop_here = [&](bool signalled) {
+      end_segment();
+      checkpoint();
+      log(fmt::format("stopped {} at step {} (N_r = {:.4f}); continue with: granudrum run "
+                      "--resume {}",
+                      signalled ? "on request" : "at --stop-at-rotations", engine_->step_count(),
+                      rotations(drum_.omega_rad_s, engine_->time()), options_.outdir.string()));
+      result.completed = false;
+    };
     while (engine_->step_count() < total_steps_) {
       // Every process stops at the same chunk: a signal may reach them at different moments;
       // the simulated time is the same on all of them.
@@ -372,23 +608,22 @@ public:
       const bool at_stop =
           stop_at > 0.0 && rotations(drum_.omega_rad_s, engine_->time()) >= stop_at;
       if (signalled || at_stop) {
-        state_.wall_seconds += seconds_since(wall_start);
-        checkpoint();
-        log(fmt::format("stopped {} at step {} (N_r = {:.4f}); continue with: granudrum run "
-                        "--resume {}",
-                        signalled ? "on request" : "at --stop-at-rotations", engine_->step_count(),
-                        rotations(drum_.omega_rad_s, engine_->time()), options_.outdir.string()));
-        result.completed = false;
+        stop_here(signalled);
         break;
       }
       const std::uint64_t chunk = std::min(sample_every_ - engine_->step_count() % sample_every_,
                                            total_steps_ - engine_->step_count());
+      std::uint64_t steps_done = 0;
       try {
-        engine_->run(chunk);
+        steps_done = run_chunk(chunk);
       } catch (const SimulationError& e) {
-        state_.wall_seconds += seconds_since(wall_start);
+        end_segment();
         record_failure(e);
         throw;
+      }
+      if (steps_done < chunk) { // a stop request within the chunk (one process)
+        stop_here(true);
+        break;
       }
       if (config_.granulation.enabled && !state_.wetted &&
           rotations(drum_.omega_rad_s, engine_->time()) >=
@@ -419,7 +654,7 @@ public:
       }
     }
     if (result.completed) {
-      state_.wall_seconds += seconds_since(wall_start);
+      end_segment();
       if (snapshot_every_ == 0 || state_.frame_times.empty() ||
           state_.frame_times.back() != engine_->time())
         snapshot();
@@ -436,7 +671,7 @@ public:
     }
     result.steps = engine_->step_count();
     result.simulated_rotations = rotations(drum_.omega_rad_s, engine_->time());
-    result.wall_seconds = state_.wall_seconds;
+    result.wall_seconds = wall_seconds();
     result.ns_per_particle_step = ns_per_particle_step();
     return result;
   }
@@ -476,6 +711,34 @@ private:
     return p;
   }
 
+  // One process runs a chunk in pieces of about a fifth of a second, so that a stop request is
+  // honoured within a second even when a chunk takes minutes (a large bed); the pieces give
+  // the same bits as one call. Returns the steps done: fewer than `chunk` when a stop was
+  // requested. MPI ranks run the chunk whole and stop at its end: each call of the distributed
+  // engine starts with a canonical restart, so pieces would change the results there.
+  std::uint64_t run_chunk(std::uint64_t chunk) {
+    if (comm_.ranks() > 1 || options_.stop_requested == nullptr) {
+      engine_->run(chunk);
+      return chunk;
+    }
+    std::uint64_t done = 0;
+    while (done < chunk) {
+      if (options_.stop_requested->load())
+        return done;
+      const std::uint64_t piece = std::min(chunk - done, piece_steps_);
+      const auto start = std::chrono::steady_clock::now();
+      engine_->run(piece);
+      done += piece;
+      const double took = seconds_since(start);
+      if (piece == piece_steps_) {
+        const double scale = took > 0.0 ? std::clamp(0.2 / took, 0.5, 2.0) : 2.0;
+        piece_steps_ = std::max<std::uint64_t>(
+            1, static_cast<std::uint64_t>(static_cast<double>(piece_steps_) * scale));
+      }
+    }
+    return done;
+  }
+
   // The run left its valid state: keep the last good checkpoint, add the failed state and the
   // diagnostic next to it, and let the error (which says what to change) reach the user. Every
   // process of a distributed run gets here together, but no collective call is made (the
@@ -509,8 +772,8 @@ private:
   std::uint64_t steps_for(double rotations_count) const {
     if (!(rotations_count > 0.0))
       return 0;
-    return std::max<std::uint64_t>(
-        1, static_cast<std::uint64_t>(std::llround(rotations_count * period_s_ / params_.dt)));
+    const double steps = std::min(rotations_count * period_s_ / params_.dt, max_steps);
+    return std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::llround(steps)));
   }
   static double seconds_since(std::chrono::steady_clock::time_point t) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
@@ -519,17 +782,76 @@ private:
     if (options_.log && comm_.writer())
       options_.log(s);
   }
+  // The wall-clock seconds of this segment (since the start or resume) and of the whole run
+  // (the segments before, up to the checkpoint resumed from, as saved next to it).
+  double segment_seconds() const {
+    return segment_seconds_ ? *segment_seconds_ : seconds_since(segment_start_);
+  }
+  void end_segment() { segment_seconds_ = seconds_since(segment_start_); }
+  double wall_seconds() const { return wall_before_ + segment_seconds(); }
+  double read_wall_time() const {
+    std::ifstream in(options_.outdir / wall_time_file);
+    double s = 0.0;
+    return in >> s && std::isfinite(s) && s >= 0.0 ? s : 0.0;
+  }
+  std::uint64_t bed_hash() {
+    if (!bed_hash_)
+      bed_hash_ = fnv1a64(format_bed(bed_));
+    return *bed_hash_;
+  }
+  static std::string describe(const std::filesystem::path& checkpoint) {
+    return fmt::format("checkpoint '{}'", checkpoint.string());
+  }
+
+  // The writer's check, at a resume, that the folder's configuration, bed and time series are
+  // the ones the checkpoint was written with; returns the series up to the checkpoint.
+  SeriesText check_folder(const FolderIdentity& id) {
+    const std::string dir = options_.outdir.string();
+    const std::string config_here = canonical_config(config_);
+    if (id.config != config_here) {
+      throw Error(fmt::format(
+          "cannot resume '{}': its config.toml is not the configuration the checkpoint was "
+          "written with ({}). A resumed run goes on with the configuration it started with: put "
+          "the values back, or start a new run with the changed configuration (granudrum run "
+          "CONFIG --bed {} -o NEW)",
+          dir, config_differences(id.config, config_here), (options_.outdir / "bed.txt").string()));
+    }
+    if (id.bed_hash != bed_hash()) {
+      throw Error(fmt::format(
+          "cannot resume '{}': its bed.txt is not the bed the checkpoint was written from (it was "
+          "replaced or edited); put the run's own bed.txt back, or start the run again in a new "
+          "folder (-o NEW)",
+          dir));
+    }
+    std::optional<SeriesText> series = series_up_to(options_.outdir / "timeseries.csv", id.step);
+    if (!series) {
+      throw Error(fmt::format("cannot resume '{}': its timeseries.csv is missing, and the series "
+                              "cannot go on without a gap; put it back, or start the run again "
+                              "in a new folder (-o NEW)",
+                              dir));
+    }
+    if (series->text.size() != id.series_bytes || fnv1a64(series->text) != id.series_hash) {
+      throw Error(fmt::format(
+          "cannot resume '{}': its timeseries.csv holds {} rows up to the checkpoint's step {}, "
+          "but the checkpoint was written after {} rows{}: the file was trimmed, edited or "
+          "replaced, and the series would have a gap. Put the run's own timeseries.csv back, or "
+          "start the run again in a new folder (-o NEW)",
+          dir, series->rows, id.step, id.series_rows,
+          series->rows == id.series_rows ? " with other values" : ""));
+    }
+    return *series;
+  }
+
   double ns_per_particle_step() const {
     const double steps = static_cast<double>(engine_->step_count() - start_step_);
-    return steps > 0 ? state_.wall_seconds * 1e9 /
-                           (steps * static_cast<double>(engine_->particle_count()))
-                     : 0.0;
+    return steps > 0
+               ? segment_seconds() * 1e9 / (steps * static_cast<double>(engine_->particle_count()))
+               : 0.0;
   }
 
   void report_start() {
     start_step_ = engine_->step_count();
     start_time_ = engine_->time();
-    state_.wall_seconds = start_step_ == 0 ? 0.0 : state_.wall_seconds;
     stability_ = engine_->stability();
     log(stability_.to_string());
     stability_.require_stable();
@@ -687,7 +1009,7 @@ private:
       w.put_vector(state_.frame_times);
       w.put_string(state_.tracker);
       state_.profile.save(w);
-      w.put(state_.wall_seconds);
+      folder_identity().append_to(w);
       const std::string payload = w.take();
       BinaryWriter head;
       head.put(checkpoint_version);
@@ -697,42 +1019,28 @@ private:
       file += head.bytes();
       file += payload;
       write_file_atomic(options_.outdir / "checkpoint.bin", file);
+      // Beside the checkpoint, not in it: its bytes depend on the state alone.
+      write_file_atomic(options_.outdir / wall_time_file, fmt::format("{}\n", wall_seconds()));
     });
     last_checkpoint_step_ = engine_->step_count();
     last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, engine_->time());
     checkpoint_seconds_ += seconds_since(scope_start);
   }
 
-  // A resumed run drops the samples written after its checkpoint, so the series continues as if
-  // the run had never stopped.
-  void truncate_series_after(std::uint64_t step) {
-    const std::filesystem::path path = options_.outdir / "timeseries.csv";
-    std::ifstream in(path, std::ios::binary);
-    if (!in)
-      return;
-    std::string line, kept;
-    bool header = true;
-    while (std::getline(in, line)) {
-      if (header) {
-        kept += line + "\n";
-        header = false;
-        continue;
-      }
-      const auto comma = line.find(',');
-      if (comma == std::string::npos)
-        break; // a partial last line
-      double s = 0.0;
-      try {
-        s = std::stod(line.substr(0, comma));
-      } catch (const std::exception&) {
-        break;
-      }
-      if (s > static_cast<double>(step))
-        break;
-      if (!in.eof())
-        kept += line + "\n";
-    }
-    write_file_atomic(path, kept);
+  // The writer's identity of the folder at a checkpoint: the series file holds exactly the rows
+  // up to this step (each sample is flushed whole).
+  FolderIdentity folder_identity() {
+    FolderIdentity id;
+    id.config = canonical_config(config_);
+    id.bed_hash = bed_hash();
+    id.step = engine_->step_count();
+    std::ifstream in(options_.outdir / "timeseries.csv", std::ios::binary);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    id.series_rows = static_cast<std::uint64_t>(std::count(text.begin(), text.end(), '\n'));
+    id.series_rows -= std::min<std::uint64_t>(id.series_rows, 1); // the header
+    id.series_bytes = text.size();
+    id.series_hash = fnv1a64(text);
+    return id;
   }
 
   // Collective when refresh_stability (the stability report of the current state); else the
@@ -758,7 +1066,7 @@ private:
       summary["completed"] = engine_->step_count() >= total_steps_;
       summary["dt_s"] = params_.dt;
       summary["rotations"] = rotations(drum_.omega_rad_s, engine_->time());
-      summary["wall_time_s"] = state_.wall_seconds;
+      summary["wall_time_s"] = wall_seconds();
       summary["ns_per_particle_step"] = ns_per_particle_step();
       summary["checkpoint_seconds"] = checkpoint_seconds_;
       // Run means over the second half of the run: null (not 0) until it has started.
@@ -831,6 +1139,12 @@ private:
   double last_checkpoint_rotations_ = 0.0;
   StabilityReport stability_;
   RunState state_;
+  std::optional<RunFolderLock> lock_; ///< held by the writer while it works in OUTDIR
+  std::optional<std::uint64_t> bed_hash_;
+  std::chrono::steady_clock::time_point segment_start_ = std::chrono::steady_clock::now();
+  std::optional<double> segment_seconds_; ///< set when the segment ended
+  std::uint64_t piece_steps_ = 16;        ///< steps between two looks at a stop request
+  double wall_before_ = 0.0;
   std::optional<GranuleTracker> tracker_;
   std::optional<CsvWriter> series_;
   PvdWriter particles_pvd_{options_.outdir / "particles.pvd"};
@@ -841,7 +1155,7 @@ private:
 
 } // namespace
 
-std::string read_checkpoint_payload(const std::filesystem::path& path) {
+std::string read_checkpoint_file(const std::filesystem::path& path, std::uint32_t* version_out) {
   std::ifstream in(path, std::ios::binary);
   if (!in)
     throw Error(fmt::format("cannot resume: no checkpoint '{}'", path.string()));
@@ -853,9 +1167,9 @@ std::string read_checkpoint_payload(const std::filesystem::path& path) {
     throw Error(what + " is not a granudrum checkpoint");
   BinaryReader header(std::string_view(bytes).substr(checkpoint_magic.size()), what);
   const auto version = header.get<std::uint32_t>();
-  if (version != checkpoint_version) {
-    throw Error(fmt::format("{} has format version {}; this granudrum reads version {}", what,
-                            version, checkpoint_version));
+  if (version != checkpoint_version && version != 1) {
+    throw Error(fmt::format("{} has format version {}; this granudrum reads versions 1 and {}",
+                            what, version, checkpoint_version));
   }
   const auto size = header.get<std::uint64_t>();
   const auto sum = header.get<std::uint64_t>();
@@ -865,10 +1179,67 @@ std::string read_checkpoint_payload(const std::filesystem::path& path) {
   std::string payload = bytes.substr(offset);
   if (fnv1a64(payload) != sum)
     throw Error(what + ": checksum mismatch; the file is corrupted");
+  if (version_out)
+    *version_out = version;
   return payload;
 }
 
+std::string read_checkpoint_payload(const std::filesystem::path& path) {
+  return read_checkpoint_file(path, nullptr);
+}
+
+void check_config_matches_bed(const Config& config, const Bed& bed, std::string_view name) {
+  std::vector<std::string> differ;
+  const auto same = [](double a, double b) { return std::abs(a - b) <= 1e-9 * std::abs(b); };
+  const ParticlesConfig& pc = config.particles;
+  if (pc.count != bed.particles.size()) {
+    differ.push_back(
+        fmt::format("particles.count = {} (the bed has {})", pc.count, bed.particles.size()));
+  }
+  if (!same(pc.density_kg_m3, bed.density_kg_m3)) {
+    differ.push_back(fmt::format("particles.density_kg_m3 = {} (the bed's is {})", pc.density_kg_m3,
+                                 bed.density_kg_m3));
+  }
+  if (config.drum.n_facets != static_cast<std::size_t>(std::max(bed.drum_n_facets, 0))) {
+    differ.push_back(fmt::format("drum.n_facets = {} (the bed's is {})", config.drum.n_facets,
+                                 bed.drum_n_facets));
+  }
+  if (config.drum.size_input == DrumSizeInput::diameter) {
+    if (!same(config.drum.diameter_m, bed.drum_diameter_m)) {
+      differ.push_back(fmt::format("drum.diameter_m = {} (the bed's is {})", config.drum.diameter_m,
+                                   bed.drum_diameter_m));
+    }
+    const double length =
+        config.drum.length_m > 0.0 ? config.drum.length_m : config.drum.diameter_m;
+    if (!same(length, bed.drum_length_m)) {
+      differ.push_back(
+          fmt::format("drum.length_m = {} (the bed's is {})", length, bed.drum_length_m));
+    }
+  }
+  const auto radii = bed.particles.radius();
+  if (!radii.empty()) {
+    const auto [lo, hi] = std::minmax_element(radii.begin(), radii.end());
+    const double d_max = pc.alpha * pc.d_min_m;
+    if (2.0 * *lo < pc.d_min_m * (1.0 - 1e-9) || 2.0 * *hi > d_max * (1.0 + 1e-9)) {
+      differ.push_back(fmt::format("particles.d_min_m = {} and alpha = {} (diameters {} to {} m; "
+                                   "the bed's are {} to {} m)",
+                                   pc.d_min_m, pc.alpha, pc.d_min_m, d_max, 2.0 * *lo, 2.0 * *hi));
+    }
+  }
+  if (differ.empty())
+    return;
+  std::string list;
+  for (const auto& d : differ)
+    list += (list.empty() ? "" : "; ") + d;
+  throw Error(fmt::format(
+      "the configuration does not describe the bed '{}', which fixes these values: {}. Give the "
+      "bed's values (--set, or in the configuration), or fill a new bed with this configuration "
+      "(granudrum fill, or granudrum run without --bed)",
+      name, list));
+}
+
 RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& options) {
+  check_config_matches_bed(config, bed, options.bed_name);
   RunComm one_process;
   DrumRun run(config, bed, options, options.comm ? *options.comm : one_process);
   try {
@@ -906,7 +1277,9 @@ RunResult resume_drum(const RunOptions& options) {
     config = parse_config(config_text, (dir / "config.toml").string());
   if (!bed)
     bed = parse_bed(bed_text, (dir / "bed.txt").string());
-  DrumRun run(*config, *bed, options, comm);
+  RunOptions named = options;
+  named.bed_name = (dir / "bed.txt").string();
+  DrumRun run(*config, *bed, named, comm);
   try {
     run.start_resumed();
     return run.run();

@@ -8,9 +8,12 @@
 #include "granudrum/sim/drum_setup.hpp"
 
 #include <atomic>
+#include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <span>
 #include <string>
+#include <vector>
 
 namespace granudrum {
 
@@ -33,12 +36,32 @@ struct Progress {
 };
 using ProgressCallback = std::function<void(const Progress&)>;
 
-/// Samples the size distribution, sizes the drum, fills it and returns the settled bed.
-Bed make_bed(const Config& config, const ProgressCallback& progress = {});
+/// Samples the size distribution, sizes the drum, fills it and returns the settled bed. Refuses
+/// (Error) a particle count whose memory the machine does not have, before allocating it; throws
+/// FillStopped when *stop_requested is set during the fill.
+Bed make_bed(const Config& config, const ProgressCallback& progress = {},
+             const std::atomic<bool>* stop_requested = nullptr);
+
+/// The memory a run of `particles` particles needs at least (bytes): a lower estimate, so
+/// that a refusal is never wrong.
+double estimated_run_bytes(std::size_t particles);
+/// The memory this process may use: the machine's physical memory, or the control group's
+/// limit when it is lower (bytes; 0 when unknown).
+double available_memory_bytes();
+/// Throws Error before the allocation when `particles` particles cannot fit into
+/// `available_bytes` (0: unknown, no check), with the estimate, the memory and what to do.
+/// `what` names the count ("particles.count = 1e9").
+void check_memory_fits(std::size_t particles, double available_bytes, const std::string& what);
 
 struct RunOptions {
   std::filesystem::path outdir;
-  bool force = false; ///< overwrite an existing OUTDIR
+  /// Replace an existing OUTDIR, but only a run folder of granudrum (it carries the marker) that
+  /// is not the current folder and holds no input of the run (docs/outputs.md, "Safety").
+  bool force = false;
+  /// The files the run reads (CONFIG, --bed): --force never deletes a folder that holds one.
+  std::vector<std::filesystem::path> inputs;
+  /// How errors about the bed name it (its file; resume_drum names OUTDIR/bed.txt).
+  std::string bed_name = "the bed";
   /// Set (e.g. by a SIGINT/SIGTERM handler) to stop at the next chunk boundary with a checkpoint.
   const std::atomic<bool>* stop_requested = nullptr;
   /// When > 0: stop at the first chunk boundary (run.sample_every_steps) at or after this many
@@ -61,6 +84,19 @@ struct RunResult {
   bool picture_written = false;
 };
 
+/// Checks that a run may write into `dir`: it does not exist, or `force` is given and it is a run
+/// folder that --force may replace (io/run_folder.hpp) with no process working in it. Throws
+/// Error saying what is wrong and what to do. run_drum checks it too; the program calls it
+/// before a fill, so that a bad -o is refused before minutes of filling.
+void check_output_folder(const std::filesystem::path& dir, bool force,
+                         std::span<const std::filesystem::path> inputs);
+
+/// Throws Error listing every configuration value that the bed fixes but the configuration
+/// gives otherwise (particles.count, density_kg_m3, d_min_m/alpha, drum.diameter_m and length_m
+/// when given, n_facets): a run with --bed simulates the bed's values, so a configuration that
+/// says otherwise would be recorded in config.toml and summary.json but not used.
+void check_config_matches_bed(const Config& config, const Bed& bed, std::string_view name);
+
 /// Turns the drum with the bed for config.run.rotations rotations, writing into OUTDIR:
 /// timeseries.csv, summary.json, config.toml (resolved), snapshots/ (VTK + CSV),
 /// velocity_profile.csv, checkpoint.bin and the pictures. With granulation enabled the bed is
@@ -75,6 +111,9 @@ RunResult resume_drum(const RunOptions& options);
 /// Reads a checkpoint file and checks its framing (magic, version, size, checksum); returns the
 /// payload. Throws Error naming the file and the problem (missing, truncated, corrupted, version).
 std::string read_checkpoint_payload(const std::filesystem::path& path);
+/// The same, and the file's format version in *version (1: ends with the wall time; 2: ends
+/// with the folder identity that a resume checks).
+std::string read_checkpoint_file(const std::filesystem::path& path, std::uint32_t* version);
 
 /// Fits the kinetic model to OUTDIR/timeseries.csv, writes the fit into OUTDIR/summary.json and
 /// OUTDIR/fit.json, and returns it (granudrum fit).

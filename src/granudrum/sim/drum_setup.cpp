@@ -144,6 +144,18 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
   const auto steps_for = [&](double t) {
     return static_cast<std::uint64_t>(std::ceil(t / params.sim.dt));
   };
+  // The fill's stretches of steps are long (a batch falls for thousands of steps, on a large bed
+  // for minutes): a stop request is looked at before every step.
+  const auto run_steps = [&](std::uint64_t steps) {
+    for (std::uint64_t s = 0; s < steps; ++s) {
+      if (params.stop_requested && params.stop_requested->load()) {
+        throw FillStopped(fmt::format("the fill was stopped on request at t = {:.4g} s simulated "
+                                      "({} of {} particles inserted); nothing was written",
+                                      sim.time(), next, order.size()));
+      }
+      sim.step();
+    }
+  };
   int stalled_batches = 0;
   while (next < order.size()) {
     // Insert as many of the remaining particles as fit above the current bed.
@@ -188,7 +200,7 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
       stalled_batches = 0;
     }
     if (next < order.size()) {
-      sim.run(steps_for(0.5 * fall_time)); // let this batch fall out of the way
+      run_steps(steps_for(0.5 * fall_time)); // let this batch fall out of the way
       if (progress)
         progress({sim.time(), next, order.size(), kinetic_energy_per_particle(sim.particles())});
     }
@@ -197,7 +209,7 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
   const std::uint64_t check_every = std::max<std::uint64_t>(100, steps_for(1e-4));
   const double time_limit = sim.time() + params.max_time_s;
   double ke = kinetic_energy_per_particle(sim.particles());
-  sim.run(steps_for(0.5 * fall_time));
+  run_steps(steps_for(0.5 * fall_time));
   while (true) {
     ke = kinetic_energy_per_particle(sim.particles());
     if (progress)
@@ -211,7 +223,7 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
           "threshold, or add damping",
           params.max_time_s, ke, params.ke_per_particle_J));
     }
-    sim.run(check_every);
+    run_steps(check_every);
   }
   result.settled = true;
   result.time_s = sim.time();

@@ -2,9 +2,11 @@
 // procedure: random non-overlapping insertion, pouring under gravity and settling.
 #pragma once
 
+#include "granudrum/core/error.hpp"
 #include "granudrum/core/rng.hpp"
 #include "granudrum/sim/simulation.hpp"
 
+#include <atomic>
 #include <functional>
 #include <optional>
 #include <string>
@@ -46,6 +48,15 @@ struct FillParameters {
   double ke_per_particle_J = 1e-18; ///< settled when the mean kinetic energy falls below
   double max_time_s = 0.05;         ///< give up settling after this simulated time
   std::uint64_t seed = 1;
+  /// Set (by a SIGINT/SIGTERM/SIGHUP handler) to stop the fill within a step: it throws
+  /// FillStopped. Null: the fill cannot be stopped.
+  const std::atomic<bool>* stop_requested = nullptr;
+};
+
+/// A fill stopped on request (nothing is written: a fill has no checkpoint).
+class FillStopped : public Error {
+public:
+  using Error::Error;
 };
 
 struct FillProgress {
@@ -69,7 +80,8 @@ struct FillResult {
 /// Inserts the particles (largest first) at random without overlap in the upper part of the
 /// still drum, pours them under gravity in batches until all are in, and settles the bed until
 /// the kinetic energy per particle falls below the threshold. Throws Error when the particles
-/// cannot all be inserted or the bed does not settle within max_time_s.
+/// cannot all be inserted or the bed does not settle within max_time_s, FillStopped when
+/// params.stop_requested is set.
 FillResult fill_drum(const FillParameters& params, const std::vector<double>& diameters,
                      const std::function<void(const FillProgress&)>& progress = {});
 
