@@ -273,6 +273,12 @@ int main(int argc, char** argv) {
     }
     if (fit->parsed()) {
       const KineticFit f = fit_outdir(fit_dir);
+      if (!f.converged && f.k_plus == 0.0 && f.k_minus == 0.0) {
+        // Nothing was fitted (a dry run, too few points): no rates to print, no verdict.
+        std::printf("nothing fitted: %s\nwritten to %s/summary.json and fit.json\n",
+                    f.message.c_str(), fit_dir.c_str());
+        return 0;
+      }
       std::printf(
           "k+ = %.6g +- %.3g per rotation\nk- = %.6g +- %.3g per rotation\n"
           "R^2: N_g %.4f, N_g+ %.4f, N_g- %.4f\npredicted asymptote N_w(1 - k-/k+) = %.6g\n"

@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <fcntl.h>
@@ -47,6 +48,7 @@ Config tiny(const std::vector<std::string>& extra = {}) {
 struct Outcome {
   int status = -1;    ///< exit status (-1: killed by a signal)
   std::string err;    ///< what it printed on stderr
+  std::string out;    ///< what it printed on stdout
   double seconds = 0; ///< from the signal (or the start) to the end
 };
 
@@ -76,13 +78,14 @@ protected:
 
   struct Started {
     pid_t pid = -1;
-    fs::path err;
+    fs::path err, out;
     std::chrono::steady_clock::time_point at;
   };
   // Starts granudrum ARGS in `cwd` (default: work/), its stderr into a file of logs/.
   Started start(const std::vector<std::string>& args, std::optional<fs::path> cwd = {}) {
     Started s;
     s.err = root_ / "logs" / fmt::format("{}.err", ++calls_);
+    s.out = root_ / "logs" / fmt::format("{}.out", calls_);
     const fs::path dir = cwd ? *cwd : root_ / "work";
     s.at = std::chrono::steady_clock::now();
     s.pid = ::fork();
@@ -90,9 +93,9 @@ protected:
       if (::chdir(dir.c_str()) != 0)
         ::_exit(120);
       const int fd = ::open(s.err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      const int null = ::open("/dev/null", O_WRONLY);
+      const int out = ::open(s.out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       ::dup2(fd, STDERR_FILENO);
-      ::dup2(null, STDOUT_FILENO);
+      ::dup2(out, STDOUT_FILENO);
       std::vector<char*> argv;
       std::string exe = program.string();
       argv.push_back(exe.data());
@@ -117,6 +120,7 @@ protected:
     Outcome o;
     o.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
     o.err = read_text(s.err);
+    o.out = read_text(s.out);
     o.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - s.at).count();
     return o;
   }
@@ -259,6 +263,61 @@ TEST_F(CliProbes, CommandLineErrorsExitWithStatusOne) {
   r = granudrum({"fill", "tiny.toml", "-o", "q.txt", "-q"});
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(r.err, "");
+}
+
+TEST_F(CliProbes, SweepFoldersAndOverridesThatCannotWorkAreRefused) {
+  const std::string sweep =
+      (fs::path(GRANUDRUM_SOURCE_DIR) / "examples/sweeps/friction.toml").string();
+  write_text(work() / "plain", "f");
+  Outcome r = granudrum({"sweep", sweep, "-o", "plain"});
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(contains(r.err, "is a file")) << r.err;
+  EXPECT_EQ(read_text(work() / "plain"), "f");
+  for (const std::string set : {"contact.friction=0.3", "run.seed=5"}) {
+    r = granudrum({"sweep", sweep, "--list", "--set", set});
+    EXPECT_EQ(r.status, 1) << set << ": " << r.err;
+    EXPECT_TRUE(contains(r.err, "--set '" + set + "'")) << r.err;
+  }
+  EXPECT_EQ(granudrum({"sweep", sweep, "--list", "--set", "run.rotations=2"}).status, 0);
+}
+
+TEST_F(CliProbes, ReaderMessagesNameTheRealProblem) {
+  // A CRLF bed.
+  std::string bed = read_text(work() / "bed.txt");
+  std::string crlf;
+  for (char c : bed)
+    crlf += c == '\n' ? std::string("\r\n") : std::string(1, c);
+  write_text(work() / "crlf.txt", crlf);
+  Outcome r = granudrum({"run", "tiny.toml", "--bed", "crlf.txt", "-o", "o"});
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(contains(r.err, "Windows line ends")) << r.err;
+  // inf is not "> 0".
+  r = granudrum({"fill", "tiny.toml", "-o", "b.txt", "--set", "contact.k_n_N_m=inf"});
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(contains(r.err, "finite")) << r.err;
+  // Invalid UTF-8 is named as bytes, not as a code point.
+  write_text(work() / "latin1.toml",
+             read_text(work() / "tiny.toml") + "# \n[drum]\nx = \"\xb5m\"\n");
+  r = granudrum({"fill", "latin1.toml", "-o", "b.txt"});
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(contains(r.err, "not valid UTF-8") && contains(r.err, "0xB5")) << r.err;
+  // 200000 unknown sections: a bounded message.
+  std::string many = read_text(work() / "tiny.toml");
+  for (int k = 0; k < 200000; ++k)
+    many += fmt::format("[junk{}]\n", k);
+  write_text(work() / "many.toml", many);
+  r = granudrum({"fill", "many.toml", "-o", "b.txt"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_LT(std::count(r.err.begin(), r.err.end(), '\n'), 30) << r.err.substr(0, 2000);
+  EXPECT_TRUE(contains(r.err, "more")) << r.err.substr(0, 2000);
+}
+
+TEST_F(CliProbes, FitOfADryRunSaysOnlyThatThereIsNothingToFit) {
+  ASSERT_EQ(granudrum({"run", "tiny.toml", "--bed", "bed.txt", "-o", "dry", "-q"}).status, 0);
+  const Outcome r = granudrum({"fit", "dry"});
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(contains(r.out, "nothing to fit")) << r.out;
+  EXPECT_FALSE(contains(r.out, "disappears")) << r.out;
 }
 
 } // namespace

@@ -166,6 +166,15 @@ T keyed(LineReader& r, std::string_view key) {
 
 Bed parse_bed(std::string_view text, std::string_view name) {
   LineReader r(text, name);
+  // A bed passed through a Windows editor or transfer: say so, rather than "'1\r' is not a
+  // valid format version" or a checksum mismatch.
+  // (The first line is what counts: a damaged byte elsewhere is the checksum's to report.)
+  if (const std::size_t lf = text.find('\n');
+      lf != std::string_view::npos && lf > 0 && text[lf - 1] == '\r') {
+    throw Error(fmt::format("bed file '{}' has Windows line ends (CR LF); a granudrum bed has LF "
+                            "line ends: convert it back (dos2unix '{}') or copy the original",
+                            name, name));
+  }
   // The checksum covers every byte before the last line; check it first so that a corrupted
   // file is reported as such rather than by whichever value it happened to damage.
   const std::size_t last = text.rfind("checksum ");

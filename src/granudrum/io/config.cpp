@@ -340,8 +340,11 @@ public:
       return std::nullopt;
     }
     if (!std::isfinite(v) || !range.contains(v)) {
-      fail(key, fmt::format("{} = {} is out of range: it must be {}{}", key, format_double(v),
-                            range.describe(), with_unit(unit)));
+      // inf and nan are never allowed: say "finite", not "> 0" (which inf is).
+      const std::string rule = range.describe();
+      fail(key, fmt::format("{} = {} is out of range: it must be {}{}{}", key, format_double(v),
+                            std::isfinite(v) || rule == "finite" ? "" : "finite and ", rule,
+                            with_unit(unit)));
       return std::nullopt;
     }
     return v;
@@ -879,10 +882,14 @@ void cross_check(const Config& c, Reader& r) {
     throw Error(errors.front());
   }
   std::string message = fmt::format("{}: {} problems in the configuration:", source, errors.size());
-  for (const auto& e : errors) {
+  // A hostile file can hold 200000 unknown sections: the first ones tell what is wrong.
+  constexpr std::size_t shown = 20;
+  for (std::size_t k = 0; k < errors.size() && k < shown; ++k) {
     message += "\n  ";
-    message += e;
+    message += errors[k];
   }
+  if (errors.size() > shown)
+    message += fmt::format("\n  ... and {} more", errors.size() - shown);
   throw Error(message);
 }
 
@@ -1001,17 +1008,39 @@ void check_toml_text(std::string_view text, std::string_view source_name) {
       continue;
     }
     if (static_cast<unsigned char>(c) >= 0x80 && !comment) {
-      // Decode the code point for the message (a broken sequence shows what it has).
+      // Decode the code point for the message; a sequence that is not valid UTF-8 (a stray
+      // continuation byte, a cut or overlong sequence, a Latin-1 byte) is named as bytes.
       const auto b0 = static_cast<unsigned char>(c);
-      const std::size_t extra = b0 >= 0xF0 ? 3 : b0 >= 0xE0 ? 2 : b0 >= 0xC0 ? 1 : 0;
-      std::uint32_t cp = extra > 0 ? b0 & (0x3Fu >> extra) : b0;
-      for (std::size_t e = 1; e <= extra && k + e < text.size(); ++e)
-        cp = (cp << 6) | (static_cast<unsigned char>(text[k + e]) & 0x3Fu);
+      const std::size_t extra = b0 >= 0xF8   ? 9
+                                : b0 >= 0xF0 ? 3
+                                : b0 >= 0xE0 ? 2
+                                : b0 >= 0xC2 ? 1
+                                             : 9;
+      bool valid = extra <= 3 && k + extra < text.size();
+      std::uint32_t cp = valid ? b0 & (0x3Fu >> extra) : b0;
+      for (std::size_t e = 1; valid && e <= extra; ++e) {
+        const auto b = static_cast<unsigned char>(text[k + e]);
+        valid = (b & 0xC0u) == 0x80u;
+        cp = (cp << 6) | (b & 0x3Fu);
+      }
+      const std::uint32_t least[] = {0, 0x80, 0x800, 0x10000};
+      valid = valid && cp >= least[extra] && cp <= 0x10FFFF && (cp < 0xD800 || cp > 0xDFFF);
+      std::string what;
+      if (valid) {
+        what = fmt::format("non-ASCII character U+{:04X}", cp);
+      } else {
+        what = "bytes that are not valid UTF-8 (";
+        for (std::size_t e = 0; e < 4 && k + e < text.size() &&
+                                (e == 0 || static_cast<unsigned char>(text[k + e]) >= 0x80);
+             ++e)
+          what +=
+              fmt::format("{}0x{:02X}", e == 0 ? "" : " ", static_cast<unsigned char>(text[k + e]));
+        what += "; is the file in another encoding?)";
+      }
       throw Error(fmt::format(
-          "{}:{}:{}: non-ASCII character U+{:04X} outside a comment: keys and values of "
-          "a granudrum file are ASCII (write um for a micrometre, or move the text into a "
-          "# comment)",
-          source_name, line, k - line_start + 1, cp));
+          "{}:{}:{}: {} outside a comment: keys and values of a granudrum file are ASCII "
+          "(write um for a micrometre, or move the text into a # comment)",
+          source_name, line, k - line_start + 1, what));
     }
     if (comment)
       continue;

@@ -170,6 +170,10 @@ SweepOutcome run_sweep(const SweepOptions& options) {
 
   // The folder: new, or a rerun of the same sweep.
   std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec)) {
+    throw Error(fmt::format("the sweep folder '{}' is a file, not a folder; choose another -o",
+                            dir.string()));
+  }
   if (fs::exists(layout.manifest())) {
     const std::string diff = manifest_difference(read_json(layout.manifest()), current);
     if (!diff.empty() && !options.force) {

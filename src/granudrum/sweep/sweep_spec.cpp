@@ -635,6 +635,25 @@ SweepSpec parse_sweep(std::string_view toml_text, std::string_view source,
         errors.push_back(fmt::format("{}: grid key '{}' is given twice", source, a.keys[0]));
     }
   }
+  // A --set of a swept key or a seed would be overridden by every run: refuse it.
+  for (const auto& text : base_overrides) {
+    const std::string key = text.substr(0, text.find('='));
+    if (key == "particles.seed" || key == "run.seed") {
+      errors.push_back(fmt::format("--set '{}': the seeds are set per bed from the sweep file's "
+                                   "'seed' (bed b uses seed + b); change 'seed' there",
+                                   text));
+      continue;
+    }
+    for (const auto& a : spec.axes) {
+      if (std::find(a.keys.begin(), a.keys.end(), key) != a.keys.end()) {
+        errors.push_back(fmt::format("--set '{}': '{}' is swept by the sweep file ([grid] or "
+                                     "[linked]), so every run would override it; change its "
+                                     "values there",
+                                     text, key));
+        break;
+      }
+    }
+  }
   if (!errors.empty()) {
     std::string text = errors.size() == 1 ? errors[0]
                                           : fmt::format("{} problems in the sweep:\n  {}",
