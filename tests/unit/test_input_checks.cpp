@@ -1,7 +1,8 @@
 // Unit tests of the checks that keep a user's files and runs safe (docs/outputs.md, "Safety"):
 // the --force guard of run folders (marker, current folder, inputs, plain files), the
 // regular-file rule of every writer (a FIFO stays a FIFO), the checks of a fill's bed path, the
-// folder lock, the bed geometry that can be simulated, the memory estimate and the fill's stop.
+// folder lock, inputs read only from regular files, the run count of a sweep, the bed geometry
+// that can be simulated, the memory estimate and the fill's stop.
 // Every file and FIFO is made in a temporary folder of the test's own.
 #include "granudrum/core/error.hpp"
 #include "granudrum/io/bed_file.hpp"
@@ -9,6 +10,7 @@
 #include "granudrum/io/run_folder.hpp"
 #include "granudrum/sim/drum_run.hpp"
 #include "granudrum/sim/drum_setup.hpp"
+#include "granudrum/sweep/sweep_spec.hpp"
 
 #include "support/files.hpp"
 #include <fmt/format.h>
@@ -153,6 +155,29 @@ TEST_F(InputChecks, AFillChecksItsBedPathBeforeItStarts) {
   write_text(dir_ / "old.txt", "granudrum-bed 1\n...");
   EXPECT_EQ(error_of([&] { check_bed_output(dir_ / "old.txt", true); }), "");
   EXPECT_EQ(error_of([&] { check_bed_output(dir_ / "new.txt", false); }), "");
+}
+
+TEST_F(InputChecks, InputsAreReadOnlyFromRegularFiles) {
+  // A FIFO as the configuration, bed or checkpoint would block the open (or /dev/zero never end).
+  const fs::path fifo = dir_ / "pipe";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_TRUE(contains(error_of([&] { load_config(fifo, {}); }), "FIFO"));
+  EXPECT_TRUE(contains(error_of([&] { read_bed(fifo); }), "FIFO"));
+  EXPECT_TRUE(contains(error_of([&] { read_checkpoint_payload(fifo); }), "FIFO"));
+  EXPECT_TRUE(contains(error_of([&] { sweep::load_sweep(fifo, {}); }), "FIFO"));
+  EXPECT_TRUE(contains(error_of([&] { load_config(dir_, {}); }), "a folder"));
+}
+
+TEST_F(InputChecks, ASweepOfMoreThanAMillionRunsIsRefused) {
+  const std::string text = "beds = 100000\n[grid]\n\"contact.friction\" = {from = 0.1, to = "
+                           "0.5, count = 20}\n";
+  const sweep::SweepSpec spec = sweep::parse_sweep(text, "big.toml", dir_, {});
+  EXPECT_TRUE(contains(error_of([&] { sweep::expand(spec); }), "more than a million runs"));
+  // A list where a configuration key takes one value: refused before toml++ formats it.
+  const std::string list = "[base]\nrun.rotations = [20e-6, 40e-6]\n[grid]\n\"contact."
+                           "friction\" = [0.1]\n";
+  EXPECT_TRUE(contains(error_of([&] { sweep::parse_sweep(list, "list.toml", dir_, {}); }),
+                       "takes one value"));
 }
 
 Bed two_particle_bed() {

@@ -315,6 +315,7 @@ void check_bed_geometry(const Bed& bed, std::string_view name) {
 }
 
 Bed read_bed(const std::filesystem::path& path) {
+  require_readable_regular_file(path, "bed file");
   std::ifstream in(path, std::ios::binary);
   if (!in)
     throw Error(fmt::format("cannot open bed file '{}': {}", path.string(), std::strerror(errno)));

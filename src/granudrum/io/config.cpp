@@ -2,6 +2,7 @@
 // the writers back to TOML and JSON. Every problem of a document is collected and reported at
 // once, each message naming the key by its full dotted path, the value and what is allowed.
 #include "granudrum/io/config.hpp"
+#include "granudrum/io/run_folder.hpp"
 
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/error.hpp"
@@ -1094,6 +1095,7 @@ Config parse_config(std::string_view toml_text, std::string_view source_name,
 }
 
 Config load_config(const std::filesystem::path& path, std::span<const std::string> overrides) {
+  require_readable_regular_file(path, "the configuration file");
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     throw Error(fmt::format("cannot read the configuration file '{}'", path.string()));

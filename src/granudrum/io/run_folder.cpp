@@ -99,6 +99,17 @@ void require_regular_or_absent(const fs::path& path, std::string_view what) {
                           what, path.string(), kind));
 }
 
+void require_readable_regular_file(const fs::path& path, std::string_view what) {
+  std::error_code ec;
+  const auto status = fs::status(path, ec);
+  if (ec || !fs::exists(status) || fs::is_regular_file(status))
+    return;
+  throw Error(fmt::format("{} '{}' is {}, not a file; give a regular file", what, path.string(),
+                          fs::is_directory(status) ? "a folder"
+                          : fs::is_fifo(status)    ? "a FIFO (named pipe)"
+                                                   : "a device or socket"));
+}
+
 RunFolderLock::RunFolderLock(const fs::path& dir) {
   const fs::path marker = dir / run_marker_name;
   std::error_code ec;

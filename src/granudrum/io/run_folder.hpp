@@ -28,6 +28,10 @@ void write_run_marker(const std::filesystem::path& dir);
 /// names the file in the message ("bed file").
 void require_regular_or_absent(const std::filesystem::path& path, std::string_view what);
 
+/// Throws Error when `path` exists and is not a regular file (a FIFO or /dev/zero would block or
+/// never end): granudrum reads its inputs only from regular files. `what` names the input.
+void require_readable_regular_file(const std::filesystem::path& path, std::string_view what);
+
 /// An advisory lock (flock) on the marker of a run folder, held while a process works in it:
 /// a second run or resume of the same folder is refused at once instead of interleaving its
 /// writes with the first one's. The lock goes with the process (kill -9 included).

@@ -1156,6 +1156,7 @@ private:
 } // namespace
 
 std::string read_checkpoint_file(const std::filesystem::path& path, std::uint32_t* version_out) {
+  require_readable_regular_file(path, "checkpoint");
   std::ifstream in(path, std::ios::binary);
   if (!in)
     throw Error(fmt::format("cannot resume: no checkpoint '{}'", path.string()));

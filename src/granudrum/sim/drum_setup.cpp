@@ -146,13 +146,16 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
   };
   // The fill's stretches of steps are long (a batch falls for thousands of steps, on a large bed
   // for minutes): a stop request is looked at before every step.
+  const auto check_stop = [&] {
+    if (params.stop_requested && params.stop_requested->load()) {
+      throw FillStopped(fmt::format("the fill was stopped on request at t = {:.4g} s simulated "
+                                    "({} of {} particles inserted); nothing was written",
+                                    sim.time(), next, order.size()));
+    }
+  };
   const auto run_steps = [&](std::uint64_t steps) {
     for (std::uint64_t s = 0; s < steps; ++s) {
-      if (params.stop_requested && params.stop_requested->load()) {
-        throw FillStopped(fmt::format("the fill was stopped on request at t = {:.4g} s simulated "
-                                      "({} of {} particles inserted); nothing was written",
-                                      sim.time(), next, order.size()));
-      }
+      check_stop();
       sim.step();
     }
   };
@@ -166,6 +169,7 @@ FillResult fill_drum(const FillParameters& params, const std::vector<double>& di
     const std::size_t before = next;
     std::size_t failures = 0;
     while (next < order.size() && failures < 50) {
+      check_stop(); // a batch of a large bed inserts for seconds
       const double r = 0.5 * diameters[order[next]];
       bool placed = false;
       for (int attempt = 0; attempt < 200 && !placed; ++attempt) {

@@ -4,6 +4,7 @@
 
 #include "granudrum/core/error.hpp"
 #include "granudrum/io/bed_file.hpp"
+#include "granudrum/io/run_folder.hpp"
 
 #include <fmt/format.h>
 #include <toml++/toml.h>
@@ -344,6 +345,7 @@ toml::table parse_value_text(std::string_view text) {
 }
 
 std::string read_text_file(const std::filesystem::path& path, std::string_view what) {
+  require_readable_regular_file(path, what);
   std::ifstream in(path, std::ios::binary);
   if (!in)
     throw Error(fmt::format("cannot read {} '{}'", what, path.string()));
@@ -499,6 +501,15 @@ SweepSpec parse_sweep(std::string_view toml_text, std::string_view source,
             fmt::format("{}: [base]: {}", where(source, *e.node), unknown_config_key(e.key)));
         continue;
       }
+      // No configuration key takes a list or a table (and toml++'s formatter has undefined
+      // behaviour on some float lists: fuzz/crashers/sweep/ubsan-toml-formatter-float-list.toml).
+      if (e.node->is_array() || e.node->is_table()) {
+        errors.push_back(fmt::format("{}: [base]: '{}' takes one value, not a {} (the values of a "
+                                     "study go under [grid])",
+                                     where(source, *e.node), e.key,
+                                     e.node->is_array() ? "list" : "table"));
+        continue;
+      }
       set_in_document(document, e.key, *e.node);
     }
   }
@@ -512,6 +523,11 @@ SweepSpec parse_sweep(std::string_view toml_text, std::string_view source,
       continue;
     }
     const auto parsed = parse_value_text(std::string_view(text).substr(eq + 1));
+    if (parsed.get("v")->is_array() || parsed.get("v")->is_table()) {
+      errors.push_back(
+          fmt::format("--set '{}': '{}' takes one value, not a list or a table", text, key));
+      continue;
+    }
     set_in_document(document, key, *parsed.get("v"));
   }
   {
@@ -682,6 +698,13 @@ ExpandedSweep expand(const SweepSpec& spec) {
     n_points *= a.values.size();
     if (n_points > 1000000)
       throw Error(fmt::format("{}: the grid has more than a million points", spec.source));
+  }
+  // Each run is a folder and a process: a million is beyond any study, and the expansion itself
+  // would take minutes and gigabytes.
+  if (static_cast<double>(n_points) * static_cast<double>(spec.beds) > 1e6) {
+    throw Error(fmt::format("{}: {} points x {} beds is more than a million runs; give fewer "
+                            "values or beds",
+                            spec.source, n_points, spec.beds));
   }
   const std::size_t width =
       std::max<std::size_t>(2, std::to_string(n_points > 0 ? n_points - 1 : 0).size());
