@@ -1,5 +1,5 @@
-# libFuzzer targets of the hostile-input readers: fuzz_config, fuzz_bed, fuzz_stl, fuzz_state
-# (docs/testing.md). Only with -DGRANUDRUM_BUILD_FUZZERS=ON and clang, in a build folder of its
+# libFuzzer targets of the hostile-input readers: fuzz_config, fuzz_bed, fuzz_stl, fuzz_state,
+# fuzz_sweep (the sweep file) and fuzz_cli (the program's command line) (docs/testing.md). Only with -DGRANUDRUM_BUILD_FUZZERS=ON and clang, in a build folder of its
 # own; scripts/fuzz.sh configures it as
 #   CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DGRANUDRUM_BUILD_FUZZERS=ON \
 #     -DGRANUDRUM_BUILD_TESTS=OFF -DGRANUDRUM_BUILD_BENCH=OFF -DGRANUDRUM_OPENMP=OFF
@@ -28,9 +28,11 @@ set_target_properties(PkgConfig::TOMLPP PROPERTIES INTERFACE_COMPILE_OPTIONS "" 
                                                    INTERFACE_LINK_OPTIONS "" INTERFACE_LINK_DIRECTORIES "")
 target_compile_definitions(granudrum_lib PRIVATE TOML_HEADER_ONLY=1)
 
-foreach(target config bed stl state)
+# The command line's library is instrumented too (fuzz_cli's code under test).
+target_compile_options(granudrum_cli PRIVATE -fsanitize=fuzzer-no-link ${GRANUDRUM_FUZZ_SANITIZERS})
+foreach(target config bed stl state sweep cli)
   add_executable(fuzz_${target} fuzz_${target}.cpp)
-  target_link_libraries(fuzz_${target} PRIVATE granudrum_lib)
+  target_link_libraries(fuzz_${target} PRIVATE granudrum_cli)
   target_compile_options(fuzz_${target} PRIVATE -fsanitize=fuzzer ${GRANUDRUM_FUZZ_SANITIZERS})
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer ${GRANUDRUM_FUZZ_SANITIZERS})
   granudrum_set_warnings(fuzz_${target})
@@ -38,5 +40,5 @@ endforeach()
 
 # Writes the generated seeds (fuzz/corpus/*) and fuzz/config.dict: fuzz_make_seeds fuzz
 add_executable(fuzz_make_seeds make_seeds.cpp)
-target_link_libraries(fuzz_make_seeds PRIVATE granudrum_lib)
+target_link_libraries(fuzz_make_seeds PRIVATE granudrum_cli)
 granudrum_set_warnings(fuzz_make_seeds)

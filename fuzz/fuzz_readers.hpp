@@ -1,6 +1,7 @@
-// The four hostile-input readers as the fuzz targets and the regression test call them: each
-// function hands the bytes to one reader and returns normally when the reader accepts them or
-// throws granudrum::Error when it refuses them. Anything else (another exception, a crash, a
+// The hostile-input readers as the fuzz targets and the regression test call them: each
+// function hands the bytes to one reader (configuration, bed, STL, checkpoint state, sweep file,
+// command line) and returns normally when the reader accepts them or throws granudrum::Error
+// when it refuses them. Anything else (another exception, a crash, a
 // sanitizer report, a hang) is a bug in the reader. fuzz/fuzz_*.cpp and
 // tests/unit/test_fuzz_regressions.cpp both include this file, so a regression input replays
 // exactly what the fuzzer ran.
@@ -13,7 +14,10 @@
 #include "granudrum/particles/particle_store.hpp"
 #include "granudrum/sim/drum_setup.hpp"
 #include "granudrum/sim/simulation.hpp"
+#include "granudrum/sweep/sweep_spec.hpp"
 #include "granudrum/walls/stl_reader.hpp"
+
+#include "command_line.hpp"
 
 #include <fmt/format.h>
 
@@ -23,11 +27,13 @@
 #include <string>
 #include <string_view>
 #include <utility>
+#include <vector>
 
 namespace granudrum::fuzzing {
 
 /// The fuzz target names, also the folder names under fuzz/corpus and fuzz/crashers.
-inline constexpr std::array<std::string_view, 4> target_names = {"config", "bed", "stl", "state"};
+inline constexpr std::array<std::string_view, 6> target_names = {"config", "bed",   "stl",
+                                                                 "state",  "sweep", "cli"};
 
 inline void read_config(std::string_view bytes) {
   (void)parse_config(bytes, "fuzz.toml");
@@ -101,6 +107,42 @@ inline void read_state(std::string_view bytes) {
   sim.step();
 }
 
+/// A sweep file, read from a folder that does not exist (a relative base file is then missing;
+/// an absolute one is read, which is the reader's to handle: a FIFO or a device is refused), and
+/// expanded into its runs when it has at most a thousand (the expansion of a larger one is the
+/// run-count limit's business, and would only make each input slow).
+inline void read_sweep(std::string_view bytes) {
+  const sweep::SweepSpec spec =
+      sweep::parse_sweep(bytes, "fuzz-sweep.toml", "/nonexistent-granudrum-fuzz", {});
+  double runs = static_cast<double>(spec.beds);
+  for (const auto& axis : spec.axes)
+    runs *= static_cast<double>(axis.values.size());
+  if (runs <= 1000.0)
+    (void)sweep::expand(spec);
+}
+
+/// A command line, one argument per line of the input (at most 64): parsed as the program
+/// parses it, its option combinations checked, and its --set overrides applied to the default
+/// configuration. A parse error is printed and returns, as in the program.
+inline void read_command_line(std::string_view bytes) {
+  std::vector<std::string> args = {"granudrum"};
+  std::size_t start = 0;
+  while (start <= bytes.size() && args.size() <= 64) {
+    const std::size_t end = std::min(bytes.find('\n', start), bytes.size());
+    args.emplace_back(bytes.substr(start, end - start));
+    start = end + 1;
+  }
+  std::vector<const char*> argv;
+  for (const auto& a : args)
+    argv.push_back(a.c_str());
+  CommandLine cl;
+  if (cl.parse(static_cast<int>(argv.size()), argv.data()))
+    return;
+  cl.check();
+  if (!cl.overrides.empty())
+    (void)parse_config("", "fuzz command line", cl.overrides);
+}
+
 /// Calls the reader of the named target.
 inline void read(std::string_view target, std::string_view bytes) {
   if (target == "config")
@@ -111,6 +153,10 @@ inline void read(std::string_view target, std::string_view bytes) {
     return read_stl(bytes);
   if (target == "state")
     return read_state(bytes);
+  if (target == "sweep")
+    return read_sweep(bytes);
+  if (target == "cli")
+    return read_command_line(bytes);
   throw std::invalid_argument("unknown fuzz target '" + std::string(target) + "'");
 }
 

@@ -3,7 +3,8 @@
 // valid files made by granudrum's own writers, so the fuzzer starts from inputs the readers
 // accept: the default configuration with every key (to_toml), a three-particle bed
 // (format_bed), ASCII and binary STL meshes, and the state of fuzz_readers.hpp's simulation
-// (save_state, before and after a few steps). Rerun it when a format changes; the examples/
+// (save_state, before and after a few steps), a sweep file with an inline base, and command
+// lines of every command (one argument per line). Rerun it when a format changes; the examples/
 // TOML seeds are plain copies (cp examples/quick-*.toml fuzz/corpus/config/).
 #include "fuzz_readers.hpp"
 
@@ -17,6 +18,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace {
@@ -166,6 +168,53 @@ std::string config_dictionary() {
   return out;
 }
 
+// A sweep file that needs no other file: an inline base, a range, a list and a linked key.
+const char* const sweep_seed =
+    R"(description = "fuzz seed: inline base, a range, a list, a linked key"
+beds = 2
+seed = 3
+threads_per_run = 1
+
+[base]
+particles.count = 300
+run.rotations = 0.5
+run.dt_s = "auto"
+
+[grid]
+"contact.friction" = {from = 0.1, to = 0.5, step = 0.2}
+"particles.mean_diameter_m" = [20e-6, 40e-6]
+
+[linked."particles.mean_diameter_m"]
+"fill.max_time_s" = [0.05, 0.1]
+)";
+
+// Command lines that the program accepts without any file of the tester's (folders that exist
+// everywhere stand in for run folders), one argument per line.
+const std::vector<std::pair<const char*, const char*>> command_line_seeds = {
+    {"version", "--version"},
+    {"help-run", "run
+     --help "},
+     {"resume",
+      "run
+              --resume /
+              --stop -
+          at - rotations 0.5 -
+          q "},
+          {"collect", "sweep
+                              --collect /
+                              --no -
+                          plots "},
+                          {
+                              "bench",
+                              "bench
+                                  --case drum5k -
+                                  dry-- steps 10 --repeat 2 --set run.threads = 1 "},
+                              {"run-missing", "run
+                                                  missing.toml-- bed bed.txt -
+                                                  o out-- set particles.count = 300 "
+                                                                                    "--force"},
+                          };
+
 } // namespace
 
 int main(int argc, char** argv) {
@@ -186,6 +235,9 @@ int main(int argc, char** argv) {
     write(dir / "corpus/stl/quad-ascii.stl", quad_stl);
     write(dir / "corpus/state/fresh.bin", state(0));
     write(dir / "corpus/state/after-steps.bin", state(20));
+    write(dir / "corpus/sweep/inline-base.toml", sweep_seed);
+    for (const auto& [name, text] : command_line_seeds)
+      write(dir / "corpus/cli" / (std::string(name) + ".txt"), text);
     // Every seed must be accepted, or the fuzzer starts from inputs refused at the first check.
     for (const std::string_view target : fuzzing::target_names) {
       for (const auto& entry : fs::directory_iterator(dir / "corpus" / target)) {

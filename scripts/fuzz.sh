@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The fuzz job: builds the libFuzzer targets of the four hostile-input readers (config, bed,
-# STL, checkpoint state) with clang, ASan and UBSan in build-fuzz, and runs each for a bounded
+# The fuzz job: builds the libFuzzer targets of the six hostile-input readers (config, bed,
+# STL, checkpoint state, sweep file, command line) with clang, ASan and UBSan in build-fuzz, and runs each for a bounded
 # time from its seeds (fuzz/corpus/<target>) and its kept crashers (fuzz/crashers/<target>).
 # Fails (non-zero) when any target crashes, leaks, times out on one input or runs out of memory;
 # the offending input is left in build-fuzz/findings/<target>/ (docs/testing.md: adding a crasher).
@@ -24,7 +24,7 @@ seconds=${FUZZ_SECONDS:-30}
 # tries the same inputs every time, so a CI failure reproduces.
 runs=${FUZZ_RUNS:-}
 seed=${FUZZ_SEED:-1}
-read -r -a targets <<<"${FUZZ_TARGETS:-config bed stl state}"
+read -r -a targets <<<"${FUZZ_TARGETS:-config bed stl state sweep cli}"
 read -r -a extra <<<"${FUZZ_ARGS:-}"
 timeout_per_input=${FUZZ_TIMEOUT:-10} # seconds; one slower input counts as a hang
 rss_limit_mb=${FUZZ_RSS_LIMIT_MB:-2048} # also the largest single allocation (-malloc_limit_mb)
@@ -57,10 +57,11 @@ cmake --build build-fuzz -j"$(nproc)" --target "${targets[@]/#/fuzz_}"
 failed=()
 for t in "${targets[@]}"; do
   case $t in
-    config|bed) max_len=8192 ;;
+    config|bed|sweep) max_len=8192 ;;
+    cli) max_len=1024 ;;     # a command line: up to 64 arguments, one per line
     stl) max_len=4096 ;;     # binary STL: 84 + 50 n bytes, up to 80 triangles
     state) max_len=16384 ;;  # the seed states are about 1 kB
-    *) echo "fuzz: unknown target '$t' (config bed stl state)"; exit 2 ;;
+    *) echo "fuzz: unknown target '$t' (config bed stl state sweep cli)"; exit 2 ;;
   esac
   corpus=build-fuzz/corpus/$t
   findings=build-fuzz/findings/$t
@@ -69,6 +70,7 @@ for t in "${targets[@]}"; do
   [[ -d fuzz/crashers/$t ]] && inputs+=("fuzz/crashers/$t")
   dict=()
   [[ -f fuzz/$t.dict ]] && dict=(-dict="fuzz/$t.dict")
+  [[ $t == sweep ]] && dict=(-dict="fuzz/config.dict") # a sweep file holds configuration keys
   bound=(-max_total_time="$seconds" -seed="$seed")
   if [[ -n $runs ]]; then bound+=(-runs="$runs"); fi
   echo "fuzz: $t for ${runs:+$runs inputs or }${seconds} s (seed $seed)"

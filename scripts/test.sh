@@ -7,7 +7,7 @@
 #   asan     the suite under AddressSanitizer + UndefinedBehaviorSanitizer at -O1, build-asan/
 #            (scripts/sanitize.sh), but the eleven longest tests (each a minute or more under the
 #            sanitizers, named below and in docs/testing.md), which the release stage runs
-#   fuzz     each libFuzzer target for FUZZ_SECONDS (default here 15) from its seeds and kept
+#   fuzz     each libFuzzer target (six) for FUZZ_SECONDS (default here 15) from its seeds and kept
 #            crashers, with a fixed seed (FUZZ_SEED), build-fuzz/ (scripts/fuzz.sh)
 # Build folders are reused: a second run rebuilds only what changed.
 #

@@ -21,6 +21,10 @@ foreach(tier unit regression validation hostile)
   endforeach()
 endforeach()
 
+# The fuzz regressions replay the command-line target too, which needs the program's command
+# line (apps/granudrum/command_line.cpp).
+target_link_libraries(unit_test_fuzz_regressions PRIVATE granudrum_cli)
+
 # The mpi tier (GRANUDRUM_MPI=ON only): each tests/mpi/test_*.cpp is one executable with the
 # MPI GoogleTest main (tests/mpi/mpi_test_main.cpp), one CTest test run on 2 ranks by mpiexec
 # (docs/mpi.md). The environment lets Open MPI run as root and on a machine with no network:

@@ -1,0 +1,17 @@
+// libFuzzer target of parse_sweep and expand (a sweep file).
+// granudrum::Error is the expected refusal of malformed input; any other exception, a crash,
+// a sanitizer report or a hang is a finding (scripts/fuzz.sh, docs/testing.md).
+#include "fuzz_readers.hpp"
+
+#include <cstddef>
+#include <cstdint>
+#include <string_view>
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  try {
+    granudrum::fuzzing::read_sweep(std::string_view(reinterpret_cast<const char*>(data), size));
+  } catch (const granudrum::Error&) {
+    // refused with a message: the expected outcome for most inputs
+  }
+  return 0;
+}
