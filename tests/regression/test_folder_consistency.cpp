@@ -20,6 +20,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -169,6 +170,23 @@ TEST_F(FolderConsistency, ResumeRefusesATrimmedOrMissingSeries) {
   EXPECT_TRUE(contains(resume_error(dir), "timeseries.csv is missing"));
   write_text(dir / "timeseries.csv", series);
   EXPECT_EQ(resume_error(dir), "");
+}
+
+TEST_F(FolderConsistency, ACheckpointTooShortForItsIdentityIsRefused) {
+  const fs::path dir = stopped_run("forged", quick());
+  for (const std::string& payload :
+       std::vector<std::string>{"abc", std::string(20, '\xff'), std::string(10, '\0')}) {
+    // Valid framing (magic, version 2, size, checksum) around a payload of a few bytes.
+    std::string file = "GRANUDRUM-CHECKPOINT\n";
+    const std::uint32_t version = 2;
+    const std::uint64_t size = payload.size(), sum = fnv1a64(payload);
+    file.append(reinterpret_cast<const char*>(&version), 4);
+    file.append(reinterpret_cast<const char*>(&size), 8);
+    file.append(reinterpret_cast<const char*>(&sum), 8);
+    write_text(dir / "checkpoint.bin", file + payload);
+    const std::string what = resume_error(dir);
+    EXPECT_TRUE(contains(what, "checkpoint")) << what;
+  }
 }
 
 TEST_F(FolderConsistency, OneProcessPerFolder) {

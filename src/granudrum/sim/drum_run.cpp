@@ -250,7 +250,7 @@ struct FolderIdentity {
   }
   // Splits the identity off the end of `payload`.
   static FolderIdentity split_from(std::string& payload, const std::string& what) {
-    if (payload.size() < 8)
+    if (payload.size() < 16)
       throw Error(what + " is truncated (no folder identity)");
     std::uint64_t size = 0;
     std::memcpy(&size, payload.data() + payload.size() - 8, 8);
@@ -374,8 +374,15 @@ RunFolderLock prepare_outdir(const std::filesystem::path& dir, bool force,
   namespace fs = std::filesystem;
   std::error_code ec;
   check_output_folder(dir, force, inputs);
-  if (fs::exists(fs::symlink_status(dir, ec)))
-    fs::remove_all(dir);
+  if (fs::exists(fs::symlink_status(dir, ec))) {
+    fs::remove_all(dir, ec);
+    if (ec) {
+      throw OutputError(fmt::format("cannot replace output folder '{}': {}; delete it yourself or "
+                                    "choose another -o",
+                                    dir.string(), ec.message()),
+                        dir, ec.value());
+    }
+  }
   fs::create_directories(dir / "snapshots", ec);
   if (ec) {
     throw OutputError(
