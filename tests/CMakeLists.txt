@@ -1,10 +1,10 @@
-# Six CTest labels: unit (hand-worked values), regression (recorded references),
-# validation (closed-form physics), accuracy (the study's step against closed forms, issue #15:
-# not yet met, so scripts/test.sh leaves it out; docs/testing.md), mpi (below) and style (the
-# format check at the end). Each tests/<tier>/test_*.cpp is one executable.
+# Seven CTest labels: unit (hand-worked values), regression (recorded references), hostile (the
+# hostile user's probes), validation (closed-form physics), accuracy (the study's step against
+# closed forms, not yet met, so scripts/test.sh leaves it out), mpi (below) and style (the format
+# check at the end); docs/testing.md. Each tests/<tier>/test_*.cpp is one executable.
 find_package(GTest REQUIRED)
 include(GoogleTest)
-foreach(tier unit regression validation accuracy)
+foreach(tier unit regression validation hostile accuracy)
   file(GLOB tier_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${tier}/test_*.cpp)
   foreach(src ${tier_sources})
     get_filename_component(name ${src} NAME_WE)
@@ -20,6 +20,10 @@ foreach(tier unit regression validation accuracy)
                          DISCOVERY_TIMEOUT 60)
   endforeach()
 endforeach()
+
+# The fuzz regressions replay the command-line target too, which needs the program's command
+# line (apps/granudrum/command_line.cpp).
+target_link_libraries(unit_test_fuzz_regressions PRIVATE granudrum_cli)
 
 # The mpi tier (GRANUDRUM_MPI=ON only): each tests/mpi/test_*.cpp is one executable with the
 # MPI GoogleTest main (tests/mpi/mpi_test_main.cpp), one CTest test run on 2 ranks by mpiexec
