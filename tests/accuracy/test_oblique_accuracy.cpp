@@ -17,20 +17,11 @@ using testing::StudyContact;
 
 constexpr int phases = 50;
 
-std::string case_name(const ::testing::TestParamInfo<StudyContact>& p) {
-  return testing::contact_name(p.param);
-}
+using testing::case_name;
+using testing::num;
 
-std::string num(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
-
-// The moment of first contact moved uniformly through one step, (k + 0.5) / phases: a scheme's
-// error depends on where in its step a contact begins, and the study's contacts begin anywhere.
 double phase(int k) {
-  return (k + 0.5) / phases;
+  return testing::contact_phase(k, phases);
 }
 
 class ObliqueAtStudyStep : public ::testing::TestWithParam<StudyContact> {};

@@ -3,6 +3,11 @@
 // first contact placed at a chosen phase of a step; and the references each case is held to.
 #pragma once
 
+#include <cstdio>
+#include <string>
+
+#include <gtest/gtest.h>
+
 #include "granudrum/sim/simulation.hpp"
 #include "support/analytic.hpp"
 #include "support/dem_scenes.hpp"
@@ -197,6 +202,24 @@ inline Spread spread(const std::vector<double>& values) {
 /// stands for (the bounce left) are already right to a few 1e-3 of the impact speed.
 inline double restitution_tolerance(double reference, double relative, double absolute) {
   return std::abs(reference) < 0.1 ? absolute : relative * std::abs(reference);
+}
+
+/// A case's name for GoogleTest's parameterised tests.
+inline std::string case_name(const ::testing::TestParamInfo<StudyContact>& p) {
+  return contact_name(p.param);
+}
+
+/// A number for RecordProperty, six significant digits.
+inline std::string num(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+/// The moment of first contact moved uniformly through one step, (k + 0.5) / phases: a scheme's
+/// error depends on where in its step a contact begins, and the study's contacts begin anywhere.
+inline double contact_phase(int k, int phases) {
+  return (k + 0.5) / phases;
 }
 
 } // namespace granudrum::testing

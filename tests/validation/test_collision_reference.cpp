@@ -17,15 +17,8 @@ using testing::StudyContact;
 
 constexpr double h_ref = 1e-11; // s, the reference's RK4 step
 
-std::string case_name(const ::testing::TestParamInfo<StudyContact>& p) {
-  return testing::contact_name(p.param);
-}
-
-std::string num(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
+using testing::case_name;
+using testing::num;
 
 class ContactOde : public ::testing::TestWithParam<StudyContact> {};
 
