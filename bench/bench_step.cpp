@@ -99,7 +99,7 @@ int hardware_threads() {
 #endif
 }
 
-// The study's contact law (SPEC 9) under the given gravity, on `threads` OpenMP threads.
+// The study's contact law (docs/study.md §9) under the given gravity, on `threads` OpenMP threads.
 SimulationParameters study_parameters(double gravity, int threads) {
   SimulationParameters p;
   p.dt = dt;

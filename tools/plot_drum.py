@@ -472,7 +472,7 @@ def plot_granule(run, snapshot_path, png_path):
 
 
 def kinetic_model(n_r, k_plus, k_minus, n_wet, n_g0):
-    """(N_g, N_g+, N_g-) of the kinetic model (SPEC 7) at N_r rotations after wetting:
+    """(N_g, N_g+, N_g-) of the kinetic model (docs/study.md §7) at N_r rotations after wetting:
       N_g+ = {N_w (1 - k-/k+) - N_g0}(1 - exp(-k+ N_r/N_w)) + k- N_r,  N_g- = k- N_r,
       N_g = N_g0 + N_g+ - N_g-,
     written as (N_w - N_g0) E(x) + k- N_r (1 - E(x)/x), x = k+ N_r/N_w, which is the same and

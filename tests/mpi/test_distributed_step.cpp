@@ -71,7 +71,7 @@ const char* name(Wetness w) {
 }
 
 // The quick drum, dry or with its wet particles (seed granule and free wet ones, w = 0.09), the
-// bridge volumes shared in global or local mode (SPEC 3).
+// bridge volumes shared in global or local mode (docs/study.md §3).
 Scene drum_scene(Wetness wetness) {
   const bool wet = wetness != Wetness::dry;
   const Config config = quick_config();

@@ -94,7 +94,7 @@ std::string quoted(const fs::path& p) {
   return "'" + p.string() + "'";
 }
 
-// Kinetic energy per particle, translation and rotation (I = 2/5 m r^2, SPEC 1).
+// Kinetic energy per particle, translation and rotation (I = 2/5 m r^2, docs/study.md §1).
 double kinetic_energy_per_particle(const ParticleStore& p) {
   double e = 0.0;
   for (std::size_t i = 0; i < p.size(); ++i) {

@@ -20,7 +20,7 @@
 
 namespace granudrum::testing {
 
-// The study's contact law (SPEC 2) and impact.
+// The study's contact law (docs/study.md §2) and impact.
 inline constexpr double study_density = 3500.0; // kg/m^3
 inline constexpr double study_k_n = 100.0;      // N/m
 inline constexpr double study_k_t = 80.0;       // N/m

@@ -16,7 +16,7 @@
 
 namespace granudrum::testing {
 
-/// m = rho 4/3 pi R^3 (SPEC 1).
+/// m = rho 4/3 pi R^3 (docs/study.md §1).
 inline double sphere_mass(double radius, double density) {
   return density * 4.0 / 3.0 * pi * radius * radius * radius;
 }

@@ -19,7 +19,7 @@ namespace granudrum::testing {
 
 inline constexpr std::array<double, 3> class_radii_m = {5e-6, 15e-6, 25e-6};
 inline constexpr double system_density = 3500.0; // kg/m^3
-inline constexpr double liquid_content = 0.09;   // w: V_l = w V_g (SPEC 3)
+inline constexpr double liquid_content = 0.09;   // w: V_l = w V_g (docs/study.md §3)
 
 /// `n` particles with centres uniform in [0, box] (overlaps allowed: no physics here), radii of
 /// the three classes with the same total volume per class (number ~ R^-3), ids 3 k + 7 (not

@@ -1,6 +1,6 @@
-// Unit tests of the bed measures (SPEC 5) on hand-made packings: a simple-cubic lattice of equal
-// spheres (diameter d, solid fraction pi/6) filling a circular segment of known height h in a
-// drum of radius R with its axis along z. Checks packing_fraction = pi/6, bed_height = h (and
+// Unit tests of the bed measures (docs/study.md §5) on hand-made packings: a simple-cubic lattice
+// of equal spheres (diameter d, solid fraction pi/6) filling a circular segment of known height h
+// in a drum of radius R with its axis along z. Checks packing_fraction = pi/6, bed_height = h (and
 // the half-bulk crossing that defines it), fill_level = 2h/d_c, free_surface_angle = beta for
 // the lattice turned about the axis and for a lattice cut by a tilted chord, and the circular
 // segment area/height pair against closed forms.

@@ -1,6 +1,6 @@
-// The capillary and lubrication laws of one pair (SPEC 3), each against its closed form written
-// out here from the SPEC (Richefeu), the paper's own variables (Willett) and SPEC 3
-// (lubrication), never against an earlier output of the code.
+// The capillary and lubrication laws of one pair (docs/study.md §3), each against its closed form
+// written out here from the study (Richefeu), the paper's own variables (Willett) and docs/study.md
+// §3 (lubrication), never against an earlier output of the code.
 //
 // Tolerance: the references evaluate the same elementary functions (exp, sqrt, cbrt, cos) in a
 // different order, so the two agree to a few ulps; 1e-13 relative leaves a factor ~500 for that
@@ -29,7 +29,8 @@ double sphere_volume(double r) {
   return 4.0 / 3.0 * pi_ * r * r * r;
 }
 
-// ---- Richefeu, SPEC 3, written from the SPEC's own symbols ------------------------------
+// ---- Richefeu, docs/study.md §3, written from the study's own symbols
+// ------------------------------
 struct RichefeuReference {
   double gamma_s, theta;
   double kappa() const { return 2.0 * pi_ * gamma_s * std::cos(theta); }
@@ -213,7 +214,8 @@ TEST(CapillaryModel, VariantRuptureDistanceDispatchesToTheChosenLaw) {
              rel_tol, "variant");
 }
 
-// ---- Lubrication, SPEC 3 ---------------------------------------------------------------
+// ---- Lubrication, docs/study.md §3
+// ---------------------------------------------------------------
 TEST(Lubrication, CoefficientIsThreeHalvesPiRSquaredEtaOverGapPlusAsperity) {
   for (const double eta : {1e-3, 1e-2, 6e-2, 1e-1}) {
     NormalLubrication lub;
@@ -233,7 +235,7 @@ TEST(Lubrication, CoefficientIsThreeHalvesPiRSquaredEtaOverGapPlusAsperity) {
     }
   }
   // Hand-worked: two 10 um spheres in contact in water, 1.5 pi (5e-6)^2 1e-3 / 5e-9 = 2.3562e-5 N
-  // s/m, about half of gamma_n = 5e-5 (SPEC 4).
+  // s/m, about half of gamma_n = 5e-5 (docs/study.md §4).
   NormalLubrication water;
   EXPECT_NEAR(water.coefficient(0.0, 5e-6, 5e-6), 2.35619449e-5, 1e-13);
 }

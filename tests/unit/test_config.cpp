@@ -148,7 +148,7 @@ TEST(Config, FillLevelExpectedFromAGivenDiameter) {
 }
 
 TEST(Config, MeanDiameterConvertsToDMin) {
-  // <d> = d_min 2 alpha/(1+alpha) (SPEC 6).
+  // <d> = d_min 2 alpha/(1+alpha) (docs/study.md §6).
   const Config c = parse("[particles]\nmean_diameter_m = 20e-6\nalpha = 3\n");
   EXPECT_EQ(c.particles.size_input, SizeInput::mean_diameter);
   EXPECT_EQ(c.particles.mean_diameter_m, 20e-6);
@@ -177,7 +177,7 @@ TEST(Config, MeanDiameterConvertsToDMin) {
 }
 
 TEST(Config, OmegaFromFroude) {
-  // Fr = omega^2 d_c/(2g) (SPEC 5).
+  // Fr = omega^2 d_c/(2g) (docs/study.md §5).
   const Config c = parse("[drum]\ndiameter_m = 0.01\nfroude = 0.3\ngravity_m_s2 = 9.8\n");
   EXPECT_EQ(c.drum.rotation_input, RotationInput::froude);
   EXPECT_DOUBLE_EQ(c.drum.omega_rad_s, std::sqrt(2.0 * 9.8 * 0.3 / 0.01));

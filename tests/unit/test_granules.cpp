@@ -1,5 +1,5 @@
-// Unit tests of the granule analysis (SPEC 7): UnionFind against breadth-first search on random
-// graphs; GranuleTracker on scripted histories (accretion, erosion, splits and ties, merges,
+// Unit tests of the granule analysis (docs/study.md §7): UnionFind against breadth-first search on
+// random graphs; GranuleTracker on scripted histories (accretion, erosion, splits and ties, merges,
 // disappearance), against a brute-force reference on long random histories (identity, labels,
 // N_g = N_g0 + N_g+ - N_g-), and through serialize/deserialize for exact restarts.
 #include "granudrum/analysis/granule_tracker.hpp"
@@ -155,7 +155,8 @@ std::vector<Bond> stars(std::initializer_list<Ids> groups) {
   return bonds;
 }
 
-// Brute-force reference of one sample: BFS clusters, identity and labels by the SPEC 7 rule.
+// Brute-force reference of one sample: BFS clusters, identity and labels by the docs/study.md §7
+// rule.
 struct Reference {
   Ids members;
   std::vector<std::int32_t> labels;

@@ -1,5 +1,5 @@
-// Unit tests of the kinetic model fit (SPEC 7) on synthetic data made with the model itself:
-// exact recovery without noise, honest standard errors with noise, and degenerate inputs.
+// Unit tests of the kinetic model fit (docs/study.md §7) on synthetic data made with the model
+// itself: exact recovery without noise, honest standard errors with noise, and degenerate inputs.
 #include "granudrum/analysis/kinetic_fit.hpp"
 #include "granudrum/core/error.hpp"
 #include "granudrum/core/rng.hpp"
@@ -28,7 +28,7 @@ struct Rates {
 const std::vector<Rates> rate_pairs{{5.0, 1.0}, {2.0, 0.0}, {3.0, 4.0},
                                     {1.0, 3.0}, {0.5, 0.1}, {40.0, 2.0}};
 
-// The SPEC form, written out independently of the library's numerically stable one.
+// The study's form, written out independently of the library's numerically stable one.
 double spec_size(double r, double kp, double km) {
   return n_g0 + (n_wet * (1.0 - km / kp) - n_g0) * (1.0 - std::exp(-kp * r / n_wet));
 }

@@ -29,15 +29,15 @@ struct System {
 };
 
 // N spheres with radii drawn volume-uniformly on [r_min, ratio r_min] (number density ~ r^-3,
-// SPEC 6), centres uniform in a cube sized for the requested solid fraction; a random share
-// are wet.
+// docs/study.md §6), centres uniform in a cube sized for the requested solid fraction; a random
+// share are wet.
 ParticleStore random_system(const System& s, std::size_t n, std::uint64_t seed) {
   Rng rng(seed);
   std::vector<double> radii(n);
   double volume = 0.0;
   const double a = r_min, b = s.size_ratio * r_min;
   for (double& r : radii) {
-    // Inverse CDF of p(r) ~ r^-3 on [a, b] (the SPEC 6 law with d -> r).
+    // Inverse CDF of p(r) ~ r^-3 on [a, b] (the docs/study.md §6 law with d -> r).
     const double u = rng.uniform();
     r = 1.0 / std::sqrt(1.0 / (a * a) - u * (1.0 / (a * a) - 1.0 / (b * b)));
     volume += 4.0 / 3.0 * pi * r * r * r;

@@ -1,7 +1,7 @@
-// Unit tests of SizeDistribution (SPEC 6): the number-mean diameter <d> = d_min 2 alpha/(1+alpha)
-// and the mean volume against their closed forms and against large samples (statistical
-// tolerances derived from the law's own variance), the volume-uniform property over three
-// equal-width classes, the number share of each class (CDF of d^-3), from_mean round trips,
+// Unit tests of SizeDistribution (docs/study.md §6): the number-mean diameter <d> = d_min 2
+// alpha/(1+alpha) and the mean volume against their closed forms and against large samples
+// (statistical tolerances derived from the law's own variance), the volume-uniform property over
+// three equal-width classes, the number share of each class (CDF of d^-3), from_mean round trips,
 // the three-class benchmark counts 4785/177/38, alpha = 1 and bad input.
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/error.hpp"
@@ -106,7 +106,7 @@ TEST(SizeDistribution, EveryDrawLiesInTheRange) {
 }
 
 TEST(SizeDistribution, EqualVolumeInThreeEqualWidthClasses) {
-  // SPEC 6: three classes of equal width each hold one third of the particle volume. The
+  // docs/study.md §6: three classes of equal width each hold one third of the particle volume. The
   // estimator V_k/V of 2e5 draws has the delta-method variance
   //   Var = (E[d^6 1_k](1 - 2 s) + s^2 E[d^6]) / (N E[d^3]^2),   s = 1/3,
   // and is tested to 5 of its standard deviations. The number share of each class follows the

@@ -1,5 +1,5 @@
-// The stability report (SPEC 4): omega dt and gamma dt / m_eff of the stiffest pairs against
-// closed forms, the Verlet limit on the explicit springs only, and dt = "auto".
+// The stability report (docs/study.md §4): omega dt and gamma dt / m_eff of the stiffest pairs
+// against closed forms, the Verlet limit on the explicit springs only, and dt = "auto".
 #include "granudrum/core/error.hpp"
 #include "granudrum/integrate/stability.hpp"
 
@@ -45,7 +45,7 @@ TEST(StabilityReport, StudyFiguresMatchTheClosedForms) {
               std::sqrt(80.0 * 7.0 / m) * 1e-7, 1e-12);
   EXPECT_NEAR(entry(r, "normal dashpot gamma_n (particle-particle)").value, 5e-5 * 2.0 / m * 1e-7,
               1e-12);
-  // The SPEC's figure: gamma_n dt / m_eff = 5.5 for two 10 um spheres.
+  // The study's figure: gamma_n dt / m_eff = 5.5 for two 10 um spheres.
   EXPECT_NEAR(entry(r, "normal dashpot gamma_n (particle-particle)").value, 5.46, 0.01);
 }
 

@@ -1,6 +1,6 @@
-// Probe and random wetting of the settled bed (SPEC 7, liquid/wetting.hpp), checked against
-// quantities recomputed here from the bed itself: the mass-weighted centre, the distances of the
-// centres from it, V_l = w V_g, and the counts N_g0 and N_w.
+// Probe and random wetting of the settled bed (docs/study.md §7, liquid/wetting.hpp), checked
+// against quantities recomputed here from the bed itself: the mass-weighted centre, the distances
+// of the centres from it, V_l = w V_g, and the counts N_g0 and N_w.
 #include "granudrum/core/error.hpp"
 #include "granudrum/core/rng.hpp"
 #include "granudrum/liquid/wetting.hpp"

@@ -1,6 +1,6 @@
 // Binary normal collision with the linear spring-dashpot: restitution and contact duration
 // against the closed form, under- and over-damped, and the stability of the dissipative step
-// where an explicit dashpot diverges (SPEC 2 and 4).
+// where an explicit dashpot diverges (docs/study.md §2 and 4).
 #include "granudrum/sim/simulation.hpp"
 #include "support/analytic.hpp"
 
@@ -88,7 +88,7 @@ TEST(BinaryCollision, OverDampedStudyPairMatchesClosedForm) {
 TEST(BinaryCollision, StudyTimeStepStableWhereExplicitDashpotDiverges) {
   const double m_eff = 0.5 * mass10();
   const double k = 100.0, gamma = 5e-5, dt = 1e-7;
-  EXPECT_NEAR(gamma * dt / m_eff, 5.46, 0.01); // gamma dt / m_eff of SPEC 4
+  EXPECT_NEAR(gamma * dt / m_eff, 5.46, 0.01); // gamma dt / m_eff of docs/study.md §4
   const auto ref = testing::linear_dashpot_collision(m_eff, k, gamma, 0.1);
   const auto exact = collide(d10, k, gamma, 0.1, dt, DissipationScheme::Implicit);
   const auto explicit_ = collide(d10, k, gamma, 0.1, dt, DissipationScheme::Explicit);

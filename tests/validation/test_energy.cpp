@@ -1,4 +1,4 @@
-// Energy conservation without dissipation (SPEC 1 and 2): with gamma_n = gamma_t = 0 and
+// Energy conservation without dissipation (docs/study.md §1 and 2): with gamma_n = gamma_t = 0 and
 // mu = 0 the only forces are linear normal springs (particle-particle and particle-facet) and
 // gravity, and velocity-Verlet must keep the total energy (kinetic + rotational +
 // gravitational + elastic, Simulation::energies()) of a packing of polydisperse spheres in a

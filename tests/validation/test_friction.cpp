@@ -1,5 +1,5 @@
-// Coulomb friction with the tangential spring-dashpot (SPEC 2) against rigid-body mechanics:
-// a sphere launched sliding on a plane ends rolling at 5/7 of its speed; on an incline a
+// Coulomb friction with the tangential spring-dashpot (docs/study.md §2) against rigid-body
+// mechanics: a sphere launched sliding on a plane ends rolling at 5/7 of its speed; on an incline a
 // sphere with locked rotation sticks below the friction angle and slides above it, while a free
 // sphere rolls with a = 5/7 g sin(theta) or slides with a = g (sin - mu cos); and the study's
 // over-damped 10 um contact at dt = 1e-7 s reaches the same verdicts.
@@ -62,7 +62,7 @@ std::uint64_t steps_for(double t, double dt) {
 }
 
 // Slip speed of the contact point: v + omega x c with c = (0, -h, 0), h = R - overlap the
-// distance from the centre to the plane (the contact point lies on the wall, SPEC 2).
+// distance from the centre to the plane (the contact point lies on the wall, docs/study.md §2).
 double slip_speed(const Simulation& sim) {
   const Vec3 x = sim.particles().position()[0];
   const Vec3 v = sim.particles().velocity()[0];
@@ -91,7 +91,7 @@ void launched_sphere_ends_rolling(const Setup& s, double v0) {
   EXPECT_LT(slip_speed(sim), 1e-3 * v_roll);
   const Vec3 w = sim.particles().angular_velocity()[0];
   EXPECT_NEAR(-w.z * (sim.particles().position()[0].y), v_roll, 1e-3 * v_roll);
-  // ... and keeps rolling at that speed (no rolling resistance in the model, SPEC 1).
+  // ... and keeps rolling at that speed (no rolling resistance in the model, docs/study.md §1).
   sim.run(steps_for(2.0 * t_s, s.dt));
   EXPECT_NEAR(sim.particles().velocity()[0].x, v_roll, 1e-3 * v_roll);
   EXPECT_LT(slip_speed(sim), 1e-3 * v_roll);

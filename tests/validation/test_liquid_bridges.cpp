@@ -1,8 +1,8 @@
-// Liquid bridges in the engine (SPEC 3): the capillary equilibrium of a wet pair, the force-gap
-// curve and its rupture when a pair is pulled apart, the absence of any liquid action between a
-// wet and a dry particle or a wet particle and a wall, the conservation of the liquid in a
-// sheared wet packing (both sharing modes), and the static threshold of a hanging chain. Every
-// reference is a closed form written here from SPEC 3 or the law's paper.
+// Liquid bridges in the engine (docs/study.md §3): the capillary equilibrium of a wet pair, the
+// force-gap curve and its rupture when a pair is pulled apart, the absence of any liquid action
+// between a wet and a dry particle or a wet particle and a wall, the conservation of the liquid in
+// a sheared wet packing (both sharing modes), and the static threshold of a hanging chain. Every
+// reference is a closed form written here from docs/study.md §3 or the law's paper.
 #include "granudrum/core/rng.hpp"
 #include "granudrum/sim/simulation.hpp"
 #include "support/dem_scenes.hpp"
@@ -75,7 +75,7 @@ double contact_pull(const CapillaryModel& law, double ri, double rj) {
 }
 
 // ---- (a) capillary equilibrium ---------------------------------------------------------
-// Two wet spheres approach slowly (bridges form only at contact, SPEC 3, so they are sent
+// Two wet spheres approach slowly (bridges form only at contact, docs/study.md §3, so they are sent
 // toward each other from a small gap) and come to rest bridged, where the elastic force
 // balances the contact pull: k_n overlap = |f_c(0)|. The contact is over-damped (gamma_n and
 // lubrication), so the pair creeps into that state within ~10 steps; after 4000 steps the
@@ -264,9 +264,9 @@ INSTANTIATE_TEST_SUITE_P(
     [](const auto& param_info) { return std::string(param_info.param.name); });
 
 // ---- (c) no liquid action between a wet and a dry particle, nor with a wall -------------
-// SPEC 3: no bridge forms between a wet and a dry particle, nor with a wall; hence neither
-// capillary nor lubrication force. The same oblique, spinning collision is run with the pair
-// wet-dry, dry-dry and with the liquid model off; positions, velocities, spins and forces must
+// docs/study.md §3: no bridge forms between a wet and a dry particle, nor with a wall; hence
+// neither capillary nor lubrication force. The same oblique, spinning collision is run with the
+// pair wet-dry, dry-dry and with the liquid model off; positions, velocities, spins and forces must
 // agree bit for bit at every step (the liquid model must not even change the round-off). The
 // wet-wet run is the control that the set-up does feel a bridge.
 struct Frame {
@@ -395,7 +395,7 @@ TEST(NoLiquidAction, WetSphereOnAWallFeelsExactlyTheDryForces) {
 //     to round-off: relative 1e-12 (a few hundred terms of similar size, eps = 1.1e-16);
 //   * every bridged pair (found by scanning the whole neighbour list, not the engine's wet
 //     slots) joins two wet particles, and every wet pair in contact holds a bridge;
-//   * the bridge volumes are the SPEC's: global V_b = (liquid of the bridged particles) /
+//   * the bridge volumes are the study's: global V_b = (liquid of the bridged particles) /
 //     (number of bridges); local V_b = V_li/n_i + V_lj/n_j <= V_li + V_lj (relative 1e-12);
 //   * bridges formed - bridges ruptured = bridges now.
 struct ConservationStats {
@@ -511,7 +511,7 @@ class LiquidConservation : public ::testing::TestWithParam<LiquidMode> {};
 TEST_P(LiquidConservation, TotalIsConstantAndBridgeVolumesFollowTheMode) {
   const ConservationStats st = shear_wet_packing(GetParam(), 100'000);
   EXPECT_LE(st.worst_total, 1e-12) << "liquid in bridges + on unbridged particles = initial total";
-  EXPECT_LE(st.worst_volume, 1e-12) << "V_b as SPEC 3 defines it";
+  EXPECT_LE(st.worst_volume, 1e-12) << "V_b as docs/study.md §3 defines it";
   EXPECT_EQ(st.violations, 0u);
   EXPECT_GT(st.formed, 100u) << "bridges must form during the test";
   EXPECT_GT(st.ruptured, 50u) << "bridges must break during the test";

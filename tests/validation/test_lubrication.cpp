@@ -1,5 +1,5 @@
-// Normal lubrication of a liquid bridge (SPEC 3 and 4) in the engine: the free approach and
-// separation of a bridged pair against the closed form, the exact dissipative step where an
+// Normal lubrication of a liquid bridge (docs/study.md §3 and 4) in the engine: the free approach
+// and separation of a bridged pair against the closed form, the exact dissipative step where an
 // explicit one diverges, and the stability report's lubrication entry.
 //
 // Closed form. With the capillary force off (gamma_s = 0) and no contact, the only force on the
@@ -22,8 +22,8 @@
 // half a step later). What remains is second order in z and in x = u dt/(g + d0) (how much c
 // changes across a step); with z <= 0.2 and x <= 0.2 everywhere it is ~0.5% of u0 at most.
 //
-// The bridge forms only at contact (SPEC 3), so each pair is created touching (the bridge forms
-// at the first force evaluation), then moved by hand to the starting gap, which the bridge
+// The bridge forms only at contact (docs/study.md §3), so each pair is created touching (the bridge
+// forms at the first force evaluation), then moved by hand to the starting gap, which the bridge
 // survives because its volume is chosen large (d_rupt well beyond every gap reached).
 #include "granudrum/sim/simulation.hpp"
 #include "support/dem_scenes.hpp"
@@ -169,9 +169,9 @@ INSTANTIATE_TEST_SUITE_P(
     case_name);
 
 // In contact at eta = 0.1 Pa s the lubrication coefficient 3/2 pi R^2 eta/d0 gives
-// c dt/m_eff = 257 for two 10 um spheres at dt = 1e-7 s (SPEC 4: ~30 gamma_n and more). The
-// contact dashpot is made mild here (gamma_n dt/m_eff = 0.11) so that the dry explicit scheme is
-// stable and what diverges is the lubrication alone. The pair sits at its capillary equilibrium
+// c dt/m_eff = 257 for two 10 um spheres at dt = 1e-7 s (docs/study.md §4: ~30 gamma_n and more).
+// The contact dashpot is made mild here (gamma_n dt/m_eff = 0.11) so that the dry explicit scheme
+// is stable and what diverges is the lubrication alone. The pair sits at its capillary equilibrium
 // k_n overlap = kappa R with a small approach velocity u0.
 struct ContactRun {
   double max_speed = 0.0;          // largest |u| read after a step (m/s)
@@ -297,7 +297,7 @@ TEST(LubricationStability, ReportHasTheLubricationEntryInContact) {
     }
     EXPECT_TRUE(found) << report.to_string();
     EXPECT_NE(report.to_string().find("lubrication"), std::string::npos);
-    // Water: about half of gamma_n dt/m_eff = 5.46 (SPEC 4).
+    // Water: about half of gamma_n dt/m_eff = 5.46 (docs/study.md §4).
     if (eta == 1e-3) {
       EXPECT_NEAR(expected, 2.57, 0.01);
     }

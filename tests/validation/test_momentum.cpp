@@ -1,6 +1,6 @@
-// Conservation of linear and angular momentum (SPEC 1 and 2) by a free cluster of colliding
-// polydisperse spheres with friction and damping, no gravity and no walls. Every pair force
-// acts with equal and opposite force on the two spheres and, the contact point lying on the
+// Conservation of linear and angular momentum (docs/study.md §1 and 2) by a free cluster of
+// colliding polydisperse spheres with friction and damping, no gravity and no walls. Every pair
+// force acts with equal and opposite force on the two spheres and, the contact point lying on the
 // line of centres, with a torque balance that leaves sum (r x m v + I omega) unchanged; the
 // half kicks, the drift and the pairwise dissipative impulses each preserve both sums exactly,
 // so what remains is round-off.
@@ -56,7 +56,7 @@ ParticleStore make_cluster(const Cluster& c, std::uint64_t seed) {
   std::vector<double> radii(n);
   double volume = 0.0;
   for (double& r : radii) {
-    // Volume-uniform radii (SPEC 6): number density ~ r^-3 on [r_min, r_max].
+    // Volume-uniform radii (docs/study.md §6): number density ~ r^-3 on [r_min, r_max].
     const double u = rng.uniform();
     const double a2 = 1.0 / (c.r_min * c.r_min), b2 = 1.0 / (c.r_max * c.r_max);
     r = 1.0 / std::sqrt(a2 - u * (a2 - b2));
@@ -148,7 +148,7 @@ void expect_conserved(const Cluster& c, std::uint64_t steps) {
 
 TEST(Momentum, StudyLawOverDampedExactStepConservesBoth) {
   // The study's law on 10-50 um spheres at dt = 1e-7 s: gamma dt / m_eff up to 5.5 for the
-  // smallest pairs (SPEC 4), where only the exact dissipative step is stable.
+  // smallest pairs (docs/study.md §4), where only the exact dissipative step is stable.
   expect_conserved(
       {5e-6, 25e-6, 0.2, 1e-7, DissipationScheme::Implicit, 100.0, 80.0, 5e-5, 5e-5, 0.5}, 20000);
 }

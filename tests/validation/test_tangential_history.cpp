@@ -1,7 +1,7 @@
-// Tangential history (SPEC 2): the stored displacement delta_t stays in the current tangent
-// plane as the contact turns, keeps its length while nothing slips, is capped so that
-// |k_t delta_t| <= mu f_n while the contact slides, follows its pair across neighbour
-// rebuilds and reorderings, and is erased when the contact ends (pairs and walls).
+// Tangential history (docs/study.md §2): the stored displacement delta_t stays in the current
+// tangent plane as the contact turns, keeps its length while nothing slips, is capped so that |k_t
+// delta_t| <= mu f_n while the contact slides, follows its pair across neighbour rebuilds and
+// reorderings, and is erased when the contact ends (pairs and walls).
 #include "granudrum/core/rng.hpp"
 #include "granudrum/sim/simulation.hpp"
 #include "support/dem_scenes.hpp"
@@ -76,7 +76,7 @@ struct Orbit {
   }
 
   // B's spin for rolling without slip: the contact point lies at b_j = r_b - overlap / 2 from
-  // B's centre (SPEC 2 geometry), so v_B = omega_B b_j.
+  // B's centre (docs/study.md §2 geometry), so v_B = omega_B b_j.
   double rolling_spin() const { return omega_orbit * distance / (rb - 0.5 * overlap); }
 
   const ContactState& history() const {

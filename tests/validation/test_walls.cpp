@@ -1,6 +1,6 @@
-// Sphere-facet contact (SPEC 2 and 5): the overlap and the normal of a facet contact are those
-// of the exact distance from the sphere's centre to the facet's face, edge or corner; a sphere
-// over a feature shared by several facets of a wall feels one contact; a moving wall drags a
+// Sphere-facet contact (docs/study.md §2 and 5): the overlap and the normal of a facet contact are
+// those of the exact distance from the sphere's centre to the facet's face, edge or corner; a
+// sphere over a feature shared by several facets of a wall feels one contact; a moving wall drags a
 // sphere to its own speed with the wall's velocity at the contact point; a sphere carried by a
 // turning drum slips where the drum's slope reaches the friction angle.
 #include "granudrum/sim/simulation.hpp"

@@ -1,5 +1,5 @@
-// Wet clusters at the study's parameters (SPEC 4, 9): 10 um spheres held by liquid bridges,
-// k_n = 100, k_t = 80 N/m, gamma = 5e-5 N s/m, dt = 1e-7 s. The capillary pull (kappa R =
+// Wet clusters at the study's parameters (docs/study.md §4, 9): 10 um spheres held by liquid
+// bridges, k_n = 100, k_t = 80 N/m, gamma = 5e-5 N s/m, dt = 1e-7 s. The capillary pull (kappa R =
 // 2.3e-6 N, 1e5 times the weight) keeps the contacts from sliding, so the tangential springs of
 // a cluster act together: the co-rotation mode of a tetrahedron (every sphere spinning the same
 // way) has omega^2 = 5 z k_t / m with z = 3 contacts per sphere, omega dt = 2.56 > 2, beyond
@@ -73,7 +73,7 @@ ClusterRun run_cluster(const std::vector<Vec3>& centres, double friction, const 
   out.liquid_end = sim.liquid_balance().total();
   // At rest every contact point is still relative to its partner. A cluster may still turn as
   // a rigid body and a sphere spin about a contact normal: the model has no rolling or
-  // twisting resistance (SPEC 1), and the angular momentum of such motions is conserved.
+  // twisting resistance (docs/study.md §1), and the angular momentum of such motions is conserved.
   const auto x = sim.particles().position();
   const auto v = sim.particles().velocity();
   const auto w = sim.particles().angular_velocity();

@@ -1,5 +1,5 @@
 // Measures of a drum bed in its cross-section: free-surface angle beta, fill level
-// s_f = 2h/d_c and packing fraction (SPEC 5, issue 3). The drum axis is the z axis.
+// s_f = 2h/d_c and packing fraction (docs/study.md §5, issue 3). The drum axis is the z axis.
 #pragma once
 
 #include "granudrum/core/vec3.hpp"

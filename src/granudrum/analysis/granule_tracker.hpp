@@ -1,5 +1,6 @@
 // GranuleTracker: follows the identity of the seed granule through the clusters of wet particles
-// joined by active liquid bridges, and counts accretion and erosion from its membership (SPEC 7).
+// joined by active liquid bridges, and counts accretion and erosion from its membership
+// (docs/study.md §7).
 #pragma once
 
 #include "granudrum/analysis/union_find.hpp"
@@ -29,8 +30,8 @@ struct GranuleSample {
   bool disappeared = false;         ///< the granule has ever been at or below the threshold
 };
 
-/// The granule of SPEC 7. At each sample the wet particles are grouped into clusters by the
-/// active bridges, and the granule becomes the cluster holding most of its previous members;
+/// The granule of docs/study.md §7. At each sample the wet particles are grouped into clusters by
+/// the active bridges, and the granule becomes the cluster holding most of its previous members;
 /// ties go to the larger cluster, then to the cluster with the smallest member id, so the
 /// result does not depend on the order of the inputs. A split is the same rule: the part with
 /// most previous members keeps the identity, whatever the sizes of the parts. If no previous

@@ -1,5 +1,5 @@
-// Kinetic model of granule growth (SPEC 7) and its fit: variable-projection scan for a start,
-// then projected Levenberg-Marquardt on the analytic Jacobian, reweighted once per series.
+// Kinetic model of granule growth (docs/study.md §7) and its fit: variable-projection scan for a
+// start, then projected Levenberg-Marquardt on the analytic Jacobian, reweighted once per series.
 #include "granudrum/analysis/kinetic_fit.hpp"
 
 #include "granudrum/core/error.hpp"
@@ -17,7 +17,7 @@ namespace {
 
 // The model is written in x = k+ N_r / N_w with E(x) = 1 - e^-x and phi(x) = E(x) / x:
 //   N_g+ = (N_w - N_g0) E(x) + k- N_r (1 - phi(x)),  N_g- = k- N_r,  N_g = N_g0 + N_g+ - N_g-.
-// This is algebraically the SPEC form (N_w k-/k+ E = k- N_r phi) but has no 1/k+, so it and its
+// This is algebraically the study's form (N_w k-/k+ E = k- N_r phi) but has no 1/k+, so it and its
 // derivatives stay finite and accurate as k+ -> 0, where the fit must be able to go.
 
 double growth(double x) {

@@ -1,5 +1,5 @@
-// Kinetic model of granule growth (SPEC 7): the model curves N_g, N_g+, N_g- against the number
-// of drum rotations, and its least-squares fit for k+ and k- with N_w and N_g0 known.
+// Kinetic model of granule growth (docs/study.md §7): the model curves N_g, N_g+, N_g- against the
+// number of drum rotations, and its least-squares fit for k+ and k- with N_w and N_g0 known.
 #pragma once
 
 #include <nlohmann/json.hpp>

@@ -1,5 +1,5 @@
 // UnionFind: disjoint sets over the indices 0..n-1 (path halving, union by size), used to group
-// wet particles connected by active liquid bridges into clusters (SPEC 7).
+// wet particles connected by active liquid bridges into clusters (docs/study.md §7).
 #pragma once
 
 #include <cstddef>

@@ -1,8 +1,9 @@
 // The contact model of a run, written once (STYLE 1-4): one composition of the force laws of
-// SPEC 2 and 3 (normal spring, dashpots, tangential spring with Coulomb cap, capillary bridge,
-// lubrication) and rolling resistance, chosen once per run from a table and used by particle pairs
-// and facets alike (a facet is the infinite-mass partner). The pair and wall loops of Simulation
-// own the geometry and the accumulation; what a contact does with them is here (docs/models.md).
+// docs/study.md §2 and 3 (normal spring, dashpots, tangential spring with Coulomb cap, capillary
+// bridge, lubrication) and rolling resistance, chosen once per run from a table and used by
+// particle pairs and facets alike (a facet is the infinite-mass partner). The pair and wall loops
+// of Simulation own the geometry and the accumulation; what a contact does with them is here
+// (docs/models.md).
 #pragma once
 
 #include "granudrum/contact/contact_state.hpp"
@@ -53,8 +54,8 @@ struct ContactModel {
   /// Whether contacts of this model resist rolling (false: the rolling part is compiled away).
   static constexpr bool resists_rolling = Rolling::acts;
 
-  /// The bridge of a wet pair (SPEC 3): it forms when the pair touches and breaks beyond the
-  /// rupture distance. Unless it broke, gives its capillary force f_c (N, < 0 pulls) and
+  /// The bridge of a wet pair (docs/study.md §3): it forms when the pair touches and breaks beyond
+  /// the rupture distance. Unless it broke, gives its capillary force f_c (N, < 0 pulls) and
   /// lubrication coefficient (N s/m) at the pair's gap.
   BridgeEvent bridge(const PairGeometry& g, bool touching, ContactState& h, double spring_dt,
                      double& capillary_force, double& lubrication_coefficient) const {

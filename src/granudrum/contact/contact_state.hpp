@@ -10,11 +10,11 @@ namespace granudrum {
 
 struct ContactState {
   /// Tangential spring displacement delta_t (m), as seen from the owner i: the force on i is
-  /// -k_t delta_t. Kept in the current tangent plane (SPEC 2). Orientation is fixed because
-  /// the owner of a pair never changes (VerletList::owns); a facet contact is always owned by
-  /// the particle.
+  /// -k_t delta_t. Kept in the current tangent plane (docs/study.md §2). Orientation is fixed
+  /// because the owner of a pair never changes (VerletList::owns); a facet contact is always owned
+  /// by the particle.
   Vec3 tangential_spring{};
-  /// Liquid bridge volume V_b (m^3) while a bridge exists (SPEC 3); symmetric in i and j.
+  /// Liquid bridge volume V_b (m^3) while a bridge exists (docs/study.md §3); symmetric in i and j.
   double bridge_volume = 0.0;
   /// Simulated time (s) since the bridge formed.
   double bridge_age = 0.0;
@@ -48,7 +48,8 @@ struct ContactState {
   bool touching() const { return (flags & in_contact) != 0; }
   bool bridged() const { return (flags & has_bridge) != 0; }
   /// The contact ended (the pair no longer touches): its tangential and rolling history go with
-  /// it (SPEC 2: the history lives exactly as long as the contact); a bridge may outlive it.
+  /// it (docs/study.md §2: the history lives exactly as long as the contact); a bridge may outlive
+  /// it.
   void end_contact() {
     tangential_spring = {};
     contact_force = {};

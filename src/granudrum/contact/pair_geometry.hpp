@@ -7,7 +7,7 @@
 namespace granudrum {
 
 struct PairGeometry {
-  Vec3 normal{};           ///< n_ij, unit, from j (or the wall) to i (SPEC 1)
+  Vec3 normal{};           ///< n_ij, unit, from j (or the wall) to i (docs/study.md §1)
   double gap = 0.0;        ///< delta_n = |r_i - r_j| - (R_i + R_j) (m); < 0 in contact
   double radius_i = 0.0;   ///< R_i (m)
   double radius_j = 0.0;   ///< R_j (m); a wall counts as infinite (see is_wall)

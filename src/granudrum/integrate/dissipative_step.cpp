@@ -1,5 +1,5 @@
-// The pairwise dissipative sweep (SPEC 4). It acts on the velocities between the two half-kicks
-// of the same force, where every pair update is a contraction: the normal dashpot and
+// The pairwise dissipative sweep (docs/study.md §4). It acts on the velocities between the two
+// half-kicks of the same force, where every pair update is a contraction: the normal dashpot and
 // lubrication decay the relative velocity exactly (a bridge beyond contact adds its own
 // capillary pull exactly), and the tangential spring and dashpot are integrated by backward
 // Euler, so that the stiff rotational modes of a cluster (beyond the Verlet limit at the
@@ -85,7 +85,7 @@ double coupled_normal(const DissipativePair& p, const DissipativeState& s, const
     const double z = gamma_normal * dt * inv_m; // gamma dt / m_eff
     // Impulse m_eff (u' - u), u' = u e^-z, written without the cancellation of u' - u.
     const double total = u * std::expm1(-z) / inv_m;
-    // The contact force (spring + dashpot) never pulls the pair together (SPEC 2).
+    // The contact force (spring + dashpot) never pulls the pair together (docs/study.md §2).
     const double dashpot = total * (p.gamma_n / gamma_normal);
     clamped = dashpot < -p.elastic_normal * dt;
     contact_impulse = clamped ? -p.elastic_normal * dt : dashpot;

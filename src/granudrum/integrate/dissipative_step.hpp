@@ -1,5 +1,5 @@
-// The stable dissipative step (SPEC 4): pairwise updates of the normal dashpot and lubrication
-// (exact for an isolated pair) and the implicit tangential spring-dashpot, applied as a
+// The stable dissipative step (docs/study.md §4): pairwise updates of the normal dashpot and
+// lubrication (exact for an isolated pair) and the implicit tangential spring-dashpot, applied as a
 // Gauss-Seidel sweep over the active pairs between the two half-kicks of velocity-Verlet.
 // Derivation and limits: docs/models.md.
 #pragma once

@@ -1,7 +1,7 @@
 // The exact normal motion of one contact pair over (part of) a time step: the linear
-// spring-dashpot with the clamp f_n >= 0 of SPEC 2 under a constant load, with the moments the
-// contact is pressed, clamped and opened located inside the step. The dissipative step uses it
-// so that a collision is exact whatever gamma dt / m_eff and omega dt (docs/models.md).
+// spring-dashpot with the clamp f_n >= 0 of docs/study.md §2 under a constant load, with the
+// moments the contact is pressed, clamped and opened located inside the step. The dissipative step
+// uses it so that a collision is exact whatever gamma dt / m_eff and omega dt (docs/models.md).
 #pragma once
 
 #include <algorithm>
@@ -53,7 +53,7 @@ struct OscillatorPropagator {
 
 /// How the pair's normal motion stands: apart (gap open), pressed (the contact force
 /// k x + gamma_c x' is positive: spring and dashpot act) or clamped (overlapping, but the
-/// dashpot would pull: the contact exerts nothing, SPEC 2).
+/// dashpot would pull: the contact exerts nothing, docs/study.md §2).
 enum class NormalRegime : std::uint8_t { apart, pressed, clamped };
 
 /// One pair's normal coordinate: the overlap x (m, > 0 in contact) and its rate u = dx/dt

@@ -1,6 +1,6 @@
-// StabilityReport: the stability figures of a run (SPEC 4) — omega dt of the stiffest normal,
-// tangential and rolling springs, gamma dt / m_eff of the stiffest dashpots — and the time-step
-// choice.
+// StabilityReport: the stability figures of a run (docs/study.md §4) — omega dt of the stiffest
+// normal, tangential and rolling springs, gamma dt / m_eff of the stiffest dashpots — and the
+// time-step choice.
 #pragma once
 
 #include <string>

@@ -741,10 +741,10 @@ constexpr std::array<double, 3> class_diameters(double alpha) {
   return {1.0, 0.5 * (1.0 + alpha), alpha};
 }
 
-// The number-mean diameter over d_min, <d>/d_min (SPEC 6), of a distribution.
+// The number-mean diameter over d_min, <d>/d_min (docs/study.md §6), of a distribution.
 double mean_diameter_ratio(double alpha, SizeDistributionKind distribution) {
   if (distribution == SizeDistributionKind::VolumeUniform) {
-    return 2.0 * alpha / (1.0 + alpha); // SPEC 6
+    return 2.0 * alpha / (1.0 + alpha); // docs/study.md §6
   }
   double number = 0.0;
   double length = 0.0;
@@ -789,7 +789,7 @@ void derive(Config& c, const Given& g, Reader& r) {
     c.contact.wall.*field = g.wall[k].value_or(c.contact.particle.*field);
   }
 
-  // SPEC 3: delta_n0 = 5e-4 d_min.
+  // docs/study.md §3: delta_n0 = 5e-4 d_min.
   c.liquid.asperity_m = g.asperity_m.value_or(5e-4 * p.d_min_m);
   if (g.asperity_m && *g.asperity_m >= p.d_min_m) {
     r.fail("liquid.asperity_m",
@@ -839,7 +839,7 @@ void derive(Config& c, const Given& g, Reader& r) {
     }
   }
 
-  // SPEC 5: Fr = omega^2 d_c/(2g).
+  // docs/study.md §5: Fr = omega^2 d_c/(2g).
   if (g.omega_rad_s) {
     dr.rotation_input = RotationInput::omega;
     dr.omega_rad_s = *g.omega_rad_s;

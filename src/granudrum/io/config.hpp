@@ -1,6 +1,6 @@
 // Config: the run configuration, parsed once from TOML into typed structs with every value
-// checked for its unit and range; defaults are the study's table (SPEC 9), derived values are
-// computed here and nowhere else. docs/config.md describes every key.
+// checked for its unit and range; defaults are the study's table (docs/study.md §9), derived values
+// are computed here and nowhere else. docs/config.md describes every key.
 #pragma once
 
 #include "granudrum/particles/size_distribution.hpp"
@@ -20,12 +20,12 @@ namespace granudrum {
 /// Which of particles.d_min_m / particles.mean_diameter_m the user gave.
 enum class SizeInput { d_min, mean_diameter };
 
-/// liquid.distribution: how bridge volumes share the liquid (SPEC 3).
+/// liquid.distribution: how bridge volumes share the liquid (docs/study.md §3).
 enum class LiquidDistribution { global, local };
 
 /// liquid.capillary_law.
 enum class CapillaryLaw {
-  richefeu, ///< f_c = -kappa R exp(-delta_n/lambda), SPEC 3
+  richefeu, ///< f_c = -kappa R exp(-delta_n/lambda), docs/study.md §3
   willett,
 };
 
@@ -35,7 +35,7 @@ enum class DrumSizeInput { diameter, fill_level };
 /// Which of drum.froude / drum.omega_rad_s sets the rotation.
 enum class RotationInput { froude, omega };
 
-/// [particles]: the particle set (SPEC 1, 6).
+/// [particles]: the particle set (docs/study.md §1, 6).
 struct ParticlesConfig {
   std::size_t count = 5000;      ///< N_p, >= 1
   double density_kg_m3 = 3500.0; ///< rho, > 0
@@ -54,7 +54,7 @@ struct ParticlesConfig {
   bool operator==(const ParticlesConfig&) const = default;
 };
 
-/// One contact law's parameters (SPEC 2), for particle pairs or for particle-wall pairs.
+/// One contact law's parameters (docs/study.md §2), for particle pairs or for particle-wall pairs.
 struct ContactLawConfig {
   double k_n_N_m = 100.0;        ///< k_n, > 0
   double k_t_N_m = 80.0;         ///< k_t, >= 0
@@ -74,7 +74,7 @@ struct ContactConfig {
   bool operator==(const ContactConfig&) const = default;
 };
 
-/// [liquid]: liquid bridges between wet particles (SPEC 3).
+/// [liquid]: liquid bridges between wet particles (docs/study.md §3).
 struct LiquidConfig {
   double surface_tension_N_m = 0.072; ///< gamma_s, >= 0
   double contact_angle_deg = 4.0;     ///< theta, in [0, 90)
@@ -91,7 +91,7 @@ struct LiquidConfig {
   bool operator==(const LiquidConfig&) const = default;
 };
 
-/// [drum]: the rotating drum (SPEC 5).
+/// [drum]: the rotating drum (docs/study.md §5).
 struct DrumConfig {
   DrumSizeInput size_input = DrumSizeInput::fill_level;
   /// d_c (m): given, or derived from particles, fill_level and fill.packing_fraction_guess.
@@ -111,7 +111,7 @@ struct DrumConfig {
   bool operator==(const DrumConfig&) const = default;
 };
 
-/// [fill]: pouring the dry particles and letting the bed settle (SPEC 5).
+/// [fill]: pouring the dry particles and letting the bed settle (docs/study.md §5).
 struct FillConfig {
   /// The bed is at rest when the mean kinetic energy per particle falls below this (J).
   double ke_per_particle_J = 1e-18;
@@ -122,7 +122,7 @@ struct FillConfig {
   bool operator==(const FillConfig&) const = default;
 };
 
-/// [granulation]: the wetting and the granule measurement (SPEC 7).
+/// [granulation]: the wetting and the granule measurement (docs/study.md §7).
 struct GranulationConfig {
   bool enabled = true;
   std::size_t n_granule = 100;          ///< N_g0

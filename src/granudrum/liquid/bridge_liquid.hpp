@@ -1,5 +1,5 @@
-// Bridge volumes and liquid conservation (SPEC 3): each wet particle owns V_l = w V_g; the
-// liquid of the particles that hold bridges is shared among their bridges (global or local
+// Bridge volumes and liquid conservation (docs/study.md §3): each wet particle owns V_l = w V_g;
+// the liquid of the particles that hold bridges is shared among their bridges (global or local
 // mode), recomputed whenever a bridge forms or breaks, so that the liquid in bridges plus the
 // liquid on unbridged wet particles always equals the initial total.
 #pragma once

@@ -17,7 +17,7 @@ static_assert(CapillaryForceLaw<WillettCapillary>);
 
 using CapillaryModel = std::variant<RichefeuCapillary, WillettCapillary>;
 
-/// How the liquid of the bridged particles is shared among the bridges (SPEC 3).
+/// How the liquid of the bridged particles is shared among the bridges (docs/study.md §3).
 enum class LiquidMode : std::uint8_t {
   Global, ///< V_b = liquid of all bridged wet particles / number of bridges (the study)
   Local,  ///< V_b = V_li/n_i + V_lj/n_j

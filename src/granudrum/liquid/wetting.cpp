@@ -1,4 +1,4 @@
-// Probe and random wetting of SPEC 7.
+// Probe and random wetting of docs/study.md §7.
 #include "granudrum/liquid/wetting.hpp"
 
 #include "granudrum/core/constants.hpp"

@@ -1,6 +1,6 @@
-// Wetting of the settled bed (SPEC 7): the probe at the bed's centre of mass that holds exactly
-// N_g0 particle centres becomes the seed granule; N_w - N_g0 further particles drawn at random
-// (seeded) among the particles that do not touch the granule become free wet particles. Wet
+// Wetting of the settled bed (docs/study.md §7): the probe at the bed's centre of mass that holds
+// exactly N_g0 particle centres becomes the seed granule; N_w - N_g0 further particles drawn at
+// random (seeded) among the particles that do not touch the granule become free wet particles. Wet
 // particles carry V_l = w V_g.
 #pragma once
 

@@ -1,6 +1,6 @@
 // Capillary force of a liquid bridge after Richefeu, El Youssoufi & Radjai, Phys. Rev. E 73
-// (2006) 051304, as written in SPEC 3: f_c = -kappa R in contact, -kappa R exp(-gap/lambda)
-// up to the rupture distance d_rupt = (1 + theta/2) V_b^(1/3), zero beyond.
+// (2006) 051304, as written in docs/study.md §3: f_c = -kappa R in contact, -kappa R
+// exp(-gap/lambda) up to the rupture distance d_rupt = (1 + theta/2) V_b^(1/3), zero beyond.
 #pragma once
 
 #include "granudrum/core/constants.hpp"

@@ -1,5 +1,5 @@
-// The Coulomb cap of SPEC 2 (Cundall & Strack 1979), written once: the tangential force (or
-// impulse) of a contact is limited to mu times its normal force (or impulse).
+// The Coulomb cap of docs/study.md §2 (Cundall & Strack 1979), written once: the tangential force
+// (or impulse) of a contact is limited to mu times its normal force (or impulse).
 #pragma once
 
 #include "granudrum/core/vec3.hpp"

@@ -1,5 +1,5 @@
-// The contact dashpots of SPEC 2: gamma_n v_n along the normal and gamma_t d(delta_t)/dt in the
-// tangent plane (N s/m), present only while the pair touches. Being stiff at the study's
+// The contact dashpots of docs/study.md §2: gamma_n v_n along the normal and gamma_t d(delta_t)/dt
+// in the tangent plane (N s/m), present only while the pair touches. Being stiff at the study's
 // parameters (gamma dt / m_eff = 5.5 for two 10 um spheres), they are integrated by the
 // dissipative step (integrate/dissipative_step), which receives these coefficients.
 #pragma once

@@ -1,6 +1,6 @@
-// Linear normal spring of SPEC 2: f_n^e = k_n * overlap (N), k_n in N/m. The normal dashpot
-// gamma_n (N s/m) is integrated by the stable dissipative step (integrate/dissipative_step).
-// Reference: Cundall & Strack, Geotechnique 29 (1979) 47.
+// Linear normal spring of docs/study.md §2: f_n^e = k_n * overlap (N), k_n in N/m. The normal
+// dashpot gamma_n (N s/m) is integrated by the stable dissipative step
+// (integrate/dissipative_step). Reference: Cundall & Strack, Geotechnique 29 (1979) 47.
 #pragma once
 
 namespace granudrum {

@@ -1,4 +1,4 @@
-// Tangential spring with history and Coulomb cap of SPEC 2 (Cundall-Strack): the spring
+// Tangential spring with history and Coulomb cap of docs/study.md §2 (Cundall-Strack): the spring
 // delta_t is rotated into the current tangent plane and grown by v_t dt. In the default
 // (implicit) scheme its force is applied with the dashpot by the dissipative step, which caps
 // the total and rescales the spring on sliding; the explicit scheme caps it here.

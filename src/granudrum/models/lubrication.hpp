@@ -1,7 +1,7 @@
-// Normal lubrication force of a liquid bridge (SPEC 3): f_vis = 3/2 pi R^2 eta v_n/(gap + d0)
-// for gap > 0 and 3/2 pi R^2 eta v_n/d0 in contact, R = sqrt(R_i R_j), d0 the asperity size.
-// It resists approach and separation alike; being dissipative it is integrated by the exact
-// pairwise step (integrate/dissipative_step), which receives the coefficient below.
+// Normal lubrication force of a liquid bridge (docs/study.md §3): f_vis = 3/2 pi R^2 eta v_n/(gap +
+// d0) for gap > 0 and 3/2 pi R^2 eta v_n/d0 in contact, R = sqrt(R_i R_j), d0 the asperity size. It
+// resists approach and separation alike; being dissipative it is integrated by the exact pairwise
+// step (integrate/dissipative_step), which receives the coefficient below.
 #pragma once
 
 #include "granudrum/core/constants.hpp"

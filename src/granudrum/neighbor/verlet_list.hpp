@@ -14,7 +14,7 @@
 namespace granudrum {
 
 /// What the list must hold: every pair with gap <= skin, and wet-wet pairs with
-/// gap <= wet_range + skin (liquid bridges act beyond contact, SPEC 3).
+/// gap <= wet_range + skin (liquid bridges act beyond contact, docs/study.md §3).
 struct NeighborRange {
   double skin = 0.0;      ///< m, extra distance so the list stays valid between rebuilds
   double wet_range = 0.0; ///< m, largest gap at which a wet-wet pair can still interact

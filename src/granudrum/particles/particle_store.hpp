@@ -18,7 +18,7 @@ inline constexpr ParticleId invalid_particle_id = 0xffffffffu;
 class ParticleStore {
 public:
   /// Adds a sphere of the given radius (m) and density (kg/m^3) at rest; returns its id.
-  /// Mass m = rho 4/3 pi R^3, inertia I = 2/5 m R^2 (SPEC 1).
+  /// Mass m = rho 4/3 pi R^3, inertia I = 2/5 m R^2 (docs/study.md §1).
   ParticleId add(const Vec3& position, double radius, double density);
   /// Adds a particle with a given id (bed and checkpoint readers); ids must be unique.
   void add_with_id(ParticleId id, const Vec3& position, double radius, double mass);
@@ -50,7 +50,8 @@ public:
   std::span<const double> inv_inertia() const { return inv_inertia_; }
   std::span<std::uint8_t> wet() { return wet_; }
   std::span<const std::uint8_t> wet() const { return wet_; }
-  /// Liquid carried by each particle (m^3): V_l = w V_g for wet particles, 0 for dry (SPEC 3).
+  /// Liquid carried by each particle (m^3): V_l = w V_g for wet particles, 0 for dry (docs/study.md
+  /// §3).
   std::span<double> liquid_volume() { return liquid_volume_; }
   std::span<const double> liquid_volume() const { return liquid_volume_; }
   std::span<const ParticleId> id() const { return id_; }

@@ -1,4 +1,4 @@
-// Size distributions of SPEC 6.
+// Size distributions of docs/study.md §6.
 #include "granudrum/particles/size_distribution.hpp"
 
 #include "granudrum/core/constants.hpp"

@@ -1,4 +1,4 @@
-// SizeDistribution: particle diameters of SPEC 6, uniform by volume on [d_min, d_max]
+// SizeDistribution: particle diameters of docs/study.md §6, uniform by volume on [d_min, d_max]
 // (number density proportional to d^-3), or its discrete three-class variant.
 #pragma once
 
@@ -16,7 +16,7 @@ public:
   /// d_min (m) and the size ratio alpha = d_max / d_min >= 1.
   SizeDistribution(double d_min_m, double alpha,
                    SizeDistributionKind kind = SizeDistributionKind::VolumeUniform);
-  /// From the number-mean diameter <d> = d_min 2 alpha / (1 + alpha) (SPEC 6).
+  /// From the number-mean diameter <d> = d_min 2 alpha / (1 + alpha) (docs/study.md §6).
   static SizeDistribution
   from_mean(double mean_diameter_m, double alpha,
             SizeDistributionKind kind = SizeDistributionKind::VolumeUniform);

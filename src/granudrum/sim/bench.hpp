@@ -37,14 +37,15 @@ ParamSet parse_param_set(std::string_view name);
 double param_gamma(ParamSet p); ///< N s/m, normal and tangential, particles and walls
 double param_dt(ParamSet p);    ///< s
 
-/// The peer drum of /work/shared/PEERS.md: 400 um across, 400 um long per tile, 96 facets,
-/// 156.6 rad/s about +z (Fr = 0.5); 5000 particles 4785/177/38 of 10/30/50 um, density 3500.
+/// The peer drum (docs/benchmarks.md, the peer comparison): 400 um across, 400 um long per tile, 96
+/// facets, 156.6 rad/s about +z (Fr = 0.5); 5000 particles 4785/177/38 of 10/30/50 um, density
+/// 3500.
 inline constexpr double drum_diameter_m = 400e-6;
 inline constexpr double tile_length_m = 400e-6;
 inline constexpr int drum_facets = 96;
 inline constexpr double drum_omega_rad_s = 156.6;
 inline constexpr std::size_t tile_particles = 5000;
-/// The wet case: a seed granule of 100 particles and 200 free wet ones (SPEC 7 baseline).
+/// The wet case: a seed granule of 100 particles and 200 free wet ones (docs/study.md §7 baseline).
 inline constexpr std::size_t wet_granule = 100;
 inline constexpr std::size_t wet_total = 300;
 

@@ -1,4 +1,4 @@
-// DrumRun: the dry drum of SPEC 5 end to end from a Config — sizing and filling the bed,
+// DrumRun: the dry drum of docs/study.md §5 end to end from a Config — sizing and filling the bed,
 // turning the drum for N rotations, sampling the time series, writing snapshots and summary.
 #pragma once
 
@@ -100,7 +100,7 @@ void check_config_matches_bed(const Config& config, const Bed& bed, std::string_
 /// Turns the drum with the bed for config.run.rotations rotations, writing into OUTDIR:
 /// timeseries.csv, summary.json, config.toml (resolved), snapshots/ (VTK + CSV),
 /// velocity_profile.csv, checkpoint.bin and the pictures. With granulation enabled the bed is
-/// wetted (SPEC 7) and the granule is tracked and fitted.
+/// wetted (docs/study.md §7) and the granule is tracked and fitted.
 RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& options);
 
 /// Continues the run in options.outdir from its last checkpoint: the results are bit-identical

@@ -1,4 +1,4 @@
-// The drum of SPEC 5 as a Wall, its sizing from a target fill level, and the filling
+// The drum of docs/study.md §5 as a Wall, its sizing from a target fill level, and the filling
 // procedure: random non-overlapping insertion, pouring under gravity and settling.
 #pragma once
 
@@ -25,7 +25,7 @@ struct DrumGeometry {
   double stl_scale_to_m = 1.0;
 };
 
-/// omega = sqrt(2 g Fr / d_c), from Fr = omega^2 d_c / (2 g) (SPEC 5).
+/// omega = sqrt(2 g Fr / d_c), from Fr = omega^2 d_c / (2 g) (docs/study.md §5).
 double omega_from_froude(double froude, double diameter_m, double gravity_m_s2);
 /// N_r = omega t / (2 pi).
 double rotations(double omega_rad_s, double time_s);
@@ -35,7 +35,8 @@ double rotations(double omega_rad_s, double time_s);
 Wall make_drum_wall(const DrumGeometry& drum);
 
 /// Diameter (m) of the drum that a bed of the given solid volume fills to s_f at the packing
-/// fraction phi; with length_m = nullopt the drum is as long as it is wide (SPEC 5 default).
+/// fraction phi; with length_m = nullopt the drum is as long as it is wide (docs/study.md §5
+/// default).
 double drum_diameter_for_fill(double solid_volume_m3, double fill_level, double packing_fraction,
                               std::optional<double> length_m);
 

@@ -1,5 +1,5 @@
 // The step loop: half kick, drift, wall motion, neighbour rebuild when needed, conservative
-// forces, half kick, then the dissipative sweep (SPEC 1 and 4; docs/models.md).
+// forces, half kick, then the dissipative sweep (docs/study.md §1 and 4; docs/models.md).
 #include "granudrum/sim/simulation.hpp"
 
 #include "granudrum/core/error.hpp"

@@ -1,5 +1,5 @@
 // Simulation: owns all state of a DEM run (particles, walls, neighbour lists, pair history)
-// and advances it by velocity-Verlet with the stable dissipative step (SPEC 1, 2, 4).
+// and advances it by velocity-Verlet with the stable dissipative step (docs/study.md §1, 2, 4).
 #pragma once
 
 #include "granudrum/contact/contact_model.hpp"
@@ -30,7 +30,7 @@ struct SimulationParameters {
   ContactLaw wall{};             ///< particle-wall
   double skin = 1e-6;            ///< m, neighbour-list skin
   DissipationScheme scheme = DissipationScheme::Implicit;
-  LiquidParameters liquid{}; ///< liquid bridges between wet particles (SPEC 3)
+  LiquidParameters liquid{}; ///< liquid bridges between wet particles (docs/study.md §3)
   /// Re-sort the particle storage spatially every this many neighbour rebuilds (0 = never).
   /// Ids are stable, so only storage indices change (ParticleStore::index_of).
   unsigned sort_every_rebuilds = 20;
@@ -146,7 +146,7 @@ public:
   /// Sets them (the wall count must match); the particles are not touched.
   void set_clock(const RunClock& clock);
 
-  /// Liquid held in bridges and on unbridged wet particles (SPEC 3 conservation).
+  /// Liquid held in bridges and on unbridged wet particles (docs/study.md §3 conservation).
   LiquidBalance liquid_balance() const;
   std::span<const WetSlot> wet_slots() const { return wet_slots_; }
   std::uint64_t bridges_formed() const { return bridges_formed_; }

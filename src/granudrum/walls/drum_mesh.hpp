@@ -1,5 +1,5 @@
 // The study's drum as a FacetMesh: a polygonal cylinder of flat facets closed by two end caps
-// (SPEC 5).
+// (docs/study.md §5).
 #pragma once
 
 #include "granudrum/walls/facet_mesh.hpp"

@@ -1,5 +1,5 @@
 // FacetMesh: a rigid wall made of convex planar polygons, stored flat, with the exact
-// closest-point query that the sphere-facet contact runs in its hot loop (SPEC 5).
+// closest-point query that the sphere-facet contact runs in its hot loop (docs/study.md §5).
 #pragma once
 
 #include "granudrum/core/vec3.hpp"
