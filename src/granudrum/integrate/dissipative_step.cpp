@@ -65,10 +65,6 @@ void bridge_decay(const DissipativePair& p, const DissipativeState& s, const Pai
     s.velocity[p.j] -= n * (impulse * s.inv_mass[p.j]);
 }
 
-// The normal part of a touching (or just separated) pair: its overlap x follows the exact
-// clamped spring-dashpot over the step under the load it shares (integrate/normal_flow.hpp),
-// written in the drift form of velocity-Verlet (docs/models.md, "exact pair step"). Returns
-// the contact's normal impulse over the step (N s).
 // The normal part of a touching pair that shares a body with other contacts: the splitting of
 // velocity-Verlet and the exact decay of the dashpot (docs/models.md). Returns the contact's
 // normal impulse over the step (N s).
@@ -105,6 +101,10 @@ double coupled_normal(const DissipativePair& p, const DissipativeState& s, const
   return p.elastic_normal * dt + contact_impulse;
 }
 
+// The normal part of an isolated (or just separated) pair: its overlap x follows the exact
+// clamped spring-dashpot over the step under its load (integrate/normal_flow.hpp), written in the
+// drift form of velocity-Verlet (docs/models.md, "The exact pair step"). Returns the contact's
+// normal impulse over the step (N s).
 double exact_normal(const DissipativePair& p, const DissipativeState& s, const PairKinematics& k,
                     double inv_m, double dt) {
   const bool wall = p.j == DissipativePair::wall_partner;
@@ -193,8 +193,6 @@ void apply_dissipation(std::span<const DissipativePair> pairs, const Dissipative
       bridge_decay(p, s, k, inv_m, dt);
       continue;
     }
-    // The contact's normal impulse over the step (N s, spring + dashpot): the Coulomb cap and
-    // the recorded contact force use it.
     // A pair whose bodies touch nothing else (a binary collision, a particle on a wall) follows
     // the exact pair step; a pair in a contact network keeps the splitting (docs/models.md).
     const bool isolated =

@@ -70,9 +70,8 @@ struct NormalFlow {
 
   struct Outcome {
     double x = 0.0, u = 0.0;
-    double contact_impulse = 0.0; ///< integral of k x + gamma_c x' (N s): what the contact gave
-    double contact_time = 0.0;    ///< time spent pressed (s)
-    bool event = false;           ///< the regime changed inside the interval
+    double contact_time = 0.0; ///< time spent pressed (s)
+    bool event = false;        ///< the regime changed inside the interval
     NormalRegime regime = NormalRegime::apart;
   };
 
@@ -100,7 +99,6 @@ struct NormalFlow {
         state_after(regime, x, u, used, nullptr, tx, tu);
       }
       if (regime == NormalRegime::pressed) {
-        out.contact_impulse += m * a * used - m * (tu - u) - gamma_l * (tx - x);
         out.contact_time += used;
       }
       x = tx;
@@ -116,7 +114,6 @@ struct NormalFlow {
       double tx = 0.0, tu = 0.0;
       state_after(regime, x, u, h - t, nullptr, tx, tu);
       if (regime == NormalRegime::pressed) {
-        out.contact_impulse += m * a * (h - t) - m * (tu - u) - gamma_l * (tx - x);
         out.contact_time += h - t;
       }
       x = tx;
