@@ -32,11 +32,11 @@ TEST(SweepExamples, EveryExampleExpandsIntoValidRuns) {
     ++files;
     SCOPED_TRACE(e.path().string());
     const ExpandedSweep s = expand(load_sweep(e.path()));
-    EXPECT_GE(s.runs.size(), 4u);
+    EXPECT_GE(s.runs.size(), 3u); // the baseline: one point on three beds
   }
-  // The five studies of docs/study.md §8, the reduced phase diagram and the two time-step
-  // convergence studies (docs/models.md).
-  EXPECT_EQ(files, 8u);
+  // The five studies of docs/study.md §8, the baseline on three beds, the reduced phase diagram
+  // and the two time-step convergence studies (docs/models.md).
+  EXPECT_EQ(files, 9u);
   const ExpandedSweep pd = expand(load_sweep(examples / "phase-diagram.toml"));
   EXPECT_EQ(pd.points.size(), 35u);
   EXPECT_EQ(pd.spec.beds, 3u);

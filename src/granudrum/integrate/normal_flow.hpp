@@ -21,16 +21,19 @@ struct OscillatorPropagator {
   static OscillatorPropagator over(double beta, double omega0_sq, double t) {
     OscillatorPropagator p;
     const double disc = beta * beta - omega0_sq;
-    p.det = std::exp(-2.0 * beta * t);
     double c = 0.0, s = 0.0; // e^{-beta t} cosh(q t) and e^{-beta t} sinh(q t)/q (or cos, sin)
+    // One exponential where e^{-beta t} is needed anyway (det = its square): the exact pair step
+    // computes a propagator at every value of its root search.
     if (disc > 0.0) {
       const double q = std::sqrt(disc);
       const double y = q * t;
       if (y < 1e-4) { // near critical: the series of cosh and sinh(y)/y
         const double eb = std::exp(-beta * t);
+        p.det = eb * eb;
         c = eb * (1.0 + 0.5 * y * y);
         s = eb * t * (1.0 + y * y / 6.0);
       } else {
+        p.det = std::exp(-2.0 * beta * t);
         const double e1 = std::exp((q - beta) * t); // the slow root
         const double e2 = p.det / e1;               // e^{(-beta - q) t}
         c = 0.5 * (e1 + e2);
@@ -40,6 +43,7 @@ struct OscillatorPropagator {
       const double w = std::sqrt(-disc);
       const double y = w * t;
       const double eb = std::exp(-beta * t);
+      p.det = eb * eb;
       c = eb * std::cos(y);
       s = y < 1e-4 ? eb * t * (1.0 - y * y / 6.0) : eb * std::sin(y) / w;
     }
@@ -99,7 +103,7 @@ struct NormalFlow {
   }
 
   /// The exact motion from (x0, u0) over h (s), given the propagator of the pressed regime over
-  /// h (the caller may have it already). A regime change is found by a safeguarded secant on
+  /// h (the caller may have it already). A regime change is found by safeguarded Newton on
   /// the regime's exit function, one change in each direction at most per segment.
   Outcome advance(double x0, double u0, double h, const OscillatorPropagator& over_h,
                   Pieces* pieces = nullptr) const {
@@ -226,37 +230,59 @@ private:
                    : NormalRegime::apart;
   }
 
-  // The first moment in (0, rest] where the regime's exit value reaches zero: the Illinois
-  // variant of regula falsi, bracketed by the start (value > 0) and `rest` (value <= 0).
+  // The rate of change of exit_value along the motion, at the state (xs, us) of `regime`.
+  double exit_rate(NormalRegime regime, double x_start, double xs, double us) const {
+    switch (regime) {
+    case NormalRegime::pressed: {
+      const double accel = a - (k * xs + (gamma_c + gamma_l) * us) / m;
+      return k * us + gamma_c * accel;
+    }
+    case NormalRegime::clamped: {
+      const double open = xs / x_start;
+      const double pull = -(k * xs + gamma_c * us) / (k * x_start) + 1e-9;
+      if (open <= pull)
+        return us / x_start;
+      const double accel = a - gamma_l * us / m;
+      return -(k * us + gamma_c * accel) / (k * x_start);
+    }
+    case NormalRegime::apart:
+      return -us;
+    }
+    return 0.0;
+  }
+
+  // The first moment in (0, rest] where the regime's exit value reaches zero, bracketed by the
+  // start (value > 0) and `rest` (value <= 0): Newton's method on the exit value with its exact
+  // rate (exit_rate), safeguarded by bisection whenever a step leaves the bracket. Each value
+  // costs a propagator (exponentials and a sine), and Newton needs about a third of the values
+  // regula falsi did. Once a step falls below the tolerance it is lengthened by half the tolerance,
+  // so that the next value lands past the root and closes the bracket.
   double exit_time(NormalRegime regime, double x, double u, double rest, double value_end) const {
-    const auto value = [&](double s) {
+    const auto value = [&](double s, double& rate) {
       double xs = 0.0, us = 0.0;
       state_after(regime, x, u, s, nullptr, xs, us);
+      rate = exit_rate(regime, x, xs, us);
       return exit_value(regime, x, xs, us);
     };
     double lo = 0.0, hi = rest;
-    double f_lo = value(std::max(1e-300, 1e-12 * rest)), f_hi = value_end;
+    double rate = 0.0;
+    const double f_lo = value(std::max(1e-300, 1e-12 * rest), rate);
     if (!(f_lo > 0.0))
       return 0.0; // it ends at once
-    int side = 0;
-    for (int iteration = 0; iteration < 60 && hi - lo > 1e-13 * rest; ++iteration) {
-      double s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+    const double tolerance = 1e-13 * rest;
+    double s = (lo * value_end - hi * f_lo) / (value_end - f_lo); // the secant's first guess
+    for (int iteration = 0; iteration < 60 && hi - lo > tolerance; ++iteration) {
       if (!(s > lo && s < hi))
         s = 0.5 * (lo + hi);
-      const double f = value(s);
-      if (f > 0.0) {
+      const double f = value(s, rate);
+      if (f > 0.0)
         lo = s;
-        f_lo = f;
-        if (side == -1)
-          f_hi *= 0.5;
-        side = -1;
-      } else {
+      else
         hi = s;
-        f_hi = f;
-        if (side == 1)
-          f_lo *= 0.5;
-        side = 1;
-      }
+      double step = -f / rate;
+      if (std::abs(step) < 0.5 * tolerance) // converged: step past the root to close the bracket
+        step += f > 0.0 ? 0.5 * tolerance : -0.5 * tolerance;
+      s += step; // a step that leaves the bracket (or is not finite) bisects above
     }
     return hi; // the regime has ended there
   }
