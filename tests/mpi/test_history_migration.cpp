@@ -18,7 +18,6 @@ namespace granudrum {
 namespace {
 
 using testing::allgather;
-using testing::same_state;
 using testing::sum_over_ranks;
 using testing::world;
 
@@ -80,7 +79,7 @@ void expect_records_follow_owners(const LocalDomain& d, const std::vector<PairHi
     });
     EXPECT_NE(it, ref.end());
     if (it != ref.end()) {
-      EXPECT_TRUE(same_state(it->state, r.state));
+      EXPECT_TRUE(testing::same_history(*it, r));
     }
   }
   for (const WallHistoryRecord& r : d.wall_history()) {
@@ -91,7 +90,7 @@ void expect_records_follow_owners(const LocalDomain& d, const std::vector<PairHi
         });
     EXPECT_NE(it, ref_walls.end());
     if (it != ref_walls.end()) {
-      EXPECT_TRUE(same_state(it->state, r.state));
+      EXPECT_TRUE(testing::same_history(*it, r));
     }
   }
   std::vector<std::uint64_t> keys;
@@ -131,7 +130,8 @@ TEST_F(HistoryMigration, AContactAndABridgeAcrossTheCutKeepTheirHistory) {
   ContactState contact;
   contact.flags = ContactState::in_contact;
   contact.tangential_spring = {1.25e-8, -3.5e-9, 7.0e-10};
-  contact.contact_force = {-2.0e-6, 1.0e-7, 4.4e-5};
+  ContactSweepState contact_sweep;
+  contact_sweep.contact_force = {-2.0e-6, 1.0e-7, 4.4e-5};
   ContactState bridge;
   bridge.flags = ContactState::has_bridge;
   bridge.bridge_volume = 3.3e-16;
@@ -139,8 +139,9 @@ TEST_F(HistoryMigration, AContactAndABridgeAcrossTheCutKeepTheirHistory) {
   ContactState wall_contact;
   wall_contact.flags = ContactState::in_contact;
   wall_contact.tangential_spring = {0.0, 1e-9, -2e-9};
-  const std::vector<PairHistoryRecord> pairs = {{a, b, contact}, {dd, c, bridge}};
-  const std::vector<WallHistoryRecord> walls = {{b, 0, 12, wall_contact}};
+  const std::vector<PairHistoryRecord> pairs = {{a, b, contact, contact_sweep},
+                                                {dd, c, bridge, {}}};
+  const std::vector<WallHistoryRecord> walls = {{b, 0, 12, wall_contact, {}}};
 
   // Everything starts on the last rank, then migrates.
   const bool last = world().rank == world().size - 1;
@@ -201,7 +202,7 @@ TEST_F(HistoryMigration, RandomHistoryFollowsItsOwnersAndLiquidIsConservedExactl
   Rng rng(203);
   for (std::size_t k = 0; k < ref.size(); k += 13) {
     walls.push_back({ref.id()[k], static_cast<std::uint32_t>(k % 3), static_cast<std::uint32_t>(k),
-                     testing::random_state(rng, true, false)});
+                     testing::random_state(rng, true, false), testing::random_sweep(rng, true)});
   }
   std::size_t bridges = 0, crossing = 0;
   SlabDecomposition slabs = uniform_slabs();

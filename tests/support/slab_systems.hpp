@@ -86,7 +86,18 @@ inline bool same_particle(const ParticleStore& a, std::size_t i, const ParticleS
 inline bool same_state(const ContactState& a, const ContactState& b) {
   return same_bits(a.tangential_spring, b.tangential_spring) &&
          same_bits(a.bridge_volume, b.bridge_volume) && same_bits(a.bridge_age, b.bridge_age) &&
-         same_bits(a.contact_force, b.contact_force) && a.flags == b.flags;
+         a.flags == b.flags;
+}
+inline bool same_sweep(const ContactSweepState& a, const ContactSweepState& b) {
+  return same_bits(a.drift_offset, b.drift_offset) && same_bits(a.contact_force, b.contact_force) &&
+         same_bits(a.rolling_torque, b.rolling_torque) &&
+         same_bits(a.tangential_offset, b.tangential_offset) &&
+         same_bits(a.tangential_slip, b.tangential_slip);
+}
+/// Both parts of two records' histories, bit for bit.
+template <class Record>
+bool same_history(const Record& a, const Record& b) {
+  return same_state(a.state, b.state) && same_sweep(a.sweep, b.sweep);
 }
 
 /// Copies particle i of `from` to the end of `to`, every field, without the packing code.
@@ -113,24 +124,33 @@ ParticleStore subset(const ParticleStore& from, Keep keep) {
   return to;
 }
 
-/// A random history state: a touching pair's spring and force, a bridge's volume and age.
+/// A random history state: a touching pair's spring, a bridge's volume and age (and the flag
+/// of the exact step's offsets, which random_sweep gives).
 inline ContactState random_state(Rng& rng, bool touching, bool bridged) {
   ContactState s;
   s.tangential_spring = {rng.uniform(-1e-7, 1e-7), rng.uniform(-1e-7, 1e-7),
                          rng.uniform(-1e-7, 1e-7)};
-  s.contact_force = {rng.uniform(-1e-5, 1e-5), rng.uniform(-1e-5, 1e-5), rng.uniform(-1e-5, 1e-5)};
   if (bridged) {
     s.bridge_volume = rng.uniform(1e-17, 1e-15);
     s.bridge_age = rng.uniform(0.0, 1e-3);
   }
   s.flags = static_cast<std::uint8_t>((touching ? ContactState::in_contact : 0) |
                                       (bridged ? ContactState::has_bridge : 0));
-  if (touching) { // the exact pair step's offsets (integrate/dissipative_step.cpp)
-    s.tangential_offset = {rng.uniform(-1e-3, 1e-3), rng.uniform(-1e-3, 1e-3), 0.0};
-    s.tangential_slip = {rng.uniform(-1e-9, 1e-9), 0.0, rng.uniform(-1e-9, 1e-9)};
+  if (touching)
     s.flags |= ContactState::tangential_offset_valid;
-  }
   return s;
+}
+
+/// The rest of a random history: a touching pair's force and the exact pair step's offsets
+/// (integrate/dissipative_step.cpp).
+inline ContactSweepState random_sweep(Rng& rng, bool touching) {
+  ContactSweepState e;
+  e.contact_force = {rng.uniform(-1e-5, 1e-5), rng.uniform(-1e-5, 1e-5), rng.uniform(-1e-5, 1e-5)};
+  if (touching) {
+    e.tangential_offset = {rng.uniform(-1e-3, 1e-3), rng.uniform(-1e-3, 1e-3), 0.0};
+    e.tangential_slip = {rng.uniform(-1e-9, 1e-9), 0.0, rng.uniform(-1e-9, 1e-9)};
+  }
+  return e;
 }
 
 /// Records for the pairs of `p` closer than their reach (gap <= `reach_gap_m`), each owned per
@@ -150,7 +170,9 @@ inline std::vector<PairHistoryRecord> random_pair_records(const ParticleStore& p
         continue;
       const bool i_owns = VerletList::owns(p.radius()[i], p.id()[i], p.radius()[j], p.id()[j]);
       const std::size_t owner = i_owns ? i : j, other = i_owns ? j : i;
-      records.push_back({p.id()[owner], p.id()[other], random_state(rng, touching, bridged)});
+      // (a braced list is evaluated left to right: the draws come in this order)
+      records.push_back({p.id()[owner], p.id()[other], random_state(rng, touching, bridged),
+                         random_sweep(rng, touching)});
     }
   }
   return records;

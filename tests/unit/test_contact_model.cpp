@@ -35,13 +35,15 @@ TEST(ContactModel, TouchingContactGivesItsSpringAndFillsTheSweepPair) {
   const auto model = dry_contact_model<DryContactModel>(study_law());
   const PairGeometry g = touching_pair();
   ContactState h;
+  ContactSweepState sweep;
   DissipativePair p;
-  const auto f = model.touch(g, h, 0.0, 1e-7, DissipationScheme::Implicit, p);
+  const auto f = model.touch(g, h, sweep, 0.0, 1e-7, DissipationScheme::Implicit, p);
   EXPECT_DOUBLE_EQ(f.normal, 100.0 * 1e-7); // k_n overlap
   EXPECT_EQ(f.tangential, Vec3{});          // the implicit sweep applies it
   EXPECT_TRUE(h.touching());
   EXPECT_DOUBLE_EQ(h.tangential_spring.y, 1e-3 * 1e-7); // grown by v_t dt
   EXPECT_EQ(p.history, &h);
+  EXPECT_EQ(p.sweep, &sweep);
   EXPECT_DOUBLE_EQ(p.elastic_normal, 1e-5);
   EXPECT_DOUBLE_EQ(p.k_t, 80.0);
   EXPECT_DOUBLE_EQ(p.gamma_n, 5e-5);
@@ -53,9 +55,10 @@ TEST(ContactModel, TouchingContactGivesItsSpringAndFillsTheSweepPair) {
 TEST(ContactModel, ExplicitSchemeCapsTheSpringForceByCoulomb) {
   const auto model = dry_contact_model<DryContactModel>(study_law());
   ContactState h;
+  ContactSweepState sweep;
   h.tangential_spring = {0.0, 1e-6, 0.0}; // k_t delta = 8e-5 N, far beyond mu f_n = 5e-6 N
   DissipativePair p;
-  const auto f = model.touch(touching_pair(), h, 0.0, 1e-7, DissipationScheme::Explicit, p);
+  const auto f = model.touch(touching_pair(), h, sweep, 0.0, 1e-7, DissipationScheme::Explicit, p);
   EXPECT_NEAR(norm(f.tangential), 0.5 * 1e-5, 1e-18);
   EXPECT_LT(f.tangential.y, 0.0);                                   // opposes the spring
   EXPECT_NEAR(80.0 * norm(h.tangential_spring), 0.5 * 1e-5, 1e-18); // rescaled: sliding
@@ -87,6 +90,7 @@ TEST(ContactModel, CapillaryEntersTheNormalForceAndOptionallyTheCap) {
   const Wet& model = std::get<Wet>(table);
   const PairGeometry g = touching_pair();
   ContactState h;
+  ContactSweepState sweep;
   double fc = 0.0, lub = 0.0;
   EXPECT_EQ(model.bridge(g, true, h, 1e-7, fc, lub), BridgeEvent::formed);
   EXPECT_TRUE(h.bridged());
@@ -94,7 +98,7 @@ TEST(ContactModel, CapillaryEntersTheNormalForceAndOptionallyTheCap) {
   EXPECT_NEAR(fc, -kappa * 5e-6, 1e-15);                    // -kappa R in contact
   EXPECT_NEAR(lub, 1.5 * pi * 25e-12 * 1e-3 / 5e-9, 1e-12); // 3/2 pi R^2 eta / delta_0
   DissipativePair p;
-  const auto f = model.touch(g, h, fc, 1e-7, DissipationScheme::Implicit, p);
+  const auto f = model.touch(g, h, sweep, fc, 1e-7, DissipationScheme::Implicit, p);
   EXPECT_DOUBLE_EQ(f.normal, 1e-5 + fc);
   EXPECT_DOUBLE_EQ(p.coulomb_extra, -fc);
 }
@@ -142,13 +146,16 @@ TEST(ContactModel, EndingAContactClearsItsTangentialHistoryButKeepsTheBridge) {
   ContactState h;
   h.flags = ContactState::in_contact | ContactState::has_bridge;
   h.tangential_spring = {1.0, 2.0, 3.0};
-  h.contact_force = {4.0, 5.0, 6.0};
+  ContactSweepState sweep;
+  sweep.contact_force = {4.0, 5.0, 6.0};
+  sweep.drift_offset = 7.0; // the exit velocity's offset stays for the sweep
   h.bridge_volume = 1e-18;
-  h.end_contact();
+  h.end_contact(sweep);
   EXPECT_FALSE(h.touching());
   EXPECT_TRUE(h.bridged());
   EXPECT_EQ(h.tangential_spring, Vec3{});
-  EXPECT_EQ(h.contact_force, Vec3{});
+  EXPECT_EQ(sweep.contact_force, Vec3{});
+  EXPECT_EQ(sweep.drift_offset, 7.0);
   EXPECT_EQ(h.bridge_volume, 1e-18);
 }
 

@@ -21,12 +21,12 @@ PortableState small_state() {
   s.particles.add({0.0, 0.0, 0.0}, 10e-6, 2500.0);
   s.particles.add({20e-6, 0.0, 0.0}, 10e-6, 2500.0);
   s.particles.add({0.0, 25e-6, 0.0}, 15e-6, 2500.0);
-  PairHistoryRecord a{2, 1, {}}, b{2, 0, {}};
+  PairHistoryRecord a{2, 1, {}, {}}, b{2, 0, {}, {}};
   a.state.flags = ContactState::in_contact;
   b.state.flags = ContactState::has_bridge;
   b.state.bridge_volume = 1e-18;
   s.pairs = {a, b};
-  WallHistoryRecord w1{1, 0, 7, {}}, w0{0, 0, 3, {}};
+  WallHistoryRecord w1{1, 0, 7, {}, {}}, w0{0, 0, 3, {}, {}};
   w1.state.flags = w0.state.flags = ContactState::in_contact;
   s.walls = {w1, w0};
   return s;
@@ -80,7 +80,7 @@ TEST(PortableState, RepeatedRecordsAreRefusedWhereverTheyStand) {
       << refusal(walls);
   // The same particle on another facet is another contact.
   PortableState other_facet = small_state();
-  other_facet.walls.push_back({1, 0, 8, {}});
+  other_facet.walls.push_back({1, 0, 8, {}, {}});
   EXPECT_EQ(refusal(other_facet), "");
 }
 
@@ -89,7 +89,7 @@ TEST(PortableState, RecordsThatCannotBelongAreRefused) {
   unknown.pairs[0].other = 9;
   EXPECT_NE(refusal(unknown).find("not in the state"), std::string::npos) << refusal(unknown);
   PortableState not_owner = small_state();
-  not_owner.pairs[0] = {1, 2, {}}; // particle 2 is larger: the record belongs to it
+  not_owner.pairs[0] = {1, 2, {}, {}}; // particle 2 is larger: the record belongs to it
   EXPECT_NE(refusal(not_owner).find("not held by the pair's owner"), std::string::npos)
       << refusal(not_owner);
   PortableState facet_of_nobody = small_state();

@@ -31,12 +31,12 @@ struct Bodies {
   DissipativeState state() { return {v, w, inv_m, inv_i, force, contacts}; }
 };
 
-DissipativePair rolling_pair(ContactState& h, bool wall, double k_r, double arm) {
+DissipativePair rolling_pair(ContactSweepState& h, bool wall, double k_r, double arm) {
   DissipativePair p;
   p.i = 0;
   p.j = wall ? DissipativePair::wall_partner : 1;
   p.normal = {0.0, 1.0, 0.0};
-  p.history = &h;
+  p.sweep = &h;
   p.k_r = k_r;
   p.rolling_arm = arm;
   return p;
@@ -60,7 +60,7 @@ TEST(RollingLaw, BackwardEulerOnASpinningSphereOnAWall) {
   Bodies b;
   b.w = {Vec3{0.0, 0.0, 10.0}};
   b.inv_i = {1e20};
-  ContactState h;
+  ContactSweepState h;
   const double k_r = 1e-9;
   apply_rolling(rolling_pair(h, true, k_r, 1.0), b.state(), dt, 1.0);
   const double w_new = 10.0 / (1.0 + 1e-3);
@@ -73,7 +73,7 @@ TEST(RollingLaw, TwistAlongTheNormalIsNotResisted) {
   Bodies b;
   b.w = {Vec3{0.0, 7.0, 0.0}}; // along n = y: pure twist
   b.inv_i = {1e20};
-  ContactState h;
+  ContactSweepState h;
   apply_rolling(rolling_pair(h, true, 1e-9, 1.0), b.state(), dt, 1.0);
   EXPECT_EQ(b.w[0], (Vec3{0.0, 7.0, 0.0}));
   EXPECT_EQ(h.rolling_torque, Vec3{});
@@ -85,7 +85,7 @@ TEST(RollingLaw, TheCapHoldsTheTorqueAtMuRRrFn) {
   Bodies b;
   b.w = {Vec3{}};
   b.inv_i = {1e20};
-  ContactState h;
+  ContactSweepState h;
   h.rolling_torque = {-1.0, 0.0, 0.0};
   const double arm = 1e-6, fn = 2e-9;
   apply_rolling(rolling_pair(h, true, 1e-9, arm), b.state(), dt, fn * dt);
@@ -101,7 +101,7 @@ TEST(RollingLaw, APairGetsOppositeTorquesAndKeepsItsAngularMomentum) {
   Bodies b;
   b.w = {Vec3{3.0, 0.0, 0.0}, Vec3{-1.0, 0.0, 2.0}};
   b.inv_i = {1e20, 0.25e20};
-  ContactState h;
+  ContactSweepState h;
   const double k_r = 1e-9;
   const Vec3 before = b.w[0] * 1e-20 + b.w[1] * 4e-20;
   apply_rolling(rolling_pair(h, false, k_r, 1.0), b.state(), dt, 1.0);
@@ -129,10 +129,11 @@ TEST(RollingLaw, TheStoredTorqueTurnsIntoTheTangentPlaneKeepingItsLength) {
 
 TEST(RollingLaw, EndContactClearsTheTorque) {
   ContactState h;
+  ContactSweepState sweep;
   h.flags = ContactState::in_contact;
-  h.rolling_torque = {1.0, 2.0, 3.0};
-  h.end_contact();
-  EXPECT_EQ(h.rolling_torque, Vec3{});
+  sweep.rolling_torque = {1.0, 2.0, 3.0};
+  h.end_contact(sweep);
+  EXPECT_EQ(sweep.rolling_torque, Vec3{});
 }
 
 TEST(RollingLaw, TheModelHasARollingPartOnlyWhereMuRIsPositive) {
@@ -217,10 +218,15 @@ Simulation resting_sphere() {
   return sim;
 }
 
-const ContactState& only_wall_contact(const Simulation& sim) {
-  for (const ContactState& h : sim.wall_history()) {
-    if (h.touching())
-      return h;
+/// The history of the one touching wall contact: its flags and spring, and the rest (the torque).
+struct WallContact {
+  ContactState state;
+  ContactSweepState sweep;
+};
+WallContact only_wall_contact(const Simulation& sim) {
+  for (std::size_t s = 0; s < sim.wall_history().size(); ++s) {
+    if (sim.wall_history()[s].touching())
+      return {sim.wall_history()[s], sim.wall_sweep()[s]};
   }
   throw Error("no wall contact");
 }
@@ -228,7 +234,8 @@ const ContactState& only_wall_contact(const Simulation& sim) {
 TEST(RollingHistory, TheRestingTorqueIsTheFrictionTorqueAndSurvivesCheckpointsAndRecords) {
   Simulation sim = resting_sphere();
   sim.run(20000); // 2 ms: the springs have rung down to 1e-3 of the load (measured)
-  const ContactState h = only_wall_contact(sim);
+  const WallContact contact = only_wall_contact(sim);
+  const ContactSweepState& h = contact.sweep;
   const double m = sim.particles().mass()[0], g = 9.81, theta = std::atan(0.05);
   const double arm = sim.particles().position()[0].y;
   EXPECT_NEAR(norm(h.rolling_torque), m * g * std::sin(theta) * arm,
@@ -237,10 +244,13 @@ TEST(RollingHistory, TheRestingTorqueIsTheFrictionTorqueAndSurvivesCheckpointsAn
 
   // The packed record (MPI migration, portable checkpoints) carries it bit for bit.
   BinaryWriter w;
-  pack_contact_state(w, h);
+  pack_contact_state(w, contact.state, contact.sweep);
   EXPECT_EQ(w.bytes().size(), packed_contact_state_bytes);
   BinaryReader rd(w.bytes(), "record");
-  EXPECT_EQ(unpack_contact_state(rd).rolling_torque, h.rolling_torque);
+  ContactState state_back;
+  ContactSweepState sweep_back;
+  unpack_contact_state(rd, state_back, sweep_back);
+  EXPECT_EQ(sweep_back.rolling_torque, h.rolling_torque);
 
   // The exact state and the portable state both put it back, and the runs go on identically.
   BinaryWriter exact;
@@ -253,12 +263,14 @@ TEST(RollingHistory, TheRestingTorqueIsTheFrictionTorqueAndSurvivesCheckpointsAn
   sim.export_state().save(portable);
   BinaryReader pin(portable.bytes(), "portable");
   restored.restore(PortableState::load(pin));
-  EXPECT_EQ(only_wall_contact(restored).rolling_torque, h.rolling_torque);
+  EXPECT_EQ(only_wall_contact(restored).sweep.rolling_torque, h.rolling_torque);
   sim.run(500);
   loaded.run(500);
   restored.run(500);
-  EXPECT_EQ(only_wall_contact(loaded).rolling_torque, only_wall_contact(sim).rolling_torque);
-  EXPECT_EQ(only_wall_contact(restored).rolling_torque, only_wall_contact(sim).rolling_torque);
+  EXPECT_EQ(only_wall_contact(loaded).sweep.rolling_torque,
+            only_wall_contact(sim).sweep.rolling_torque);
+  EXPECT_EQ(only_wall_contact(restored).sweep.rolling_torque,
+            only_wall_contact(sim).sweep.rolling_torque);
   EXPECT_EQ(loaded.particles().angular_velocity()[0], sim.particles().angular_velocity()[0]);
 }
 

@@ -24,7 +24,6 @@ namespace {
 
 using testing::random_polydisperse;
 using testing::same_particle;
-using testing::same_state;
 
 constexpr double inf = std::numeric_limits<double>::infinity();
 const Vec3 box{200e-6, 200e-6, 600e-6}; // m
@@ -216,8 +215,10 @@ TEST(ParticlePack, EveryFieldRoundTripsBitForBit) {
 
 TEST(ParticlePack, HistoryRecordsRoundTripBitForBit) {
   Rng rng(22);
-  const PairHistoryRecord pair{40, 9, testing::random_state(rng, true, true)};
-  const WallHistoryRecord wall{12, 1, 77, testing::random_state(rng, true, false)};
+  const PairHistoryRecord pair{40, 9, testing::random_state(rng, true, true),
+                               testing::random_sweep(rng, true)};
+  const WallHistoryRecord wall{12, 1, 77, testing::random_state(rng, true, false),
+                               testing::random_sweep(rng, true)};
   BinaryWriter out;
   pack_record(out, pair);
   pack_record(out, wall);
@@ -228,11 +229,11 @@ TEST(ParticlePack, HistoryRecordsRoundTripBitForBit) {
   EXPECT_TRUE(in.at_end());
   EXPECT_EQ(p2.owner, 40u);
   EXPECT_EQ(p2.other, 9u);
-  EXPECT_TRUE(same_state(p2.state, pair.state));
+  EXPECT_TRUE(testing::same_history(p2, pair));
   EXPECT_EQ(w2.particle, 12u);
   EXPECT_EQ(w2.wall, 1u);
   EXPECT_EQ(w2.facet, 77u);
-  EXPECT_TRUE(same_state(w2.state, wall.state));
+  EXPECT_TRUE(testing::same_history(w2, wall));
 }
 
 // A migration buffer with every particle of `p` and the given records (what pack_emigrants
@@ -255,10 +256,11 @@ TEST(ParticlePack, MalformedMigrationBuffersAreRefusedAndChangeNothing) {
     return VerletList::owns(p.radius()[a], p.id()[a], p.radius()[b], p.id()[b]);
   };
   const std::size_t a = owns(0, 1) ? 0 : 1, b = owns(0, 1) ? 1 : 0;
-  const std::vector<PairHistoryRecord> pairs = {
-      {p.id()[a], p.id()[b], testing::random_state(rng, true, false)}};
+  const std::vector<PairHistoryRecord> pairs = {{p.id()[a], p.id()[b],
+                                                 testing::random_state(rng, true, false),
+                                                 testing::random_sweep(rng, true)}};
   const std::vector<WallHistoryRecord> walls = {
-      {p.id()[2], 0, 3, testing::random_state(rng, true, false)}};
+      {p.id()[2], 0, 3, testing::random_state(rng, true, false), testing::random_sweep(rng, true)}};
   const std::string good = migration_buffer(p, pairs, walls);
 
   // The receiving domain already owns one particle (id 1, which p does not use).
@@ -313,7 +315,8 @@ TEST(ParticlePack, MalformedMigrationBuffersAreRefusedAndChangeNothing) {
     for (std::size_t i = 0; i < p.size(); ++i)
       pack_particle(r, p, i);
     put_pack_count(r, 1);
-    pack_record(r, PairHistoryRecord{pairs[0].other, pairs[0].owner, pairs[0].state});
+    pack_record(r,
+                PairHistoryRecord{pairs[0].other, pairs[0].owner, pairs[0].state, pairs[0].sweep});
     put_pack_count(r, 0);
     expect_refused(r.bytes(), "reversed record");
   }
@@ -328,7 +331,7 @@ TEST(ParticlePack, MalformedMigrationBuffersAreRefusedAndChangeNothing) {
   EXPECT_EQ(to.unpack_immigrants(good), p.size());
   EXPECT_EQ(to.owned(), 7u);
   ASSERT_EQ(to.pair_history().size(), 1u);
-  EXPECT_TRUE(same_state(to.pair_history()[0].state, pairs[0].state));
+  EXPECT_TRUE(testing::same_history(to.pair_history()[0], pairs[0]));
   ASSERT_EQ(to.wall_history().size(), 1u);
   for (std::size_t i = 0; i < p.size(); ++i) {
     EXPECT_TRUE(same_particle(p, i, to.particles(), to.particles().index_of(p.id()[i])));
@@ -338,12 +341,12 @@ TEST(ParticlePack, MalformedMigrationBuffersAreRefusedAndChangeNothing) {
 
 TEST(LocalDomain, RecordsMustBelongToTheDomainsParticles) {
   const ParticleStore p = random_polydisperse(3, box, 26);
-  EXPECT_THROW(LocalDomain(p, {{12345, p.id()[0], {}}}), Error);
-  EXPECT_THROW(LocalDomain(p, {}, {{12345, 0, 0, {}}}), Error);
+  EXPECT_THROW(LocalDomain(p, {{12345, p.id()[0], {}, {}}}), Error);
+  EXPECT_THROW(LocalDomain(p, {}, {{12345, 0, 0, {}, {}}}), Error);
   const auto owns01 = VerletList::owns(p.radius()[0], p.id()[0], p.radius()[1], p.id()[1]);
   const ParticleId owner = owns01 ? p.id()[0] : p.id()[1], other = owns01 ? p.id()[1] : p.id()[0];
-  EXPECT_NO_THROW(LocalDomain(p, {{owner, other, {}}}));
-  EXPECT_THROW(LocalDomain(p, {{other, owner, {}}}), Error); // wrong orientation
+  EXPECT_NO_THROW(LocalDomain(p, {{owner, other, {}, {}}}));
+  EXPECT_THROW(LocalDomain(p, {{other, owner, {}, {}}}), Error); // wrong orientation
 }
 
 // ---- migration and ghosts between hand-passed domains ------------------------------------------
@@ -465,7 +468,7 @@ TEST(LocalDomain, LiquidOfABridgeIsCountedOnceByItsOwner) {
   ContactState gone = bridge;
   gone.flags = 0; // a record without a bridge holds no liquid
   TwoRanks t{SlabDecomposition(settings(2, 40e-6), {0.0}), {}};
-  t.rank[0] = LocalDomain(p, {{2, 1, bridge}});
+  t.rank[0] = LocalDomain(p, {{2, 1, bridge, {}}});
   t.rank[1] = LocalDomain(ParticleStore{});
   migrate(t);
   exchange_ghosts(t); // each rank now holds the other particle as a ghost, with its liquid
@@ -488,7 +491,7 @@ TEST(LocalDomain, NonFinitePositionsAndRecordsOfAbsentParticlesStopMigrationUnch
   EXPECT_THROW(d.pack_emigrants(slabs, 0, below, above), SimulationError);
   EXPECT_EQ(d.owned(), 10u);
   LocalDomain e(random_polydisperse(10, box, 42));
-  e.pair_history().push_back({99999, 7, {}});
+  e.pair_history().push_back({99999, 7, {}, {}});
   EXPECT_THROW(e.pack_emigrants(slabs, 0, below, above), Error);
   EXPECT_EQ(e.owned(), 10u);
   // Ghosts before migration: a particle outside the rank's slab is refused.

@@ -98,6 +98,12 @@ struct Orbit {
     EXPECT_TRUE(slot.has_value()) << "the orbiting pair left the neighbour list";
     return slot ? sim.pair_history()[*slot] : none;
   }
+  /// The contact force and the exact step's offsets of the pair (the rest of its history).
+  const ContactSweepState& sweep() const {
+    static const ContactSweepState none{};
+    const auto slot = pair_slot(sim, a, b);
+    return slot ? sim.pair_sweep()[*slot] : none;
+  }
   // Overlap and unit normal (from B to A: A owns the pair, being larger) of the last force
   // evaluation, which happened at the current positions.
   double current_overlap() const {
@@ -177,7 +183,8 @@ TEST(TangentialHistory, RollingOrbitKeepsTheSpringLengthAndTurnsIt) {
     // The contact force on the owner A has the tangential part -k_t delta_t (no slip, so the
     // dissipative step adds nothing to the spring).
     const Vec3 n = o.current_normal();
-    const Vec3 ft = h.contact_force - n * dot(h.contact_force, n);
+    const Vec3 force = o.sweep().contact_force;
+    const Vec3 ft = force - n * dot(force, n);
     max_force_error = std::max(max_force_error, norm(ft + d * kt) / (kt * len0));
   }
   // Rolling: the contact point does not slip, so the spring must keep its length (1e-9: the
@@ -220,6 +227,7 @@ TEST(TangentialHistory, OffCentreCollisionErasesItsHistoryWhenItEnds) {
     if (!slot)
       continue;
     const ContactState& h = sim.pair_history()[*slot];
+    const Vec3 force = sim.pair_sweep()[*slot].contact_force;
     const auto x = sim.particles().position();
     const double overlap =
         r + 0.9 * r - norm(x[sim.particles().index_of(a)] - x[sim.particles().index_of(b)]);
@@ -230,8 +238,8 @@ TEST(TangentialHistory, OffCentreCollisionErasesItsHistoryWhenItEnds) {
       // Coulomb on the contact force the step applied: |f_t| <= mu f_n (spring + dashpot).
       const Vec3 n = (x[sim.particles().index_of(a)] - x[sim.particles().index_of(b)]) /
                      norm(x[sim.particles().index_of(a)] - x[sim.particles().index_of(b)]);
-      const double fn = dot(h.contact_force, n);
-      const double ft = norm(h.contact_force - n * fn);
+      const double fn = dot(force, n);
+      const double ft = norm(force - n * fn);
       if (fn > 0.0)
         max_ratio = std::max(max_ratio, ft / (mu * fn));
     } else if (touched) {

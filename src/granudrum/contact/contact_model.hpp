@@ -86,12 +86,13 @@ struct ContactModel {
   };
 
   /// A touching contact (overlap > 0, branches and contact velocity set in `g`): marks the
-  /// history in contact, advances its tangential spring by spring_dt (s), turns its rolling
-  /// torque into the tangent plane and fills the dissipative step's pair `p` with what the
-  /// sweep needs (a wall contact's caller sets the wall's velocity and angular velocity).
+  /// history (h, sweep) in contact, advances its tangential spring by spring_dt (s), turns its
+  /// rolling torque into the tangent plane and fills the dissipative step's pair `p` with what
+  /// the sweep needs (a wall contact's caller sets the wall's velocity and angular velocity).
   /// `capillary_force` f_c (N) of its bridge, 0 without.
-  Forces touch(const PairGeometry& g, ContactState& h, double capillary_force, double spring_dt,
-               DissipationScheme scheme, DissipativePair& p) const {
+  Forces touch(const PairGeometry& g, ContactState& h, ContactSweepState& sweep,
+               double capillary_force, double spring_dt, DissipationScheme scheme,
+               DissipativePair& p) const {
     h.flags |= ContactState::in_contact;
     const double fn = normal.force(-g.gap); // f_n^e = k_n overlap
     const double coulomb_extra = coulomb_includes_capillary ? -capillary_force : 0.0;
@@ -108,6 +109,7 @@ struct ContactModel {
     p.branch_i = g.branch_i;
     p.branch_j = g.branch_j;
     p.history = &h;
+    p.sweep = &sweep;
     p.elastic_normal = fn;
     p.k_n = normal.stiffness();
     p.overlap = -g.gap;
@@ -117,7 +119,7 @@ struct ContactModel {
     p.mu = tangential.friction();
     if constexpr (Rolling::acts) {
       const double r_r = rolling_radius(g.radius_i, g.radius_j, g.is_wall);
-      rolling.turn(g, h.rolling_torque);
+      rolling.turn(g, sweep.rolling_torque);
       p.k_r = rolling.stiffness(r_r);
       p.rolling_arm = rolling.cap_arm(r_r);
     }
@@ -134,8 +136,8 @@ struct ContactModel {
   }
   /// Energy of the rolling spring of a contact (J) between spheres of radii r_i and r_j (m;
   /// r_j unused on a wall).
-  double rolling_energy(const ContactState& h, double r_i, double r_j, bool wall) const {
-    return rolling.energy(h.rolling_torque, rolling_radius(r_i, r_j, wall));
+  double rolling_energy(const ContactSweepState& sweep, double r_i, double r_j, bool wall) const {
+    return rolling.energy(sweep.rolling_torque, rolling_radius(r_i, r_j, wall));
   }
 };
 

@@ -1,5 +1,6 @@
-// ContactState: the history of one pair (particle-particle or particle-facet), stored in a
-// table aligned with the neighbour list slots and remapped by particle ids at each rebuild.
+// The history of one pair (particle-particle or particle-facet), in two parts: what the force
+// loop reads of every neighbour slot (ContactState) and what only a contact's sweep needs
+// (ContactSweepState). contact/contact_table.hpp stores them in two arrays aligned with the slots.
 #pragma once
 
 #include "granudrum/core/vec3.hpp"
@@ -8,24 +9,11 @@
 
 namespace granudrum {
 
-struct ContactState {
-  /// What the slot holds (the constants below). First, with the spring and the bridge after it,
-  /// so that the force loop, which reads the flags of every neighbour slot, finds what it needs
-  /// of a contact in the record's first cache line; what only the sweep reads comes last.
-  std::uint8_t flags = 0;
-  /// The padding after the flags, named and zeroed: checkpoints store the table as raw bytes,
-  /// and unnamed padding would carry whatever the memory held (two identical runs would write
-  /// different files).
-  std::uint8_t reserved[7] = {};
-  /// Tangential spring displacement delta_t (m), as seen from the owner i: the force on i is
-  /// -k_t delta_t. Kept in the current tangent plane (docs/study.md §2). Orientation is fixed
-  /// because the owner of a pair never changes (VerletList::owns); a facet contact is always owned
-  /// by the particle.
-  Vec3 tangential_spring{};
-  /// Liquid bridge volume V_b (m^3) while a bridge exists (docs/study.md §3); symmetric in i and j.
-  double bridge_volume = 0.0;
-  /// Simulated time (s) since the bridge formed.
-  double bridge_age = 0.0;
+/// What the dissipative sweep keeps of a contact between steps: the exact step's offsets, the
+/// rolling spring and the recorded contact force. Apart from the slots it is read only where a
+/// contact is, so the force loop, which visits every slot, does not stream it
+/// (docs/ARCHITECTURE.md).
+struct ContactSweepState {
   /// The exact normal motion's rate minus the drift rate the step used (m/s), kept across a
   /// step where the contact began, ended or was clamped (flag offset_valid): the next step
   /// continues from the exact velocity (integrate/dissipative_step, docs/models.md).
@@ -47,6 +35,25 @@ struct ContactState {
   /// tangential_offset_valid): the next sweep adds it to the spring the force loop grew by the
   /// drift, which moved the contact point by the exact displacement (docs/models.md).
   Vec3 tangential_slip{};
+};
+
+struct ContactState {
+  /// What the slot holds (the constants below). First, with the spring and the bridge after it:
+  /// this record is what the force loop reads of every neighbour slot.
+  std::uint8_t flags = 0;
+  /// The padding after the flags, named and zeroed: checkpoints store the table as raw bytes,
+  /// and unnamed padding would carry whatever the memory held (two identical runs would write
+  /// different files).
+  std::uint8_t reserved[7] = {};
+  /// Tangential spring displacement delta_t (m), as seen from the owner i: the force on i is
+  /// -k_t delta_t. Kept in the current tangent plane (docs/study.md §2). Orientation is fixed
+  /// because the owner of a pair never changes (VerletList::owns); a facet contact is always owned
+  /// by the particle.
+  Vec3 tangential_spring{};
+  /// Liquid bridge volume V_b (m^3) while a bridge exists (docs/study.md §3); symmetric in i and j.
+  double bridge_volume = 0.0;
+  /// Simulated time (s) since the bridge formed.
+  double bridge_age = 0.0;
 
   static constexpr std::uint8_t in_contact = 1;
   static constexpr std::uint8_t has_bridge = 2;
@@ -64,18 +71,18 @@ struct ContactState {
   /// The contact ended (the pair no longer touches): its tangential and rolling history go with
   /// it (docs/study.md §2: the history lives exactly as long as the contact); a bridge may outlive
   /// it. The exit velocity's offsets stay for the sweep that gives it (separating()).
-  void end_contact() {
+  void end_contact(ContactSweepState& sweep) {
     tangential_spring = {};
-    tangential_slip = {};
-    contact_force = {};
-    rolling_torque = {};
+    sweep.tangential_slip = {};
+    sweep.contact_force = {};
+    sweep.rolling_torque = {};
     flags &= static_cast<std::uint8_t>(~(in_contact | swept | clamped));
   }
   /// The exact tangential step's offset and slip are no longer wanted (the exit velocity was given,
   /// or another scheme takes the contact over).
-  void drop_tangential_offset() {
-    tangential_offset = {};
-    tangential_slip = {};
+  void drop_tangential_offset(ContactSweepState& sweep) {
+    sweep.tangential_offset = {};
+    sweep.tangential_slip = {};
     flags &= static_cast<std::uint8_t>(~tangential_offset_valid);
   }
   /// The exit velocity of a contact that opened inside the last step is still to be given.
@@ -84,6 +91,7 @@ struct ContactState {
   bool active() const { return (flags & (in_contact | has_bridge | offset_valid)) != 0; }
 };
 
-static_assert(sizeof(ContactState) == 152, "the checkpoint stores ContactState as 152 raw bytes");
+static_assert(sizeof(ContactState) == 48 && sizeof(ContactSweepState) == 104,
+              "the checkpoint stores each slot's history as 48 + 104 raw bytes");
 
 } // namespace granudrum

@@ -74,6 +74,7 @@ double coupled_normal(const DissipativePair& p, const DissipativeState& s, const
   const bool wall = p.j == DissipativePair::wall_partner;
   const Vec3& n = p.normal;
   ContactState& h = *p.history;
+  ContactSweepState& e = *p.sweep;
   double contact_impulse = 0.0; // on i along n (N s); contact dashpot part only
   const double gamma_normal = p.gamma_n + p.gamma_lub;
   bool clamped = false;
@@ -99,7 +100,7 @@ double coupled_normal(const DissipativePair& p, const DissipativeState& s, const
   if (clamped)
     flags |= ContactState::clamped;
   h.flags = flags;
-  h.drift_offset = 0.0;
+  e.drift_offset = 0.0;
   return p.elastic_normal * dt + contact_impulse;
 }
 
@@ -198,6 +199,7 @@ double exact_normal(const DissipativePair& p, const DissipativeState& s, const P
   const bool wall = p.j == DissipativePair::wall_partner;
   const Vec3& n = p.normal;
   ContactState& h = *p.history;
+  ContactSweepState& e = *p.sweep;
   const double m = 1.0 / inv_m;
   // The load of each body along the approach, shared among the body's contacts (A^w).
   const auto share = [&](std::uint32_t q) {
@@ -214,16 +216,16 @@ double exact_normal(const DissipativePair& p, const DissipativeState& s, const P
   double next_rate = 0.0, impulse = 0.0;
   if (p.separating) {
     // The contact opened inside the last step: go on from the exact rate, in free flight.
-    next_rate = drift_rate + h.drift_offset + 0.5 * flow.a * dt;
+    next_rate = drift_rate + e.drift_offset + 0.5 * flow.a * dt;
     h.flags &= static_cast<std::uint8_t>(~ContactState::offset_valid);
-    h.drift_offset = 0.0;
+    e.drift_offset = 0.0;
   } else {
     const OscillatorPropagator over_dt =
         OscillatorPropagator::over(0.5 * (p.gamma_n + p.gamma_lub) * inv_m, p.k_n * inv_m, dt);
     double x = p.overlap, u = 0.0;
     bool fresh = false;
     if ((h.flags & ContactState::offset_valid) != 0) {
-      u = drift_rate + h.drift_offset;
+      u = drift_rate + e.drift_offset;
     } else if ((h.flags & ContactState::swept) == 0) {
       // A new contact: the last step drifted the pair from x0 = x - s dt at the rate s, after a
       // kick of the load it had there (its own spring included if it overlapped already, at the
@@ -271,7 +273,7 @@ double exact_normal(const DissipativePair& p, const DissipativeState& s, const P
     if (next.regime == NormalRegime::clamped)
       flags |= ContactState::clamped;
     h.flags = flags;
-    h.drift_offset = next.u - next_rate;
+    e.drift_offset = next.u - next_rate;
   }
   // The impulse on the approach that makes the next drift reach the exact overlap:
   // J = m (s' - s - A^w dt); i moves along -n when the approach grows.
@@ -303,9 +305,10 @@ double inverse_tangential_mass(const DissipativePair& p, const DissipativeState&
 // step found at its end.
 void give_tangential_exit(const DissipativePair& p, const DissipativeState& s, double inv_m) {
   ContactState& h = *p.history;
+  ContactSweepState& e = *p.sweep;
   if ((h.flags & ContactState::tangential_offset_valid) != 0)
-    apply_point_impulse(p, s, h.tangential_offset / inverse_tangential_mass(p, s, inv_m));
-  h.drop_tangential_offset();
+    apply_point_impulse(p, s, e.tangential_offset / inverse_tangential_mass(p, s, inv_m));
+  h.drop_tangential_offset(e);
 }
 
 // An isolated touching pair with a tangential spring: the exact normal step with the tangential
@@ -319,6 +322,7 @@ void exact_pair(const DissipativePair& p, const DissipativeState& s, const PairK
   const bool wall = p.j == DissipativePair::wall_partner;
   const Vec3& n = p.normal;
   ContactState& h = *p.history;
+  ContactSweepState& e = *p.sweep;
   const double inv_mt = inverse_tangential_mass(p, s, inv_m);
   Vec3 load = s.force[p.i] * s.inv_mass[p.i]; // isolated: each body's load is all its own
   if (!wall)
@@ -332,20 +336,20 @@ void exact_pair(const DissipativePair& p, const DissipativeState& s, const PairK
   t.kicked = k.point_rel - n * dot(k.point_rel, n);
   Vec3 offset{};
   if ((h.flags & ContactState::tangential_offset_valid) != 0) {
-    offset = in_tangent_plane(h.tangential_offset, n);
-    h.tangential_spring += in_tangent_plane(h.tangential_slip, n); // the drift's growth + slip
+    offset = in_tangent_plane(e.tangential_offset, n);
+    h.tangential_spring += in_tangent_plane(e.tangential_slip, n); // the drift's growth + slip
   }
   t.state = {h.tangential_spring, t.kicked + offset};
   t.coulomb_extra = p.coulomb_extra;
   const double normal_impulse = exact_normal(p, s, k, inv_m, dt, &t);
   const Vec3 mean_velocity = t.step.displacement * (1.0 / dt); // D / dt
   const Vec3 impulse = (mean_velocity - t.kicked - t.flow.a * (0.5 * dt)) * t.flow.m;
-  h.tangential_offset = t.state.velocity - mean_velocity - t.flow.a * (0.5 * dt);
+  e.tangential_offset = t.state.velocity - mean_velocity - t.flow.a * (0.5 * dt);
   // h.tangential_spring is delta_t(t_n) (a new contact's from its redone last step).
-  h.tangential_slip = t.state.spring - h.tangential_spring - t.step.displacement;
+  e.tangential_slip = t.state.spring - h.tangential_spring - t.step.displacement;
   h.flags |= ContactState::tangential_offset_valid;
   apply_point_impulse(p, s, impulse);
-  h.contact_force = n * (normal_impulse / dt) + t.step.impulse / dt;
+  e.contact_force = n * (normal_impulse / dt) + t.step.impulse / dt;
 }
 
 } // namespace
@@ -380,15 +384,15 @@ void apply_dissipation(std::span<const DissipativePair> pairs, const Dissipative
         isolated ? exact_normal(p, s, k, inv_m, dt) : coupled_normal(p, s, k, inv_m, dt);
     if ((p.history->flags & ContactState::tangential_offset_valid) != 0) {
       // Leaving the exact step: the slip it found for this step still belongs to the spring.
-      p.history->tangential_spring += in_tangent_plane(p.history->tangential_slip, n);
-      p.history->drop_tangential_offset();
+      p.history->tangential_spring += in_tangent_plane(p.sweep->tangential_slip, n);
+      p.history->drop_tangential_offset(*p.sweep);
     }
 
     // Tangential, at the contact point. The normal update changed only the centres' normal
     // velocities, which do not enter the tangential part, so the kinematics above still hold.
     const bool implicit_spring = p.k_t > 0.0;
     if (!implicit_spring && p.gamma_t <= 0.0) {
-      p.history->contact_force = n * (contact_impulse / dt);
+      p.sweep->contact_force = n * (contact_impulse / dt);
       continue;
     }
     const double inv_rot = p.branch_i * p.branch_i * s.inv_inertia[p.i] +
@@ -415,7 +419,7 @@ void apply_dissipation(std::span<const DissipativePair> pairs, const Dissipative
     apply_point_impulse(p, s, impulse);
     if (p.k_r > 0.0) // rolling resistance needs the tangential spring (k_r = k_t R_r^2)
       apply_rolling(p, s, dt, normal_total);
-    p.history->contact_force = n * (contact_impulse / dt) + impulse / dt;
+    p.sweep->contact_force = n * (contact_impulse / dt) + impulse / dt;
   }
 }
 
@@ -426,12 +430,12 @@ void apply_rolling(const DissipativePair& p, const DissipativeState& s, double d
   Vec3 spin = s.angular_velocity[p.i] - (wall ? p.wall_angular_velocity : s.angular_velocity[p.j]);
   spin -= n * dot(spin, n); // twisting about n is not rolling
   const double inv_inertia = s.inv_inertia[p.i] + (wall ? 0.0 : s.inv_inertia[p.j]); // 1/I_eff
-  const Vec3& torque = p.history->rolling_torque; // in the tangent plane (turned in the force loop)
+  const Vec3& torque = p.sweep->rolling_torque; // in the tangent plane (turned in the force loop)
   // Backward Euler, solved for the angular impulse L = dt M_r' on i.
   Vec3 impulse = (torque - spin * (p.k_r * dt)) * (dt / (1.0 + p.k_r * dt * dt * inv_inertia));
   // |M_r| <= mu_r R_r f_n: once capped the contact rolls with the constant resisting torque.
   coulomb_cap(impulse, p.rolling_arm * normal_impulse);
-  p.history->rolling_torque = impulse * (1.0 / dt);
+  p.sweep->rolling_torque = impulse * (1.0 / dt);
   s.angular_velocity[p.i] += impulse * s.inv_inertia[p.i];
   if (!wall)
     s.angular_velocity[p.j] -= impulse * s.inv_inertia[p.j];
@@ -459,8 +463,8 @@ void add_explicit_damping(std::span<const DissipativePair> pairs, std::span<cons
     Vec3 ft = p.spring_force - w * p.gamma_t;
     coulomb_cap(ft, p.mu * (std::max(0.0, p.elastic_normal + contact) + p.coulomb_extra));
     const Vec3 extra_t = ft - p.spring_force; // the spring is already in the force arrays
-    if (p.history)
-      p.history->contact_force = n * (p.elastic_normal + contact) + ft;
+    if (p.sweep)
+      p.sweep->contact_force = n * (p.elastic_normal + contact) + ft;
     force[p.i] += n * normal + extra_t;
     torque[p.i] += cross(ci, extra_t);
     if (!wall) {

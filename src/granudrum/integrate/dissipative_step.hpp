@@ -39,6 +39,9 @@ struct DissipativePair {
   /// its tangential spring delta_t (m, grown by this step's drift), rescales it on sliding and
   /// records the contact force there.
   ContactState* history = nullptr;
+  /// The rest of that history (with history): the exact step's offsets, the rolling torque and
+  /// the recorded contact force.
+  ContactSweepState* sweep = nullptr;
   double k_t = 0.0;       ///< implicit scheme: k_t (N/m) of the spring the sweep applies; 0 = none
   Vec3 spring_force{};    ///< explicit scheme: elastic tangential force on i already applied (N)
   double gamma_n = 0.0;   ///< contact normal dashpot (N s/m), 0 when not touching
@@ -48,7 +51,7 @@ struct DissipativePair {
   Vec3 wall_velocity{};   ///< velocity of the wall at the contact point (m/s)
   /// Rolling resistance (implicit scheme; models/rolling_resistance.hpp): the rolling stiffness
   /// k_r (N m/rad; 0 = none), the cap arm mu_r R_r (m) and the wall's angular velocity (rad/s),
-  /// the partner's spin of a wall contact. The torque lives in history->rolling_torque.
+  /// the partner's spin of a wall contact. The torque lives in sweep->rolling_torque.
   double k_r = 0.0;
   double rolling_arm = 0.0;
   Vec3 wall_angular_velocity{};

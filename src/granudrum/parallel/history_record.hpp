@@ -1,5 +1,6 @@
-// History records that travel between ranks with their particle: a pair's ContactState keyed by
-// the two global ids, a facet contact's keyed by (particle id, wall, facet).
+// History records that travel between ranks with their particle: a pair's history (ContactState
+// and ContactSweepState) keyed by the two global ids, a facet contact's keyed by (particle id,
+// wall, facet).
 #pragma once
 
 #include "granudrum/contact/contact_state.hpp"
@@ -17,6 +18,7 @@ struct PairHistoryRecord {
   ParticleId owner = invalid_particle_id;
   ParticleId other = invalid_particle_id;
   ContactState state;
+  ContactSweepState sweep;
 };
 
 /// The history of a particle's contact with one facet of one wall; it lives with the particle.
@@ -25,6 +27,7 @@ struct WallHistoryRecord {
   std::uint32_t wall = 0;
   std::uint32_t facet = 0;
   ContactState state;
+  ContactSweepState sweep;
 };
 
 } // namespace granudrum

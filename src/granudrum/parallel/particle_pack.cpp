@@ -85,46 +85,46 @@ std::size_t unpack_particle(BinaryReader& in, ParticleStore& p) {
   return i;
 }
 
-void pack_contact_state(BinaryWriter& out, const ContactState& s) {
+void pack_contact_state(BinaryWriter& out, const ContactState& s, const ContactSweepState& e) {
   out.put(s.tangential_spring);
   out.put(s.bridge_volume);
   out.put(s.bridge_age);
-  out.put(s.contact_force);
-  out.put(s.drift_offset);
-  out.put(s.rolling_torque);
-  out.put(s.tangential_offset);
-  out.put(s.tangential_slip);
+  out.put(e.contact_force);
+  out.put(e.drift_offset);
+  out.put(e.rolling_torque);
+  out.put(e.tangential_offset);
+  out.put(e.tangential_slip);
   out.put(s.flags);
 }
 
-ContactState unpack_contact_state(BinaryReader& in) {
-  ContactState s;
+void unpack_contact_state(BinaryReader& in, ContactState& s, ContactSweepState& e) {
+  s = {};
+  e = {};
   s.tangential_spring = in.get<Vec3>();
   s.bridge_volume = in.get<double>();
   s.bridge_age = in.get<double>();
-  s.contact_force = in.get<Vec3>();
-  s.drift_offset = in.get<double>();
-  s.rolling_torque = in.get<Vec3>();
-  s.tangential_offset = in.get<Vec3>();
-  s.tangential_slip = in.get<Vec3>();
+  e.contact_force = in.get<Vec3>();
+  e.drift_offset = in.get<double>();
+  e.rolling_torque = in.get<Vec3>();
+  e.tangential_offset = in.get<Vec3>();
+  e.tangential_slip = in.get<Vec3>();
   s.flags = in.get<std::uint8_t>();
   if ((s.flags & ~known_contact_flags) != 0) {
     in.fail(fmt::format("contact history flags {:#x} hold unknown bits", s.flags));
   }
-  return s;
 }
 
 void pack_record(BinaryWriter& out, const PairHistoryRecord& r) {
   out.put(r.owner);
   out.put(r.other);
-  pack_contact_state(out, r.state);
+  pack_contact_state(out, r.state, r.sweep);
 }
 
 PairHistoryRecord unpack_pair_record(BinaryReader& in) {
   PairHistoryRecord r;
   r.owner = in.get<ParticleId>();
   r.other = in.get<ParticleId>();
-  r.state = unpack_contact_state(in);
+  unpack_contact_state(in, r.state, r.sweep);
   if (r.owner == invalid_particle_id || r.other == invalid_particle_id || r.owner == r.other) {
     in.fail(
         fmt::format("pair history record ({}, {}) does not name two particles", r.owner, r.other));
@@ -136,7 +136,7 @@ void pack_record(BinaryWriter& out, const WallHistoryRecord& r) {
   out.put(r.particle);
   out.put(r.wall);
   out.put(r.facet);
-  pack_contact_state(out, r.state);
+  pack_contact_state(out, r.state, r.sweep);
 }
 
 WallHistoryRecord unpack_wall_record(BinaryReader& in) {
@@ -144,7 +144,7 @@ WallHistoryRecord unpack_wall_record(BinaryReader& in) {
   r.particle = in.get<ParticleId>();
   r.wall = in.get<std::uint32_t>();
   r.facet = in.get<std::uint32_t>();
-  r.state = unpack_contact_state(in);
+  unpack_contact_state(in, r.state, r.sweep);
   if (r.particle == invalid_particle_id)
     in.fail("wall history record of the reserved particle id");
   return r;

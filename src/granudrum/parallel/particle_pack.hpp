@@ -26,8 +26,8 @@ enum class PackKind : std::uint32_t {
 /// torque, radius, mass, inverse inertia, liquid volume. The inverse mass is 1 / mass, which
 /// the receiver recomputes bit for bit.
 inline constexpr std::size_t packed_particle_bytes = 4 + 1 + 5 * 24 + 4 * 8;
-/// Bytes of one ContactState: tangential spring, bridge volume and age, contact force, drift
-/// offset, rolling torque, flags.
+/// Bytes of one pair's history (ContactState and ContactSweepState): tangential spring, bridge
+/// volume and age, contact force, drift offset, rolling torque, tangential offset and slip, flags.
 inline constexpr std::size_t packed_contact_state_bytes = 24 + 8 + 8 + 24 + 8 + 24 + 24 + 24 + 1;
 inline constexpr std::size_t packed_pair_record_bytes = 4 + 4 + packed_contact_state_bytes;
 inline constexpr std::size_t packed_wall_record_bytes = 4 + 4 + 4 + packed_contact_state_bytes;
@@ -54,9 +54,10 @@ void pack_particle(BinaryWriter& out, const ParticleStore& particles, std::size_
 /// positive, or a wet flag other than 0 or 1.
 std::size_t unpack_particle(BinaryReader& in, ParticleStore& particles);
 
-void pack_contact_state(BinaryWriter& out, const ContactState& state);
+void pack_contact_state(BinaryWriter& out, const ContactState& state,
+                        const ContactSweepState& sweep);
 /// An Error for flag bits that ContactState does not define.
-ContactState unpack_contact_state(BinaryReader& in);
+void unpack_contact_state(BinaryReader& in, ContactState& state, ContactSweepState& sweep);
 
 void pack_record(BinaryWriter& out, const PairHistoryRecord& record);
 /// An Error for an invalid id or a pair of a particle with itself.

@@ -88,8 +88,8 @@ StabilityInputs Simulation::stability_inputs() const {
     }
     double v_b = 0.5 * v_min;
     for (const WetSlot& w : wet_slots_) {
-      if (pair_history_[w.slot].bridged())
-        v_b = std::min(v_b, pair_history_[w.slot].bridge_volume);
+      if (pair_history_.state(w.slot).bridged())
+        v_b = std::min(v_b, pair_history_.state(w.slot).bridge_volume);
     }
     if (r_min > 0.0) {
       in.lubrication_gamma_max = liq.lubrication.coefficient(0.0, r_min, r_min);
@@ -122,7 +122,7 @@ double Simulation::wet_range() const {
 
 LiquidBalance Simulation::liquid_balance() const {
   if (!distributed_) {
-    return granudrum::liquid_balance(wet_slots_, pair_history_, particles_.wet(),
+    return granudrum::liquid_balance(wet_slots_, pair_history_.states(), particles_.wet(),
                                      particles_.liquid_volume());
   }
   // This rank's share: the bridges it owns (owner row owned), and its owned wet particles
@@ -130,11 +130,11 @@ LiquidBalance Simulation::liquid_balance() const {
   LiquidBalance b;
   std::vector<std::uint8_t> bridged(particles_.size(), 0);
   for (const WetSlot& w : wet_slots_) {
-    if (!pair_history_[w.slot].bridged())
+    if (!pair_history_.state(w.slot).bridged())
       continue;
     bridged[w.i] = bridged[w.j] = 1;
     if (w.i < owned_) {
-      b.in_bridges += pair_history_[w.slot].bridge_volume;
+      b.in_bridges += pair_history_.state(w.slot).bridge_volume;
       ++b.bridges;
     }
   }
@@ -149,8 +149,8 @@ LiquidBalance Simulation::liquid_balance() const {
 LiquidShare Simulation::liquid_share() {
   auto scope = timers_.scope(Phase::Liquid);
   LiquidShare share;
-  share.bridges =
-      count_bridges(wet_slots_, pair_history_, particles_.size(), bridge_count_, owned_count());
+  share.bridges = count_bridges(wet_slots_, pair_history_.states(), particles_.size(),
+                                bridge_count_, owned_count());
   const auto liquid = particles_.liquid_volume();
   for (std::size_t k = 0; k < owned_count(); ++k) {
     if (bridge_count_[k] > 0)
@@ -161,7 +161,7 @@ LiquidShare Simulation::liquid_share() {
 
 void Simulation::set_bridge_volume(double v_b_m3) {
   auto scope = timers_.scope(Phase::Liquid);
-  set_global_bridge_volume(wet_slots_, pair_history_, v_b_m3);
+  set_global_bridge_volume(wet_slots_, pair_history_.states(), v_b_m3);
   liquid_dirty_ = false;
 }
 
@@ -169,7 +169,7 @@ void Simulation::set_local_bridge_volumes(std::span<const double> counts) {
   if (counts.size() != particles_.size())
     throw Error("set_local_bridge_volumes: one bridge count per particle needed");
   auto scope = timers_.scope(Phase::Liquid);
-  granudrum::set_local_bridge_volumes(wet_slots_, std::span<ContactState>(pair_history_),
+  granudrum::set_local_bridge_volumes(wet_slots_, pair_history_.states(),
                                       particles_.liquid_volume(), counts);
   liquid_dirty_ = false;
 }
@@ -425,7 +425,7 @@ void Simulation::build_pair_list() {
   range.skin = params_.skin;
   range.wet_range = wet_range();
   list_.build(particles_, range, thread_count(), owned_count());
-  pair_history_.assign(list_.size(), ContactState{});
+  pair_history_.assign(list_.size());
 }
 
 void Simulation::rebuild_lists() {
@@ -448,8 +448,7 @@ void Simulation::rebuild_lists() {
   for (std::ptrdiff_t row = 0; row < old_rows; ++row) {
     const auto o = static_cast<std::size_t>(row);
     for (std::uint32_t s = old_offsets_[o]; s < old_offsets_[o + 1]; ++s) {
-      const ContactState& h = old_pair_history_[s];
-      if (!h.active())
+      if (!old_pair_history_.state(s).active())
         continue;
       const std::size_t owner = particles_.index_of(old_ids_[o]);
       const ParticleId other_id = old_ids_[old_neighbors_[s]];
@@ -457,7 +456,7 @@ void Simulation::rebuild_lists() {
         continue; // the owner left the simulation
       for (std::uint32_t k = new_offsets[owner]; k < new_offsets[owner + 1]; ++k) {
         if (ids[new_neighbors[k]] == other_id) {
-          pair_history_[k] = h;
+          pair_history_.copy_from(k, old_pair_history_, s);
           break;
         }
       }
@@ -479,15 +478,17 @@ void Simulation::collect_history(std::vector<PairHistoryRecord>& pairs,
   const auto nbr = list_.neighbors();
   for (std::size_t i = 0; i < owned; ++i) {
     for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
-      if (pair_history_[s].active())
-        pairs.push_back({ids[i], ids[nbr[s]], pair_history_[s]});
+      if (pair_history_.state(s).active())
+        pairs.push_back({ids[i], ids[nbr[s]], pair_history_.state(s), pair_history_.sweep(s)});
     }
   }
   const std::size_t wall_rows = wall_offsets_.empty() ? 0 : wall_offsets_.size() - 1;
   for (std::size_t i = 0; i < std::min(owned, wall_rows); ++i) {
     for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
-      if (wall_history_[s].active())
-        walls.push_back({ids[i], wall_slots_[s].wall, wall_slots_[s].facet, wall_history_[s]});
+      if (wall_history_.state(s).active()) {
+        walls.push_back({ids[i], wall_slots_[s].wall, wall_slots_[s].facet, wall_history_.state(s),
+                         wall_history_.sweep(s)});
+      }
     }
   }
 }
@@ -509,7 +510,7 @@ void Simulation::rebuild_lists_from(std::span<const PairHistoryRecord> pairs,
         continue;
       for (std::uint32_t k = offsets[owner]; k < offsets[owner + 1]; ++k) {
         if (ids[nbr[k]] == r.other) {
-          pair_history_[k] = r.state;
+          pair_history_.set(k, r.state, r.sweep);
           break;
         }
       }
@@ -523,7 +524,7 @@ void Simulation::rebuild_lists_from(std::span<const PairHistoryRecord> pairs,
       continue;
     for (std::uint32_t k = wall_offsets_[i]; k < wall_offsets_[i + 1]; ++k) {
       if (wall_slots_[k].wall == r.wall && wall_slots_[k].facet == r.facet) {
-        wall_history_[k] = r.state;
+        wall_history_.set(k, r.state, r.sweep);
         break;
       }
     }
@@ -566,8 +567,31 @@ void Simulation::ensure_wall_grids() {
 namespace {
 constexpr std::uint32_t state_magic = 0x53444e47; // "GNDS"
 // 2: ContactState without cached dashpot factors; 3: with the exact normal step's drift offset
-// and the rolling torque; 4: with the exact tangential step's offset
+// and the rolling torque; 4: with the exact tangential step's offset (each slot's ContactState
+// and ContactSweepState one after the other, 152 bytes)
 constexpr std::uint32_t state_version = 4;
+
+// A history table as the count and then each slot's two parts, the layout of the single record
+// that version 4 was written with.
+void put_contact_table(BinaryWriter& out, const ContactTable& table) {
+  out.put<std::uint64_t>(table.size());
+  for (std::size_t s = 0; s < table.size(); ++s) {
+    out.put(table.state(s));
+    out.put(table.sweep(s));
+  }
+}
+
+void get_contact_table(BinaryReader& in, ContactTable& table) {
+  const auto n = in.get<std::uint64_t>();
+  if (n > in.remaining() / (sizeof(ContactState) + sizeof(ContactSweepState)))
+    in.fail("a length runs past the end of the data");
+  table.assign(static_cast<std::size_t>(n));
+  for (std::size_t s = 0; s < table.size(); ++s) {
+    const auto state = in.get<ContactState>(); // in this order (arguments have none)
+    const auto sweep = in.get<ContactSweepState>();
+    table.set(s, state, sweep);
+  }
+}
 } // namespace
 
 void Simulation::save_state(BinaryWriter& out) const {
@@ -585,10 +609,10 @@ void Simulation::save_state(BinaryWriter& out) const {
   }
   particles_.save(out);
   list_.save(out);
-  out.put_vector(pair_history_);
+  put_contact_table(out, pair_history_);
   out.put_vector(wall_offsets_);
   out.put_vector(wall_slots_);
-  out.put_vector(wall_history_);
+  put_contact_table(out, wall_history_);
   out.put(wall_build_time_);
   out.put(bridges_formed_);
   out.put(bridges_ruptured_);
@@ -621,10 +645,10 @@ void Simulation::load_state(BinaryReader& in) {
   }
   particles_.load(in);
   list_.load(in, particles_.size());
-  pair_history_ = in.get_vector<ContactState>();
+  get_contact_table(in, pair_history_);
   wall_offsets_ = in.get_vector<std::uint32_t>();
   wall_slots_ = in.get_vector<WallSlot>();
-  wall_history_ = in.get_vector<ContactState>();
+  get_contact_table(in, wall_history_);
   if (pair_history_.size() != list_.size())
     in.fail("pair history does not match the neighbour list");
   if (wall_offsets_.size() != particles_.size() + 1 || wall_history_.size() != wall_slots_.size() ||
@@ -745,7 +769,8 @@ void Simulation::rebuild_wall_list(bool remap_old_history) {
   const std::size_t owned = owned_count(); // ghosts have no facet contacts here
   std::vector<std::uint32_t> old_offsets = std::move(wall_offsets_);
   std::vector<WallSlot> old_slots = std::move(wall_slots_);
-  std::vector<ContactState> old_history = std::move(wall_history_);
+  ContactTable old_history;
+  old_history.swap(wall_history_);
   wall_offsets_.assign(n + 1, 0);
   wall_slots_.clear();
   const auto pos = particles_.position();
@@ -789,7 +814,7 @@ void Simulation::rebuild_wall_list(bool remap_old_history) {
     std::copy(wall_blocks_[b].slots.begin(), wall_blocks_[b].slots.end(),
               wall_slots_.begin() + block_start[b]);
   }
-  wall_history_.assign(wall_slots_.size(), ContactState{});
+  wall_history_.assign(wall_slots_.size());
   wall_points_.resize(wall_slots_.size());
   // Remap the wall history by particle id and (wall, facet); each old row writes only into the
   // new row of its particle.
@@ -802,12 +827,12 @@ void Simulation::rebuild_wall_list(bool remap_old_history) {
     if (i >= n)
       continue;
     for (std::uint32_t s = old_offsets[o]; s < old_offsets[o + 1]; ++s) {
-      if (!old_history[s].active())
+      if (!old_history.state(s).active())
         continue;
       for (std::uint32_t k = wall_offsets_[i]; k < wall_offsets_[i + 1]; ++k) {
         if (wall_slots_[k].wall == old_slots[s].wall &&
             wall_slots_[k].facet == old_slots[s].facet) {
-          wall_history_[k] = old_history[s];
+          wall_history_.copy_from(k, old_history, s);
           break;
         }
       }
@@ -948,7 +973,7 @@ void Simulation::compute_forces(double spring_dt) {
       pair_contacts_ = contacts;
       if (liquid_dirty_ && !distributed_) { // with ghosts the driver redistributes (collective)
         auto scope = timers_.scope(Phase::Liquid);
-        redistribute_liquid(params_.liquid.mode, wet_slots_, pair_history_,
+        redistribute_liquid(params_.liquid.mode, wet_slots_, pair_history_.states(),
                             particles_.liquid_volume(), bridge_count_);
         liquid_dirty_ = false;
       }
@@ -1070,17 +1095,18 @@ void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& w
     const std::uint64_t counted = i < owned ? 1 : 0;
     for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
       const std::uint32_t j = nbr[s];
-      ContactState& h = pair_history_[s];
+      ContactState& h = pair_history_.state(s);
+      ContactSweepState& sweep = pair_history_.sweep(s);
       const Vec3 d = x[i] - x[j];
       const double dist2 = norm2(d);
       const double touch = r[i] + r[j];
       const bool touching = dist2 < touch * touch;
       if (!touching && h.touching())
-        h.end_contact();
+        h.end_contact(sweep);
       const bool wet_pair = Model::forms_bridges && wet[i] != 0 && wet[j] != 0;
       if (!touching && !(wet_pair && h.bridged())) {
         if (h.separating())
-          push_separating(work, i, j, d, r[i] + r[j], h);
+          push_separating(work, i, j, d, r[i] + r[j], h, sweep);
         continue;
       }
 
@@ -1116,8 +1142,8 @@ void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& w
       if (!touching) {        // bridge beyond contact: capillary and lubrication only
         if (h.separating()) { // the bridge's own decay takes over from the exact contact
           h.flags &= static_cast<std::uint8_t>(~ContactState::offset_valid);
-          h.drift_offset = 0.0;
-          h.drop_tangential_offset();
+          sweep.drift_offset = 0.0;
+          h.drop_tangential_offset(sweep);
         }
         sink.force[i] += g.normal * capillary_force;
         sink.add(j, g.normal * -capillary_force);
@@ -1139,7 +1165,7 @@ void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& w
       const Vec3 ci = g.normal * (-g.branch_i);
       const Vec3 cj = g.normal * g.branch_j;
       g.contact_velocity = v[i] + cross(w[i], ci) - v[j] - cross(w[j], cj);
-      const auto forces = model.touch(g, h, capillary_force, spring_dt, scheme, p);
+      const auto forces = model.touch(g, h, sweep, capillary_force, spring_dt, scheme, p);
       sink.force[i] += g.normal * forces.normal;
       sink.add(j, g.normal * -forces.normal);
       if (scheme == DissipationScheme::Explicit) {
@@ -1157,7 +1183,7 @@ void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& w
 }
 
 void Simulation::push_separating(ThreadWork& work, std::size_t i, std::uint32_t j, const Vec3& d,
-                                 double touch, ContactState& h) {
+                                 double touch, ContactState& h, ContactSweepState& sweep) {
   const double dist = norm(d);
   DissipativePair p;
   p.i = static_cast<std::uint32_t>(i);
@@ -1166,6 +1192,7 @@ void Simulation::push_separating(ThreadWork& work, std::size_t i, std::uint32_t 
   p.branch_i = particles_.radius()[i] + 0.5 * (dist - touch);
   p.branch_j = particles_.radius()[j] + 0.5 * (dist - touch);
   p.history = &h;
+  p.sweep = &sweep;
   p.separating = true;
   push_dissipative(work, p);
 }
@@ -1178,7 +1205,8 @@ void Simulation::push_separating_wall(ThreadWork& work, std::size_t i, std::uint
   p.normal = wall.motion.direction_to_world(sp.normal);
   p.branch_i = sp.distance;
   p.wall_velocity = wall.motion.velocity_at(particles_.position()[i] - p.normal * sp.distance);
-  p.history = &wall_history_[slot];
+  p.history = &wall_history_.state(slot);
+  p.sweep = &wall_history_.sweep(slot);
   p.separating = true;
   push_dissipative(work, p);
 }
@@ -1224,9 +1252,9 @@ void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& w
     }
     if (!any_touch) {
       for (std::uint32_t s = begin; s < end; ++s) {
-        ContactState& h = wall_history_[s];
+        ContactState& h = wall_history_.state(s);
         if (h.touching())
-          h.end_contact();
+          h.end_contact(wall_history_.sweep(s));
         if (h.separating())
           push_separating_wall(work, i, s);
       }
@@ -1237,7 +1265,7 @@ void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& w
         const WallSlot slot = wall_slots_[s];
         const Wall& wall = walls_[slot.wall];
         const SurfacePoint& sp = wall_points_[s];
-        ContactState& h = wall_history_[s];
+        ContactState& h = wall_history_.state(s);
         const bool face = sp.feature == FacetFeature::Face;
         if ((pass == 0) != face)
           continue;
@@ -1258,7 +1286,7 @@ void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& w
         }
         if (!accept) {
           if (h.touching())
-            h.end_contact();
+            h.end_contact(wall_history_.sweep(s));
           if (h.separating())
             push_separating_wall(work, i, s);
           continue;
@@ -1288,7 +1316,7 @@ void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& w
         p.wall_velocity = wall_v;
         if constexpr (Model::resists_rolling)
           p.wall_angular_velocity = wall.motion.axis_direction() * wall.motion.omega();
-        const auto forces = model.touch(g, h, 0.0, spring_dt, scheme, p);
+        const auto forces = model.touch(g, h, wall_history_.sweep(s), 0.0, spring_dt, scheme, p);
         f[i] += g.normal * forces.normal;
         if (scheme == DissipationScheme::Explicit) {
           f[i] += forces.tangential;
@@ -1326,9 +1354,9 @@ Energies Simulation::energies() const {
             const double overlap = r[i] + r[nbr[s]] - norm(x[i] - x[nbr[s]]);
             if (overlap > 0.0)
               e.elastic += pair_law.normal_energy(overlap);
-            e.elastic += pair_law.tangential_energy(pair_history_[s]);
+            e.elastic += pair_law.tangential_energy(pair_history_.state(s));
             if constexpr (std::decay_t<decltype(pair_law)>::resists_rolling)
-              e.elastic += pair_law.rolling_energy(pair_history_[s], r[i], r[nbr[s]], false);
+              e.elastic += pair_law.rolling_energy(pair_history_.sweep(s), r[i], r[nbr[s]], false);
           }
         }
       },
@@ -1341,11 +1369,11 @@ Energies Simulation::energies() const {
             const double overlap =
                 r[i] -
                 wall.mesh.closest_point(wall_slots_[s].facet, wall.motion.to_body(x[i])).distance;
-            if (overlap > 0.0 && wall_history_[s].touching())
+            if (overlap > 0.0 && wall_history_.state(s).touching())
               e.elastic += wall_law.normal_energy(overlap);
-            e.elastic += wall_law.tangential_energy(wall_history_[s]);
+            e.elastic += wall_law.tangential_energy(wall_history_.state(s));
             if constexpr (std::decay_t<decltype(wall_law)>::resists_rolling)
-              e.elastic += wall_law.rolling_energy(wall_history_[s], r[i], 0.0, true);
+              e.elastic += wall_law.rolling_energy(wall_history_.sweep(s), r[i], 0.0, true);
           }
         }
       },

@@ -4,6 +4,7 @@
 
 #include "granudrum/contact/contact_model.hpp"
 #include "granudrum/contact/contact_state.hpp"
+#include "granudrum/contact/contact_table.hpp"
 #include "granudrum/core/timer.hpp"
 #include "granudrum/integrate/dissipative_step.hpp"
 #include "granudrum/integrate/stability.hpp"
@@ -113,9 +114,13 @@ public:
   StabilityReport stability() const { return stability_report(stability_inputs()); }
 
   const VerletList& neighbor_list() const { return list_; }
-  std::span<const ContactState> pair_history() const { return pair_history_; }
+  /// The history of each neighbour slot: what the force loop reads (pair_history) and the rest
+  /// (pair_sweep: the exact step's offsets, the rolling torque, the recorded contact force).
+  std::span<const ContactState> pair_history() const { return pair_history_.states(); }
+  std::span<const ContactSweepState> pair_sweep() const { return pair_history_.sweeps(); }
   std::span<const WallSlot> wall_slots() const { return wall_slots_; }
-  std::span<const ContactState> wall_history() const { return wall_history_; }
+  std::span<const ContactState> wall_history() const { return wall_history_.states(); }
+  std::span<const ContactSweepState> wall_sweep() const { return wall_history_.sweeps(); }
   std::span<const std::uint32_t> wall_offsets() const { return wall_offsets_; }
   const PhaseTimers& timers() const { return timers_; }
   /// Forces a neighbour rebuild before the next force evaluation (particles added, wetted, moved).
@@ -282,7 +287,7 @@ private:
   /// A contact that opened inside the last step, for the sweep to give its exit velocity
   /// (`d` = x_i - x_j, `touch` = R_i + R_j).
   void push_separating(ThreadWork& work, std::size_t i, std::uint32_t j, const Vec3& d,
-                       double touch, ContactState& h);
+                       double touch, ContactState& h, ContactSweepState& sweep);
   void push_separating_wall(ThreadWork& work, std::size_t i, std::uint32_t slot);
   /// Counts each particle's contacts in the sweep (contact_count_), among which its load is
   /// shared (docs/models.md).
@@ -312,12 +317,12 @@ private:
   WallContactModel wall_model_; ///< chosen once from params_.wall
   std::vector<Wall> walls_;
   VerletList list_;
-  std::vector<ContactState> pair_history_, old_pair_history_;
+  ContactTable pair_history_, old_pair_history_;
   std::vector<std::uint32_t> old_offsets_, old_neighbors_;
   std::vector<ParticleId> old_ids_;
   std::vector<std::uint32_t> wall_offsets_;
   std::vector<WallSlot> wall_slots_;
-  std::vector<ContactState> wall_history_;
+  ContactTable wall_history_;
   std::vector<SurfacePoint> wall_points_; ///< scratch: closest point of each wall slot this step
   std::vector<Vec3> wall_body_positions_at_build_;
   double wall_build_time_ = 0.0;
