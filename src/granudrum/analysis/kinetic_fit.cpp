@@ -1,5 +1,6 @@
-// Kinetic model of granule growth (docs/study.md §7) and its fit: variable-projection scan for a
-// start, then projected Levenberg-Marquardt on the analytic Jacobian, reweighted once per series.
+// Kinetic model of granule growth (docs/study.md §7) and its fit: least squares on the changes
+// between samples (variable-projection scan for a start, then projected Levenberg-Marquardt on the
+// analytic Jacobian, reweighted once per series) with sandwich standard errors.
 #include "granudrum/analysis/kinetic_fit.hpp"
 
 #include "granudrum/core/error.hpp"
@@ -53,8 +54,20 @@ std::string number(double value) {
   return buffer.data();
 }
 
-constexpr std::size_t n_series = 3; // 0: N_g, 1: N_g+, 2: N_g-
+// The fit works on the changes of two series between samples: 0: N_g+, 1: N_g-. N_g itself is
+// not fitted: the tracker's N_g = N_g0 + N_g+ - N_g- makes its change the difference of the two,
+// and fitting it as well would count the same events twice; it enters as the state each change
+// starts from.
+constexpr std::size_t n_series = 2;
 using Series = std::array<double, n_series>;
+
+// One sampling interval: its length in rotations, the granule size at its start, and the
+// measured changes of N_g+ and N_g- over it.
+struct Interval {
+  double dr = 0.0;
+  double size = 0.0;
+  Series change{};
+};
 
 struct ModelPoint {
   Series value{};
@@ -62,23 +75,19 @@ struct ModelPoint {
   Series d_km{}; // derivative with respect to k-
 };
 
+// The model's N_g+ and N_g- after r rotations from a granule of ng0 particles, and their
+// derivatives. The model is Markov in N_g (dN_g/dN_r = k+ (1 - N_g/N_w) - k-), so these are also
+// its changes over an interval of r rotations that starts at granule size ng0.
 ModelPoint model_point(double r, double kp, double km, double nw, double ng0) {
   const double x = kp * r / nw;
   const double e = growth(x);
-  const double ph = phi(x);
   const double omp = one_minus_phi(x);
   ModelPoint m;
-  m.value[1] = (nw - ng0) * e + km * r * omp;
-  m.value[2] = km * r;
-  m.value[0] = ng0 + m.value[1] - m.value[2];
-  const double dplus_dkp = (r / nw) * ((nw - ng0) * std::exp(-x) - km * r * phi_prime(x));
-  m.d_kp = {dplus_dkp, dplus_dkp, 0.0};
-  m.d_km = {-r * ph, r * omp, r};
+  m.value[0] = (nw - ng0) * e + km * r * omp;
+  m.value[1] = km * r;
+  m.d_kp = {(r / nw) * ((nw - ng0) * std::exp(-x) - km * r * phi_prime(x)), 0.0};
+  m.d_km = {r * omp, r};
   return m;
-}
-
-Series observed(const KineticData& d, std::size_t i) {
-  return {d.granule_size[i], d.accreted[i], d.eroded[i]};
 }
 
 // Normal equations of the weighted problem at (k+, k-), in (k+, k-) coordinates.
@@ -89,13 +98,13 @@ struct Normal {
   Series rss{};                           // unweighted residual sum of squares per series
 };
 
-Normal normal_equations(const KineticData& d, const Series& w, double kp, double km) {
+Normal normal_equations(const std::vector<Interval>& iv, const Series& w, double nw, double kp,
+                        double km) {
   Normal n;
-  for (std::size_t i = 0; i < d.rotations.size(); ++i) {
-    const ModelPoint m = model_point(d.rotations[i], kp, km, d.n_wet, d.n_granule0);
-    const Series y = observed(d, i);
+  for (const Interval& in : iv) {
+    const ModelPoint m = model_point(in.dr, kp, km, nw, in.size);
     for (std::size_t s = 0; s < n_series; ++s) {
-      const double res = y[s] - m.value[s];
+      const double res = in.change[s] - m.value[s];
       n.rss[s] += res * res;
       n.cost += w[s] * res * res;
       n.a00 += w[s] * m.d_kp[s] * m.d_kp[s];
@@ -110,13 +119,12 @@ Normal normal_equations(const KineticData& d, const Series& w, double kp, double
 
 // For fixed k+ the model is linear in k-: f = a + k- b. The best k- >= 0 in closed form makes a
 // 1-D scan over k+ a global search of the 2-D problem (variable projection).
-double profile_k_minus(const KineticData& d, const Series& w, double kp) {
+double profile_k_minus(const std::vector<Interval>& iv, const Series& w, double nw, double kp) {
   double num = 0.0, den = 0.0;
-  for (std::size_t i = 0; i < d.rotations.size(); ++i) {
-    const ModelPoint base = model_point(d.rotations[i], kp, 0.0, d.n_wet, d.n_granule0);
-    const Series y = observed(d, i);
+  for (const Interval& in : iv) {
+    const ModelPoint base = model_point(in.dr, kp, 0.0, nw, in.size);
     for (std::size_t s = 0; s < n_series; ++s) {
-      num += w[s] * base.d_km[s] * (y[s] - base.value[s]);
+      num += w[s] * base.d_km[s] * (in.change[s] - base.value[s]);
       den += w[s] * base.d_km[s] * base.d_km[s];
     }
   }
@@ -135,12 +143,12 @@ struct LmResult {
 // Levenberg-Marquardt in (u = ln k+, k-): the log keeps k+ > 0 and makes steps relative, which
 // matters because k+ spans decades between runs. k- >= 0 and the bounds on u are enforced by
 // projection, with a bound dropped from the step when the gradient pushes against it.
-LmResult levenberg_marquardt(const KineticData& d, const Series& w, double kp, double km,
-                             const Bounds& b) {
+LmResult levenberg_marquardt(const std::vector<Interval>& iv, const Series& w, double nw, double kp,
+                             double km, const Bounds& b) {
   constexpr int max_iterations = 500;
   double u = std::clamp(std::log(kp), b.u_lo, b.u_hi);
   km = std::max(0.0, km);
-  Normal n = normal_equations(d, w, std::exp(u), km);
+  Normal n = normal_equations(iv, w, nw, std::exp(u), km);
   double lambda = 1e-3;
   for (int it = 0; it < max_iterations; ++it) {
     const double k = std::exp(u);
@@ -166,7 +174,7 @@ LmResult levenberg_marquardt(const KineticData& d, const Series& w, double kp, d
     }
     const double u_new = std::clamp(u + du, b.u_lo, b.u_hi);
     const double km_new = std::max(0.0, km + dkm);
-    const Normal trial = normal_equations(d, w, std::exp(u_new), km_new);
+    const Normal trial = normal_equations(iv, w, nw, std::exp(u_new), km_new);
     if (std::isfinite(trial.cost) && trial.cost < n.cost) {
       const bool small = std::abs(u_new - u) <= 1e-12 &&
                          std::abs(km_new - km) <= 1e-12 * (km_new + std::exp(u_new));
@@ -188,44 +196,119 @@ LmResult levenberg_marquardt(const KineticData& d, const Series& w, double kp, d
   return {std::exp(u), km, false};
 }
 
-// Weights: each series is measured in its own unit, its range over the data, so that N_g-
-// (often a few tens of particles against hundreds for N_g and N_g+) still counts. The fallback
-// for a constant series is its magnitude, then the largest range of the others, then 1.
-Series series_scales(const KineticData& d) {
-  const std::array<const std::vector<double>*, n_series> v{&d.granule_size, &d.accreted, &d.eroded};
+// First-pass weights: each series in the unit of its own typical change (root mean square), so
+// that N_g-, often far fewer events than N_g+, still counts. A series that never changes takes
+// the other's unit, then 1.
+Series change_scales(const std::vector<Interval>& iv) {
   Series scale{};
-  Series magnitude{};
-  for (std::size_t s = 0; s < n_series; ++s) {
-    const auto [lo, hi] = std::minmax_element(v[s]->begin(), v[s]->end());
-    scale[s] = *hi - *lo;
-    magnitude[s] = std::max(std::abs(*hi), std::abs(*lo));
+  for (const Interval& in : iv) {
+    for (std::size_t s = 0; s < n_series; ++s) {
+      scale[s] += in.change[s] * in.change[s];
+    }
   }
-  const double largest = *std::max_element(scale.begin(), scale.end());
-  for (std::size_t s = 0; s < n_series; ++s) {
-    if (scale[s] <= 0.0) {
-      scale[s] = magnitude[s] > 0.0 ? magnitude[s] : (largest > 0.0 ? largest : 1.0);
+  for (double& v : scale) {
+    v = std::sqrt(v / static_cast<double>(iv.size()));
+  }
+  const double largest = std::max(scale[0], scale[1]);
+  for (double& v : scale) {
+    if (v <= 0.0) {
+      v = largest > 0.0 ? largest : 1.0;
     }
   }
   return scale;
 }
 
-double r_squared(const KineticData& d, std::size_t s, double kp, double km, double scale) {
-  const std::array<const std::vector<double>*, n_series> v{&d.granule_size, &d.accreted, &d.eroded};
-  const std::vector<double>& y = *v[s];
-  double mean = 0.0;
+// Newey-West bandwidth (Newey and West 1994): lags that grow slowly with the number of changes.
+std::size_t hac_lags(std::size_t m) {
+  return static_cast<std::size_t>(4.0 * std::pow(static_cast<double>(m) / 100.0, 2.0 / 9.0));
+}
+
+struct Covariance {
+  double v00 = 0.0, v01 = 0.0, v11 = 0.0;
+  bool ok = false;
+};
+
+// Sandwich covariance A^-1 B A^-1 of the weighted least-squares estimate, A = J^T W J, B the
+// covariance of the score sum_i J_i^T W e_i estimated from the residuals e_i themselves
+// (Newey-West: the products of scores up to hac_lags apart, with Bartlett's falling weights, so
+// that a particle leaving one sample and rejoining the next, or a cluster joining over two
+// samples, are counted as the correlated events they are). Nothing is assumed about the size of
+// the scatter: a misfit or bursts of events make the errors large, as they should. With k- held
+// at its bound only k+ is free (one parameter). The factor m / (m - p) is the usual small-sample
+// correction for the p fitted parameters.
+Covariance sandwich(const std::vector<Interval>& iv, const Series& w, double nw, double kp,
+                    double km, bool km_held) {
+  const std::size_t m = iv.size();
+  std::vector<std::array<double, 2>> score(m);
+  double a00 = 0.0, a01 = 0.0, a11 = 0.0;
+  for (std::size_t i = 0; i < m; ++i) {
+    const ModelPoint p = model_point(iv[i].dr, kp, km, nw, iv[i].size);
+    for (std::size_t s = 0; s < n_series; ++s) {
+      const double res = iv[i].change[s] - p.value[s];
+      score[i][0] += w[s] * p.d_kp[s] * res;
+      score[i][1] += w[s] * p.d_km[s] * res;
+      a00 += w[s] * p.d_kp[s] * p.d_kp[s];
+      a01 += w[s] * p.d_kp[s] * p.d_km[s];
+      a11 += w[s] * p.d_km[s] * p.d_km[s];
+    }
+  }
+  const std::size_t lags = std::min(hac_lags(m), m - 1);
+  double b00 = 0.0, b01 = 0.0, b11 = 0.0;
+  for (std::size_t l = 0; l <= lags; ++l) {
+    const double weight =
+        l == 0 ? 1.0 : 2.0 * (1.0 - static_cast<double>(l) / (static_cast<double>(lags) + 1.0));
+    double c00 = 0.0, c01 = 0.0, c11 = 0.0;
+    for (std::size_t i = l; i < m; ++i) {
+      c00 += score[i][0] * score[i - l][0];
+      // The cross term of lag l and its transpose, halved so that weight 2 counts both once.
+      c01 += 0.5 * (score[i][0] * score[i - l][1] + score[i][1] * score[i - l][0]);
+      c11 += score[i][1] * score[i - l][1];
+    }
+    b00 += weight * c00;
+    b01 += weight * c01;
+    b11 += weight * c11;
+  }
+  Covariance c;
+  if (km_held) {
+    if (a00 > 0.0 && m > 1) {
+      c.v00 = b00 / (a00 * a00) * static_cast<double>(m) / static_cast<double>(m - 1);
+      c.ok = std::isfinite(c.v00);
+    }
+    return c;
+  }
+  const double det = a00 * a11 - a01 * a01;
+  if (!(std::isfinite(det) && det > 1e-14 * a00 * a11 && det > 0.0) || m <= 2) {
+    return c;
+  }
+  // A^-1 = [a11 -a01; -a01 a00] / det.
+  const double i00 = a11 / det, i01 = -a01 / det, i11 = a00 / det;
+  const double correction = static_cast<double>(m) / static_cast<double>(m - 2);
+  // (A^-1 B A^-1) for symmetric 2x2 matrices, entry by entry.
+  const double t00 = i00 * b00 + i01 * b01, t01 = i00 * b01 + i01 * b11;
+  const double t10 = i01 * b00 + i11 * b01, t11 = i01 * b01 + i11 * b11;
+  c.v00 = correction * (t00 * i00 + t01 * i01);
+  c.v01 = correction * (t00 * i01 + t01 * i11);
+  c.v11 = correction * (t10 * i01 + t11 * i11);
+  c.ok = std::isfinite(c.v00) && std::isfinite(c.v11) && c.v00 >= 0.0 && c.v11 >= 0.0;
+  return c;
+}
+
+// R^2 of one cumulative series from the start against the model curve from the start's state.
+double r_squared(const std::vector<double>& y, const std::vector<double>& f) {
+  double mean = 0.0, scale = 0.0;
   for (double value : y) {
     mean += value;
+    scale = std::max(scale, std::abs(value));
   }
   mean /= static_cast<double>(y.size());
   double ss_res = 0.0, ss_tot = 0.0;
   for (std::size_t i = 0; i < y.size(); ++i) {
-    const double f = model_point(d.rotations[i], kp, km, d.n_wet, d.n_granule0).value[s];
-    ss_res += (y[i] - f) * (y[i] - f);
+    ss_res += (y[i] - f[i]) * (y[i] - f[i]);
     ss_tot += (y[i] - mean) * (y[i] - mean);
   }
   // R^2 of a constant series is 0/0; it is reported as 1 when the model reproduces it and 0
   // otherwise, so that it never comes out NaN.
-  const double tiny = static_cast<double>(y.size()) * scale * scale;
+  const double tiny = static_cast<double>(y.size()) * std::max(scale, 1.0) * std::max(scale, 1.0);
   if (ss_tot <= 1e-24 * tiny) {
     return ss_res <= 1e-18 * tiny ? 1.0 : 0.0;
   }
@@ -240,6 +323,9 @@ void check_input(const KineticData& d) {
                 std::to_string(d.accreted.size()) + ", eroded " + std::to_string(d.eroded.size()) +
                 "); give one value of each per sample");
   }
+  if (!std::isfinite(d.n_wet) || d.n_wet <= 0.0) {
+    throw Error("kinetic fit: n_wet (N_w) must be a positive number of wet particles");
+  }
   for (std::size_t i = 0; i < n; ++i) {
     if (!std::isfinite(d.rotations[i]) || !std::isfinite(d.granule_size[i]) ||
         !std::isfinite(d.accreted[i]) || !std::isfinite(d.eroded[i])) {
@@ -248,15 +334,20 @@ void check_input(const KineticData& d) {
     }
     if (d.rotations[i] < 0.0) {
       throw Error("kinetic fit: sample " + std::to_string(i) +
-                  " has a negative number of rotations; count rotations from the start");
+                  " has a negative number of rotations; count rotations from the wetting");
     }
-  }
-  if (!std::isfinite(d.n_wet) || d.n_wet <= 0.0) {
-    throw Error("kinetic fit: n_wet (N_w) must be a positive number of wet particles");
-  }
-  if (!std::isfinite(d.n_granule0) || d.n_granule0 < 0.0 || d.n_granule0 > d.n_wet) {
-    throw Error("kinetic fit: n_granule0 (N_g0) must lie between 0 and n_wet (N_w), since the "
-                "initial granule is made of wet particles");
+    // Equal counts are allowed only at N_r = 0, before the start (the wetting's samples).
+    if (i > 0 && (d.rotations[i] < d.rotations[i - 1] ||
+                  (d.rotations[i] == d.rotations[i - 1] && d.rotations[i] > 0.0))) {
+      throw Error("kinetic fit: sample " + std::to_string(i) + " is not after sample " +
+                  std::to_string(i - 1) + " (N_r " + number(d.rotations[i]) + " after " +
+                  number(d.rotations[i - 1]) + "); give the samples in time order, once each");
+    }
+    if (d.granule_size[i] < 0.0 || d.granule_size[i] > d.n_wet) {
+      throw Error(
+          "kinetic fit: sample " + std::to_string(i) + " has N_g = " + number(d.granule_size[i]) +
+          " outside [0, N_w = " + number(d.n_wet) + "]; the granule is made of wet particles");
+    }
   }
 }
 
@@ -275,77 +366,114 @@ double kinetic_eroded(double n_r, double k_minus) {
   return k_minus * n_r;
 }
 
-// Method. The three series are fitted jointly by weighted least squares
-//   min sum_s w_s sum_i (y_si - f_s(N_r,i; k+, k-))^2.
-// Weights: a first pass weighs each series by 1 / range^2 (see series_scales), which needs no
-// knowledge of the noise. The residuals of that pass then give each series' own noise variance
-// sigma_s^2, and a second pass uses w_s = 1 / sigma_s^2 (floored at 1e-6 of the range, so that an
-// exactly fitted series does not take infinite weight). The second pass is the efficient,
-// generalised least-squares estimate, and it makes the weighted residuals of all series alike,
-// which the covariance s^2 (J^T W J)^-1 with s^2 = RSS_w / (n - 2) assumes; with range weights
-// alone that covariance is wrong whenever the series are not equally noisy in range units.
-// Start: k- from a fit of N_g- through the origin with k+ from the initial slope of N_g+, and a
-// log-spaced scan of k+ with the best k- for each; Levenberg-Marquardt from the best of these.
-// The uncertainties assume independent errors between samples; cumulative counts are
-// correlated in time, so for simulation data they are a lower bound.
+// Method (docs/outputs.md, fit.json, says the same for users).
+//
+// Start. Samples at N_r = 0 are the moment of wetting: no time has passed, so whatever N_g+ and
+// N_g- hold there is bookkeeping, not accretion or erosion. The tracker's granule is a cluster of
+// the bridge graph, so the seed particles outside the cluster that holds most of them (those that
+// touch no other seed particle in the settled bed) count as eroded at that sample; they lie
+// against the granule and rejoin within the next sample or so, which adds the same number to
+// N_g+ and N_g- and leaves N_g as it was. The fit
+// starts at the first sample with N_r > 0 and takes its N_g as the start's granule size: the model
+// is Markov in N_g, so its curves from any sample, with that sample's N_g as N_g0, are the same
+// curves, and the offsets of N_g+ and N_g- drop out because only their changes are fitted.
+//
+// Data. The changes of N_g+ and N_g- over each interval after the start are least-squares
+// fitted with the model's changes from the granule size at the interval's start,
+//   min sum_s w_s sum_i (dy_si - df_s(dN_r,i; N_g,i-1; k+, k-))^2,  s = N_g+, N_g-.
+// The cumulative series themselves are not fitted: counts of events have residuals that carry
+// every earlier event, so their residuals are correlated over the whole record and an error
+// computed as if they were independent shrinks like 1/sqrt(samples) whatever the fit (the cause
+// of issue #17's 0.7 % error on a fit worse than a constant). The changes of a count between
+// samples are nearly independent, and conditioning on the measured N_g follows the granule's
+// own path rather than the mean curve it wanders from.
+//
+// Weights: a first pass weighs each series by its mean square change (change_scales); its
+// residuals give each series' variance, and the second pass uses w_s = 1 / variance (floored, so
+// that a series fitted exactly does not take infinite weight).
+//
+// Errors: the sandwich estimate (function sandwich), which takes the size and the short-range
+// correlation of the scatter from the residuals. It is a standard error under the model: the
+// scatter of k+ and k- between repeated runs that the model describes. When no particle left
+// after the start, k- is at its bound 0 with no scatter to measure; its error is then that of
+// one event over the record, 1 / (rotations fitted), the scale of an upper limit.
+//
+// Starting values: the closed-form least squares of the short-interval limit, and a log-spaced
+// scan of k+ with the best k- for each (variable projection); Levenberg-Marquardt from the best.
 KineticFit fit_kinetic_model(const KineticData& data) {
   check_input(data);
   KineticFit fit;
   const std::size_t n = data.rotations.size();
-  fit.points = n;
-  if (n < 3) {
-    fit.message = "too few points: " + std::to_string(n) + " samples, need at least 3";
+  std::size_t start = 0;
+  while (start < n && data.rotations[start] <= 0.0) {
+    ++start;
+  }
+  const std::size_t used = n - start;
+  fit.points = used;
+  if (start < n) {
+    fit.start_rotations = data.rotations[start];
+    fit.start_size = data.granule_size[start];
+    fit.start_accreted = data.accreted[start];
+    fit.start_eroded = data.eroded[start];
+  }
+  if (start == n) {
+    fit.message = n == 0 ? "too few points: no samples, need at least 4 after N_r = 0"
+                         : "no sample after the start: every rotation count is 0";
     return fit;
   }
-  const double nw = data.n_wet, ng0 = data.n_granule0;
-  double r_max = 0.0, r_min_pos = std::numeric_limits<double>::infinity();
-  for (double r : data.rotations) {
-    r_max = std::max(r_max, r);
-    if (r > 0.0) {
-      r_min_pos = std::min(r_min_pos, r);
-    }
-  }
-  if (r_max <= 0.0) {
-    fit.message = "no sample after the start: every rotation count is 0";
+  if (used < 4) {
+    fit.message = "too few points: " + std::to_string(used) +
+                  " samples after N_r = 0, need at least 4 (3 changes for 2 rates and their "
+                  "errors)";
     return fit;
   }
+  const double nw = data.n_wet;
+  std::vector<Interval> iv;
+  iv.reserve(used - 1);
+  double dr_min = std::numeric_limits<double>::infinity();
+  for (std::size_t i = start + 1; i < n; ++i) {
+    Interval in;
+    in.dr = data.rotations[i] - data.rotations[i - 1];
+    in.size = data.granule_size[i - 1];
+    in.change = {data.accreted[i] - data.accreted[i - 1], data.eroded[i] - data.eroded[i - 1]};
+    dr_min = std::min(dr_min, in.dr);
+    iv.push_back(in);
+  }
+  const double span = data.rotations[n - 1] - data.rotations[start];
 
-  // x = k+ N_r / N_w: below x(r_max) = 1e-10 no growth shows in the record, and above
-  // x(first sample) = 60 the approach to the asymptote was over before the first sample.
-  const Bounds bounds{std::log(1e-10 * nw / r_max), std::log(60.0 * nw / r_min_pos)};
-  const Series scale = series_scales(data);
+  // x = k+ dN_r / N_w: below x(span) = 1e-10 no growth shows in the record, and above
+  // x(shortest interval) = 60 each interval ends at the asymptote, whatever k+.
+  const Bounds bounds{std::log(1e-10 * nw / span), std::log(60.0 * nw / dr_min)};
+  const Series scale = change_scales(iv);
   Series w{};
   for (std::size_t s = 0; s < n_series; ++s) {
     w[s] = 1.0 / (scale[s] * scale[s]);
   }
 
-  // Start: the guesses named in the brief, then the profile scan; the lowest cost wins.
-  double sum_r2 = 0.0, sum_r_minus = 0.0, sum_r2_early = 0.0, sum_r_plus_early = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const double r = data.rotations[i];
-    sum_r2 += r * r;
-    sum_r_minus += r * data.eroded[i];
-    if (r <= 0.1 * r_max) {
-      sum_r2_early += r * r;
-      sum_r_plus_early += r * data.accreted[i];
+  // Start. Over a short interval (x << 1) the change of N_g+ is k+ (1 - N_g/N_w) dN_r and that of
+  // N_g- is k- dN_r: linear least squares in closed form, the start for finely sampled records.
+  // A log-spaced scan of k+ with the best k- for each covers coarse sampling, where the changes
+  // saturate in k+; the lowest cost wins.
+  double best_kp = std::exp(0.5 * (bounds.u_lo + bounds.u_hi));
+  {
+    double num = 0.0, den = 0.0;
+    for (const Interval& in : iv) {
+      const double u = (1.0 - in.size / nw) * in.dr;
+      num += u * in.change[0];
+      den += u * u;
+    }
+    if (den > 0.0 && num > 0.0) {
+      best_kp = std::clamp(num / den, std::exp(bounds.u_lo), std::exp(bounds.u_hi));
     }
   }
-  double best_kp = std::exp(0.5 * (bounds.u_lo + bounds.u_hi));
-  double best_km = std::max(0.0, sum_r_minus / sum_r2);
-  double best_cost = std::numeric_limits<double>::infinity();
-  // dN_g+/dN_r at 0 is k+ (1 - N_g0/N_w).
-  if (sum_r2_early > 0.0 && sum_r_plus_early > 0.0 && nw > ng0) {
-    const double kp = std::clamp(sum_r_plus_early / sum_r2_early / (1.0 - ng0 / nw),
-                                 std::exp(bounds.u_lo), std::exp(bounds.u_hi));
-    best_cost = normal_equations(data, w, kp, best_km).cost;
-    best_kp = kp;
-  }
-  const double u_scan_lo = std::log(1e-8 * nw / r_max);
-  constexpr int scan_points = 121;
+  double best_km = profile_k_minus(iv, w, nw, best_kp);
+  double best_cost = normal_equations(iv, w, nw, best_kp, best_km).cost;
+  const double u_scan_lo = std::log(1e-8 * nw / span);
+  const int scan_points = 1 + static_cast<int>(std::ceil(2.0 * (bounds.u_hi - u_scan_lo)));
   for (int j = 0; j < scan_points; ++j) {
     const double kp = std::exp(u_scan_lo + (bounds.u_hi - u_scan_lo) * j / (scan_points - 1));
-    const double km = profile_k_minus(data, w, kp);
-    const double cost = normal_equations(data, w, kp, km).cost;
+    const double km = profile_k_minus(iv, w, nw, kp);
+    const double cost = normal_equations(iv, w, nw, kp, km).cost;
     if (cost < best_cost) {
       best_cost = cost;
       best_kp = kp;
@@ -353,43 +481,63 @@ KineticFit fit_kinetic_model(const KineticData& data) {
     }
   }
 
-  const LmResult first = levenberg_marquardt(data, w, best_kp, best_km, bounds);
-  const Normal first_normal = normal_equations(data, w, first.kp, first.km);
+  const LmResult first = levenberg_marquardt(iv, w, nw, best_kp, best_km, bounds);
+  const Normal first_normal = normal_equations(iv, w, nw, first.kp, first.km);
   for (std::size_t s = 0; s < n_series; ++s) {
-    const double variance = first_normal.rss[s] / static_cast<double>(n);
+    const double variance = first_normal.rss[s] / static_cast<double>(iv.size());
     w[s] = 1.0 / std::max(variance, 1e-12 * scale[s] * scale[s]);
   }
-  const LmResult lm = levenberg_marquardt(data, w, first.kp, first.km, bounds);
-  const Normal final_normal = normal_equations(data, w, lm.kp, lm.km);
+  LmResult lm = levenberg_marquardt(iv, w, nw, first.kp, first.km, bounds);
 
+  // k- is held at its bound when the fit ends there or within round-off of it (the small pull of
+  // N_g+ on k- can leave it at 1e-16 when no particle left).
+  const bool km_held = lm.km <= 1e-12 * lm.kp;
+  if (km_held) {
+    lm.km = 0.0;
+  }
   fit.k_plus = lm.kp;
   fit.k_minus = lm.km;
   fit.asymptote = nw * (1.0 - lm.km / lm.kp);
   fit.granule_survives = lm.kp > lm.km;
-  fit.r2_size = r_squared(data, 0, lm.kp, lm.km, scale[0]);
-  fit.r2_accreted = r_squared(data, 1, lm.kp, lm.km, scale[1]);
-  fit.r2_eroded = r_squared(data, 2, lm.kp, lm.km, scale[2]);
 
-  const double s2 = final_normal.cost / static_cast<double>(n_series * n - 2);
-  const double det = final_normal.a00 * final_normal.a11 - final_normal.a01 * final_normal.a01;
-  const bool invertible =
-      std::isfinite(det) && det > 1e-14 * final_normal.a00 * final_normal.a11 && det > 0.0;
-  if (invertible) {
-    fit.k_plus_err = std::sqrt(s2 * final_normal.a11 / det);
-    fit.k_minus_err = std::sqrt(s2 * final_normal.a00 / det);
+  // R^2 of the cumulative series from the start, against the model's curves from its state.
+  {
+    std::vector<double> y_size, y_plus, y_minus, f_size, f_plus, f_minus;
+    for (std::size_t i = start; i < n; ++i) {
+      const double r = data.rotations[i] - fit.start_rotations;
+      y_size.push_back(data.granule_size[i]);
+      y_plus.push_back(data.accreted[i] - fit.start_accreted);
+      y_minus.push_back(data.eroded[i] - fit.start_eroded);
+      f_size.push_back(kinetic_granule_size(r, lm.kp, lm.km, nw, fit.start_size));
+      f_plus.push_back(kinetic_accreted(r, lm.kp, lm.km, nw, fit.start_size));
+      f_minus.push_back(kinetic_eroded(r, lm.km));
+    }
+    fit.r2_size = r_squared(y_size, f_size);
+    fit.r2_accreted = r_squared(y_plus, f_plus);
+    fit.r2_eroded = r_squared(y_minus, f_minus);
   }
 
-  const double x_max = lm.kp * r_max / nw, x_first = lm.kp * r_min_pos / nw;
+  const Covariance cov = sandwich(iv, w, nw, lm.kp, lm.km, km_held);
+  if (cov.ok) {
+    fit.k_plus_err = std::sqrt(cov.v00);
+    fit.k_minus_err = std::sqrt(cov.v11);
+  }
+  const double eroded_after_start = data.eroded[n - 1] - fit.start_eroded;
+  if (cov.ok && (km_held || eroded_after_start < 1.0)) {
+    fit.k_minus_err = std::max(fit.k_minus_err, 1.0 / span);
+  }
+
+  const double x_span = lm.kp * span / nw, x_first = lm.kp * dr_min / nw;
   std::string problem;
   if (!lm.converged || !first.converged) {
     problem = "Levenberg-Marquardt did not converge";
-  } else if (x_max < 1e-6) {
+  } else if (x_span < 1e-6) {
     problem = "k+ -> 0: the data show no accretion (the fit ran to k+ = " + number(lm.kp) + ")";
   } else if (x_first > 30.0) {
-    problem = "k+ too large to resolve: the granule had reached its asymptote before the first "
-              "sample at N_r = " +
-              number(r_min_pos) + "; the k+ given is a lower limit; sample more finely";
-  } else if (!invertible) {
+    problem = "k+ too large to resolve: the granule reaches its asymptote within a sampling "
+              "interval (" +
+              number(dr_min) + " rotations); the k+ given is a lower limit; sample more finely";
+  } else if (!cov.ok) {
     problem = "k+ and k- are not both determined by these data (singular normal matrix)";
   }
   const bool finite = std::isfinite(fit.k_plus) && std::isfinite(fit.k_minus) &&
@@ -398,9 +546,13 @@ KineticFit fit_kinetic_model(const KineticData& data) {
                       std::isfinite(fit.r2_accreted) && std::isfinite(fit.r2_eroded);
   if (!finite) {
     // Defensive: the model is finite for all admissible parameters, but no NaN may leave here.
-    const std::size_t points = fit.points;
-    fit = KineticFit{};
-    fit.points = points;
+    KineticFit empty;
+    empty.points = fit.points;
+    empty.start_rotations = fit.start_rotations;
+    empty.start_size = fit.start_size;
+    empty.start_accreted = fit.start_accreted;
+    empty.start_eroded = fit.start_eroded;
+    fit = empty;
     problem = "the fit produced a non-finite value";
   }
   fit.converged = problem.empty();
@@ -409,8 +561,18 @@ KineticFit fit_kinetic_model(const KineticData& data) {
     if (!fit.granule_survives) {
       fit.message += "; k- >= k+: the granule dies (asymptote <= 0)";
     }
-    if (fit.k_minus <= 1e-12 * fit.k_plus) {
-      fit.message += "; k- at its bound 0";
+    if (km_held) {
+      fit.message += "; k- at its bound 0 (its error is one event over the record)";
+    }
+    // Worse than a constant: the errors hold under the model, and the model does not follow
+    // this record; the rates are then a description at best.
+    for (const auto& [r2, name] :
+         {std::pair{fit.r2_size, "N_g"}, std::pair{fit.r2_accreted, "N_g+"},
+          std::pair{fit.r2_eroded, "N_g-"}}) {
+      if (r2 < 0.0) {
+        fit.message += std::string("; R^2 of ") + name + " = " + number(r2) +
+                       " < 0: the model follows it worse than its mean";
+      }
     }
   } else {
     fit.message = problem;
@@ -429,6 +591,10 @@ nlohmann::json to_json(const KineticFit& fit) {
                         {"asymptote", fit.asymptote},
                         {"granule_survives", fit.granule_survives},
                         {"points", fit.points},
+                        {"start_rotations", fit.start_rotations},
+                        {"start_size", fit.start_size},
+                        {"start_accreted", fit.start_accreted},
+                        {"start_eroded", fit.start_eroded},
                         {"converged", fit.converged},
                         {"message", fit.message}};
 }

@@ -1564,10 +1564,12 @@ KineticFit fit_outdir(const std::filesystem::path& outdir) {
   if (!config.granulation.enabled) {
     fit.message = "granulation is disabled in this run: nothing to fit";
   } else {
-    // The model starts at the first sample after wetting: its N_g0 is the granule there (the
-    // probe's particles that the bridge graph connects; a probe particle touching no other one
-    // leaves at that first sample), and N_g+ and N_g- count from there. The model holds while
-    // the granule exists: the series is cut where it disappears.
+    // The series from the wetting on, N_r counted from the wetting's sample and the counts as
+    // the tracker gave them: the fit starts after that sample (whose counts are the wetting's
+    // bookkeeping: a probe particle touching no other counts as eroded there and rejoins soon
+    // after) and fits only the changes of N_g+ and N_g-, so the offsets this leaves in both do
+    // not enter (fit_kinetic_model). The model holds while the granule exists: the series is
+    // cut where it disappears.
     KineticData data;
     data.n_wet = static_cast<double>(config.granulation.n_wet);
     const double wet_after = config.granulation.wet_after_rotations;
@@ -1581,12 +1583,11 @@ KineticFit fit_outdir(const std::filesystem::path& outdir) {
         first = &row;
       data.rotations.push_back(row[c_nr] - (*first)[c_nr]);
       data.granule_size.push_back(row[c_ng]);
-      data.accreted.push_back(row[c_plus] - (*first)[c_plus]);
-      data.eroded.push_back(row[c_minus] - (*first)[c_minus]);
+      data.accreted.push_back(row[c_plus]);
+      data.eroded.push_back(row[c_minus]);
       if (row[c_ng] <= static_cast<double>(config.granulation.disappear_threshold))
         break;
     }
-    data.n_granule0 = first ? (*first)[c_ng] : static_cast<double>(config.granulation.n_granule);
     fit = fit_kinetic_model(data);
   }
   const double final_size = rows.empty() ? 0.0 : rows.back()[c_ng];
