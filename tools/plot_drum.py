@@ -548,8 +548,18 @@ def plot_growth(run, png_path):
     if params is not None:
         k_plus, k_minus, k_plus_err, k_minus_err = params
         last = n_r.max() if n_r.size else 1.0
-        grid = np.linspace(0.0, last if last > 0.0 else 1.0, 400)
-        size, plus, minus = kinetic_model(grid, k_plus, k_minus, n_wet, n_g0)
+        start = [finite_number(fit.get(k)) for k in
+                 ("start_rotations", "start_size", "start_accreted", "start_eroded")]
+        if None not in start:
+            # The fit starts after the wetting's sample (whose counts are bookkeeping) from the
+            # state there; its N_r counts from the wetting's sample, the first one kept here.
+            r0 = start[0] + (n_r[0] if n_r.size else 0.0)
+            grid = np.linspace(r0, max(last, r0), 400)
+            size, plus, minus = kinetic_model(grid - r0, k_plus, k_minus, n_wet, start[1])
+            plus, minus = plus + start[2], minus + start[3]
+        else:  # a fit.json written before the fit reported its start
+            grid = np.linspace(0.0, last if last > 0.0 else 1.0, 400)
+            size, plus, minus = kinetic_model(grid, k_plus, k_minus, n_wet, n_g0)
         r2 = {k: finite_number(fit.get(k)) for k in ("r2_size", "r2_accreted", "r2_eroded")}
 
         constant = {key: np.ptp(s[col]) == 0 if s[col].size else True for key, col in

@@ -20,6 +20,7 @@
 #include <filesystem>
 #include <fmt/format.h>
 #include <iostream>
+#include <string>
 #include <tuple>
 #include <unistd.h>
 
@@ -143,13 +144,17 @@ int main(int argc, char** argv) {
                     f.message.c_str(), cl.fit_dir.c_str());
         return 0;
       }
-      std::printf(
-          "k+ = %.6g +- %.3g per rotation\nk- = %.6g +- %.3g per rotation\n"
-          "R^2: N_g %.4f, N_g+ %.4f, N_g- %.4f\npredicted asymptote N_w(1 - k-/k+) = %.6g\n"
-          "granule %s%s%s\nwritten to %s/summary.json and fit.json\n",
-          f.k_plus, f.k_plus_err, f.k_minus, f.k_minus_err, f.r2_size, f.r2_accreted, f.r2_eroded,
-          f.asymptote, f.granule_survives ? "grows (k+ > k-)" : "disappears (k- >= k+)",
-          f.converged ? "" : "\nnote: ", f.converged ? "" : f.message.c_str(), cl.fit_dir.c_str());
+      // A converged fit's message may carry notes after "converged" (k- at its bound, R^2 < 0).
+      const std::string note =
+          f.converged ? (f.message == "converged" ? "" : f.message.substr(11)) : f.message;
+      std::printf("k+ = %.6g +- %.3g per rotation\nk- = %.6g +- %.3g per rotation\n"
+                  "R^2: N_g %.4f, N_g+ %.4f, N_g- %.4f\npredicted asymptote N_w(1 - k-/k+) = %.6g\n"
+                  "fitted from N_r = %.6g after the wetting (N_g = %.6g), %zu samples\n"
+                  "granule %s%s%s\nwritten to %s/summary.json and fit.json\n",
+                  f.k_plus, f.k_plus_err, f.k_minus, f.k_minus_err, f.r2_size, f.r2_accreted,
+                  f.r2_eroded, f.asymptote, f.start_rotations, f.start_size, f.points,
+                  f.granule_survives ? "grows (k+ > k-)" : "disappears (k- >= k+)",
+                  note.empty() ? "" : "\nnote: ", note.c_str(), cl.fit_dir.c_str());
       return 0;
     }
     if (cl.bench->parsed()) {
