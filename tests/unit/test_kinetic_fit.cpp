@@ -293,6 +293,14 @@ TEST(KineticFit, ConstantDataIsNotConverged) {
   EXPECT_FALSE(g.converged);
   expect_all_finite(g);
 
+  // Every sample after the start repeats its N_r.
+  for (double& r : at_start.rotations) {
+    r = 1.0;
+  }
+  const KineticFit g1 = fit_kinetic_model(at_start);
+  EXPECT_FALSE(g1.converged);
+  expect_all_finite(g1);
+
   // All zero.
   KineticData zero = synthetic({5.0, 1.0});
   for (std::size_t i = 0; i < zero.rotations.size(); ++i) {
@@ -391,13 +399,20 @@ TEST(KineticFit, BadInputThrows) {
   d.rotations[0] = -1.0;
   EXPECT_THROW(fit_kinetic_model(d), Error);
 
-  // Out of time order, and two samples at the same N_r after the start.
+  // Out of time order.
   d = synthetic({5.0, 1.0});
   std::swap(d.rotations[5], d.rotations[6]);
   EXPECT_THROW(fit_kinetic_model(d), Error);
+
+  // A sample repeated (as a run resumed at a sample might write it): no interval, no harm.
   d = synthetic({5.0, 1.0});
-  d.rotations[6] = d.rotations[5];
-  EXPECT_THROW(fit_kinetic_model(d), Error);
+  for (auto* v : {&d.rotations, &d.granule_size, &d.accreted, &d.eroded}) {
+    v->insert(v->begin() + 6, (*v)[5]);
+  }
+  const KineticFit repeated = fit_kinetic_model(d);
+  EXPECT_TRUE(repeated.converged) << repeated.message;
+  EXPECT_NEAR(repeated.k_plus, 5.0, 1e-6);
+  EXPECT_NEAR(repeated.k_minus, 1.0, 1e-6);
 
   // Several samples at N_r = 0 (the wetting) are allowed: the fit starts after them.
   d = synthetic({5.0, 1.0});

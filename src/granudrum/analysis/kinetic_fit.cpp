@@ -336,12 +336,12 @@ void check_input(const KineticData& d) {
       throw Error("kinetic fit: sample " + std::to_string(i) +
                   " has a negative number of rotations; count rotations from the wetting");
     }
-    // Equal counts are allowed only at N_r = 0, before the start (the wetting's samples).
-    if (i > 0 && (d.rotations[i] < d.rotations[i - 1] ||
-                  (d.rotations[i] == d.rotations[i - 1] && d.rotations[i] > 0.0))) {
-      throw Error("kinetic fit: sample " + std::to_string(i) + " is not after sample " +
+    // The changes between samples need time order. A repeated sample (equal N_r) is tolerated:
+    // its interval has no length, and whatever changed over it is left as residual.
+    if (i > 0 && d.rotations[i] < d.rotations[i - 1]) {
+      throw Error("kinetic fit: sample " + std::to_string(i) + " is before sample " +
                   std::to_string(i - 1) + " (N_r " + number(d.rotations[i]) + " after " +
-                  number(d.rotations[i - 1]) + "); give the samples in time order, once each");
+                  number(d.rotations[i - 1]) + "); give the samples in time order");
     }
     if (d.granule_size[i] < 0.0 || d.granule_size[i] > d.n_wet) {
       throw Error(
@@ -436,10 +436,16 @@ KineticFit fit_kinetic_model(const KineticData& data) {
     in.dr = data.rotations[i] - data.rotations[i - 1];
     in.size = data.granule_size[i - 1];
     in.change = {data.accreted[i] - data.accreted[i - 1], data.eroded[i] - data.eroded[i - 1]};
-    dr_min = std::min(dr_min, in.dr);
+    if (in.dr > 0.0) {
+      dr_min = std::min(dr_min, in.dr);
+    }
     iv.push_back(in);
   }
   const double span = data.rotations[n - 1] - data.rotations[start];
+  if (!(span > 0.0)) {
+    fit.message = "no time after the start: every sample after it repeats its N_r";
+    return fit;
+  }
 
   // x = k+ dN_r / N_w: below x(span) = 1e-10 no growth shows in the record, and above
   // x(shortest interval) = 60 each interval ends at the asymptote, whatever k+.

@@ -14,7 +14,7 @@ namespace granudrum {
 /// same length. N_r counts from the wetting; the counts may carry any offset (only their changes
 /// between samples enter the fit).
 struct KineticData {
-  std::vector<double> rotations;    ///< N_r, number of drum rotations at the sample (>= 0, rising)
+  std::vector<double> rotations;    ///< N_r, drum rotations at the sample (>= 0, in time order)
   std::vector<double> granule_size; ///< N_g, wet particles in the granule (0 <= N_g <= N_w)
   std::vector<double> accreted;     ///< N_g+, cumulative free wet particles that joined
   std::vector<double> eroded;       ///< N_g-, cumulative members that left
@@ -63,9 +63,9 @@ double kinetic_eroded(double n_r, double k_minus);
 /// The standard errors come from the scatter of those changes (a sandwich estimate, robust to
 /// unequal and short-range correlated scatter), not from an assumed noise. docs/outputs.md
 /// (fit.json) and the .cpp give the method. Throws Error when the vectors differ in length, a
-/// value is not finite, a rotation count is negative or falls from one sample to the next (after
-/// the start it must rise), N_g is outside [0, N_w] or N_w <= 0; every other difficulty (too few
-/// points, constant data, k+ -> 0, k+ too large to resolve) gives converged = false and a message.
+/// value is not finite, a rotation count is negative or falls from one sample to the next, N_g
+/// is outside [0, N_w] or N_w <= 0; every other difficulty (too few points, constant data,
+/// k+ -> 0, k+ too large to resolve) gives converged = false and a message.
 KineticFit fit_kinetic_model(const KineticData& data);
 
 /// All fields of the fit under the names of its members.
