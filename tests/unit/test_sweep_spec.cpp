@@ -184,6 +184,9 @@ particles.count = 400
   EXPECT_TRUE(is_bed_key("fill.max_time_s"));
   EXPECT_FALSE(is_bed_key("drum.froude"));
   EXPECT_FALSE(is_bed_key("contact.friction"));
+  EXPECT_TRUE(is_bed_key("contact.k_n_N_m")); // the bed's overlaps depend on it
+  EXPECT_TRUE(is_bed_key("contact.k_t_N_m"));
+  EXPECT_FALSE(is_bed_key("contact.gamma_n_Ns_m"));
 }
 
 TEST(SweepSpec, BaseTableAndSetOverrideTheBaseFile) {

@@ -384,6 +384,11 @@ std::string toml_double(double value) {
 bool is_bed_key(std::string_view key) {
   if (key.starts_with("particles.") || key.starts_with("fill."))
     return true;
+  // The stiffness sets the settled bed's overlaps: a bed settled at another k would start the
+  // run pressed or loose (the mean-size study scales k with the size). Friction and damping
+  // shape the bed too, but the studies vary them on the same bed, as the study does.
+  if (key == "contact.k_n_N_m" || key == "contact.k_t_N_m")
+    return true;
   if (key.starts_with("drum."))
     return key != "drum.froude" && key != "drum.omega_rad_s";
   return false;
