@@ -6,8 +6,8 @@
 #   release  the whole suite (unit, regression, validation, hostile, mpi), Release build in
 #            build/
 #   asan     the suite under AddressSanitizer + UndefinedBehaviorSanitizer at -O1, build-asan/
-#            (scripts/sanitize.sh), but the eleven longest tests (each a minute or more under the
-#            sanitizers, named below and in docs/testing.md), which the release stage runs
+#            (scripts/sanitize.sh), but the longest tests (each a minute or more under the sanitizers,
+#            named below and in docs/testing.md), which the release stage runs
 #   fuzz     each libFuzzer target (six) for FUZZ_SECONDS (default here 15) from its seeds and kept
 #            crashers, with a fixed seed (FUZZ_SEED), build-fuzz/ (scripts/fuzz.sh)
 # Build folders are reused: a second run rebuilds only what changed.
@@ -55,7 +55,7 @@ release_stage() {
 # the sanitizers (about 1400 of the stage's 1750 test-seconds) and repeats, at length, code that
 # shorter sanitized tests run too (docs/testing.md says which covers what). They run in the
 # release stage; SANITIZE_EXCLUDE='^$' sanitizes them as well.
-asan_excluded='^(QuickDrum\.NoParticleLeavesTheDrumInTwoRotations|QuickDrum\.MakeBedGivesSettledBedInsideTheDrumThatRoundTrips|Restart\.KillNineDuringRunsNeverLeavesAnUnreadableCheckpoint|SweepRun\.ResumeAfterSigkillAndPartsWithCollectGiveTheSingleMachineTable|SweepRun\.AFailedRunIsReportedAndTheOthersGoOn|SweepExamples\.ReducedPhaseDiagramRunsFromItsFile|Modes/LiquidConservation\.TotalIsConstantAndBridgeVolumesFollowTheMode/.*|Energy\.DroppedBedKeepsItsEnergyOver1e5Steps|Energy\.CompressedDensePackingKeepsItsEnergy|Energy\.DroppedBedErrorShrinksWithTheSquareOfTheStep)$'
+asan_excluded='^(QuickDrum\.NoParticleLeavesTheDrumInTwoRotations|QuickDrum\.MakeBedGivesSettledBedInsideTheDrumThatRoundTrips|Restart\.KillNineDuringRunsNeverLeavesAnUnreadableCheckpoint|SweepRun\.ResumeAfterSigkillAndPartsWithCollectGiveTheSingleMachineTable|SweepRun\.AFailedRunIsReportedAndTheOthersGoOn|SweepExamples\.ReducedPhaseDiagramRunsFromItsFile|Modes/LiquidConservation\.TotalIsConstantAndBridgeVolumesFollowTheMode/.*|Energy\.DroppedBedKeepsItsEnergyOver1e5Steps|Energy\.CompressedDensePackingKeepsItsEnergy|Energy\.DroppedBedErrorShrinksWithTheSquareOfTheStep|References\..*)$'
 asan_stage() {
   SANITIZE_PRESET=asan SANITIZE_EXCLUDE="${SANITIZE_EXCLUDE:-$asan_excluded}" bash scripts/sanitize.sh
 }

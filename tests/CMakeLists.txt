@@ -69,6 +69,20 @@ if(GRANUDRUM_MPI)
   endforeach()
 endif()
 
+# The physics references of the regression tier (docs/testing.md, "References"): the quick dry
+# and wet drums on a bed that is not among the references, checked against the window means and
+# bed-to-bed spread recorded from three other beds (tests/data/reference/, made by
+# tools/reference_series.py). A change of the physics moves them; a test that compares a run
+# with itself would not see it.
+foreach(example quick-drum quick-wet)
+  add_test(NAME References.${example}
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/regression/check_reference.sh
+                   $<TARGET_FILE:granudrum> ${PROJECT_SOURCE_DIR}/examples/${example}.toml
+                   ${CMAKE_CURRENT_SOURCE_DIR}/data/reference/${example}.csv
+                   ${CMAKE_CURRENT_BINARY_DIR}/reference-${example})
+  set_tests_properties(References.${example} PROPERTIES LABELS regression TIMEOUT 900)
+endforeach()
+
 # Every C++ source follows .clang-format (scripts/check-format.sh). clang-format comes with
 # scripts/install-deps.sh; a build without it says so and has no style test.
 find_program(CLANG_FORMAT_EXECUTABLE clang-format)
