@@ -1,4 +1,5 @@
-// JSON files and the atomic whole-file write (temporary file + rename) used by the writers.
+// JSON files and the atomic file write (temporary file + rename, whole or piece by piece) used
+// by the writers.
 #include "granudrum/io/json_file.hpp"
 
 #include "granudrum/core/error.hpp"
@@ -11,18 +12,14 @@
 #include <cstring>
 #include <fstream>
 #include <iterator>
-#include <memory>
 #include <string>
 #include <system_error>
 #include <unistd.h>
+#include <utility>
 
 namespace granudrum {
 
 namespace {
-
-struct FileCloser {
-  void operator()(std::FILE* f) const { std::fclose(f); }
-};
 
 std::string system_error_text(int err) {
   return err != 0 ? std::string(std::strerror(err)) : std::string("unknown I/O error");
@@ -30,54 +27,81 @@ std::string system_error_text(int err) {
 
 } // namespace
 
-void write_file_atomic(const std::filesystem::path& path, std::string_view contents) {
-  namespace fs = std::filesystem;
-  if (path.filename().empty()) {
-    throw Error(fmt::format("cannot write '{}': the path names no file", path.string()));
+AtomicFileWriter::AtomicFileWriter(std::filesystem::path path) : path_(std::move(path)) {
+  if (path_.filename().empty()) {
+    throw Error(fmt::format("cannot write '{}': the path names no file", path_.string()));
   }
-  // The rename below would replace a FIFO or a device node by a plain file (as root, /dev/null).
-  require_regular_or_absent(path, "output");
-  const fs::path tmp =
-      path.parent_path() / fmt::format(".{}.tmp-{}", path.filename().string(), ::getpid());
-  const auto fail = [&](const std::string& what, int err) {
-    std::error_code ignored;
-    fs::remove(tmp, ignored);
-    return OutputError(
-        fmt::format("cannot write '{}': {}: {}", path.string(), what, system_error_text(err)), path,
-        err);
-  };
-
+  // The rename of commit() would replace a FIFO or a device node by a plain file (as root,
+  // /dev/null).
+  require_regular_or_absent(path_, "output");
+  tmp_ = path_.parent_path() / fmt::format(".{}.tmp-{}", path_.filename().string(), ::getpid());
   errno = 0;
-  std::unique_ptr<std::FILE, FileCloser> file(std::fopen(tmp.c_str(), "wb"));
-  if (!file) {
+  file_ = std::fopen(tmp_.c_str(), "wb");
+  if (file_ == nullptr) {
     const int err = errno;
     throw OutputError(fmt::format("cannot write '{}': cannot create temporary file '{}': {}",
-                                  path.string(), tmp.string(), system_error_text(err)),
-                      path, err);
+                                  path_.string(), tmp_.string(), system_error_text(err)),
+                      path_, err);
   }
+}
+
+AtomicFileWriter::~AtomicFileWriter() {
+  if (done_)
+    return;
+  if (file_ != nullptr)
+    std::fclose(file_);
+  std::error_code ignored;
+  std::filesystem::remove(tmp_, ignored);
+}
+
+OutputError AtomicFileWriter::fail(const std::string& what, int err) {
+  if (file_ != nullptr) {
+    std::fclose(file_);
+    file_ = nullptr;
+  }
+  std::error_code ignored;
+  std::filesystem::remove(tmp_, ignored);
+  done_ = true;
+  return OutputError(
+      fmt::format("cannot write '{}': {}: {}", path_.string(), what, system_error_text(err)), path_,
+      err);
+}
+
+void AtomicFileWriter::write(std::string_view bytes) {
+  if (file_ == nullptr)
+    throw Error(fmt::format("cannot write '{}': the file is closed", path_.string()));
   errno = 0;
-  const std::size_t written = std::fwrite(contents.data(), 1, contents.size(), file.get());
-  if (written != contents.size()) {
-    const int err = errno;
-    file.reset();
-    throw fail("write failed", err);
-  }
+  const std::size_t written = std::fwrite(bytes.data(), 1, bytes.size(), file_);
+  if (written != bytes.size())
+    throw fail("write failed", errno);
+}
+
+void AtomicFileWriter::commit() {
+  if (file_ == nullptr)
+    throw Error(fmt::format("cannot write '{}': the file is closed", path_.string()));
   errno = 0;
   // fclose flushes the buffer and closes: a full disk (or a network file system's deferred
   // error) shows up here at the latest.
-  if (std::fclose(file.release()) != 0) {
-    const int err = errno;
-    throw fail("write failed", err);
-  }
+  std::FILE* file = std::exchange(file_, nullptr);
+  if (std::fclose(file) != 0)
+    throw fail("write failed", errno);
   std::error_code ec;
-  fs::rename(tmp, path, ec);
+  std::filesystem::rename(tmp_, path_, ec);
   if (ec) {
     std::error_code ignored;
-    fs::remove(tmp, ignored);
-    throw OutputError(fmt::format("cannot write '{}': rename from '{}' failed: {}", path.string(),
-                                  tmp.string(), ec.message()),
-                      path, ec.value());
+    std::filesystem::remove(tmp_, ignored);
+    done_ = true;
+    throw OutputError(fmt::format("cannot write '{}': rename from '{}' failed: {}", path_.string(),
+                                  tmp_.string(), ec.message()),
+                      path_, ec.value());
   }
+  done_ = true;
+}
+
+void write_file_atomic(const std::filesystem::path& path, std::string_view contents) {
+  AtomicFileWriter file(path);
+  file.write(contents);
+  file.commit();
 }
 
 void write_json_atomic(const std::filesystem::path& path, const nlohmann::json& value) {

@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstdio>
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -39,6 +40,32 @@ private:
 /// the file survives a killed process, not a power cut. An existing `path` that is not a regular
 /// file (a folder, FIFO, device or socket) is refused with Error and left alone.
 void write_file_atomic(const std::filesystem::path& path, std::string_view contents);
+
+/// The writer behind write_file_atomic, for a file written piece by piece: a large output (a
+/// binary .vtu) is streamed to its temporary file instead of being assembled in memory first.
+/// The constructor checks `path` and creates the temporary file, write() appends, commit()
+/// closes and renames it over `path`; each throws as write_file_atomic does. A writer destroyed
+/// before commit() (an error, an exception of the caller) removes its temporary file and leaves
+/// `path` as it was.
+class AtomicFileWriter {
+public:
+  explicit AtomicFileWriter(std::filesystem::path path);
+  AtomicFileWriter(const AtomicFileWriter&) = delete;
+  AtomicFileWriter& operator=(const AtomicFileWriter&) = delete;
+  ~AtomicFileWriter();
+
+  void write(std::string_view bytes);
+  void commit();
+
+private:
+  // Removes the temporary file and returns the OutputError of `what` failing with errno `err`.
+  OutputError fail(const std::string& what, int err);
+
+  std::filesystem::path path_;
+  std::filesystem::path tmp_;
+  std::FILE* file_ = nullptr; ///< open until commit() or failure
+  bool done_ = false;         ///< committed, or failed and cleaned up
+};
 
 /// Writes `value` pretty-printed (2-space indent, trailing newline) with write_file_atomic.
 /// Throws OutputError naming the file on I/O failure, Error when a string is not valid UTF-8.
