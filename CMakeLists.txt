@@ -25,6 +25,8 @@ find_package(nlohmann_json REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
 find_package(CLI11 REQUIRED)
+# zlib (Debian's zlib1g-dev) compresses the .vtu snapshots of output.vtk_format = "binary_zlib".
+find_package(ZLIB REQUIRED)
 if(GRANUDRUM_OPENMP)
   find_package(OpenMP REQUIRED)
 endif()

@@ -8,7 +8,8 @@
 // kept in frame "settled", and frame "flowing" replaces velocity and angular velocity with
 // random values of the drum's wall speed: full-entropy mantissas, the worst case for zlib.
 //
-//   BM_WriteParticlesVtu/frame  one write_particles_vtu of the frame (granule field included)
+//   BM_WriteParticlesVtu/frame/format  one write_particles_vtu of the frame (granule field
+//                                      included); format 0 binary, 1 binary_zlib, 2 ascii
 //
 // Counters: bytes_per_particle (the file's size / particles) and MB_per_s (file bytes written per
 // second). Run from the repository root so that the bed cache is the one of `granudrum bench`.
@@ -20,6 +21,7 @@
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 
+#include <array>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
@@ -76,26 +78,31 @@ const fs::path& scratch() {
   return dir;
 }
 
+constexpr std::array<VtkFormat, 3> formats{VtkFormat::binary, VtkFormat::binary_zlib,
+                                           VtkFormat::ascii};
+constexpr std::array<const char*, 3> format_names{"binary", "binary_zlib", "ascii"};
+
 void BM_WriteParticlesVtu(benchmark::State& state) {
   const auto frame = static_cast<Frame>(state.range(0));
+  const auto format = static_cast<std::size_t>(state.range(1));
   const ParticleStore& p = frame == settled ? settled_frame() : flowing_frame();
   // No seed granule in drum1m-wet: every particle is labelled -1, as a run writes it.
   const std::vector<std::int32_t> labels(p.size(), -1);
   const fs::path file = scratch() / "frame.vtu";
   for (auto _ : state)
-    write_particles_vtu(file, p, labels, "granule");
+    write_particles_vtu(file, p, formats.at(format), labels, "granule");
   const auto bytes = static_cast<double>(fs::file_size(file));
   state.counters["bytes_per_particle"] = bytes / static_cast<double>(p.size());
-  state.counters["MB_per_s"] = benchmark::Counter(bytes * 1e-6, benchmark::Counter::kIsRate);
-  state.SetLabel(
-      fmt::format("{} particles, {}", p.size(), frame == settled ? "settled" : "flowing"));
+  state.counters["MB_per_s"] =
+      benchmark::Counter(bytes * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
+  state.SetLabel(fmt::format("{} particles, {}, {}", p.size(),
+                             frame == settled ? "settled" : "flowing", format_names.at(format)));
   fs::remove(file);
 }
 
 BENCHMARK(BM_WriteParticlesVtu)
-    ->ArgNames({"frame"})
-    ->Arg(settled)
-    ->Arg(flowing)
+    ->ArgNames({"frame", "format"})
+    ->ArgsProduct({{settled, flowing}, {0, 1, 2}})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(3)
     ->UseRealTime();

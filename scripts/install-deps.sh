@@ -4,14 +4,15 @@
 # build-essential's g++; clang and libclang-rt-14-dev (libFuzzer and clang's sanitizer runtimes)
 # are for the fuzz stage (scripts/fuzz.sh); clang-format for the style test
 # (scripts/check-format.sh); openmpi-bin and libopenmpi-dev are for the MPI
-# build (GRANUDRUM_MPI, docs/mpi.md) and its mpiexec-launched tests.
+# build (GRANUDRUM_MPI, docs/mpi.md) and its mpiexec-launched tests; zlib1g-dev compresses the
+# binary_zlib snapshots (output.vtk_format).
 # Idempotent: packages already present are left as they are; apt is only asked when needed.
 set -euo pipefail
 packages=(build-essential cmake ninja-build pkg-config git
           libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
           libgtest-dev libgmock-dev libbenchmark-dev
           clang libclang-rt-14-dev clang-format
-          openmpi-bin libopenmpi-dev
+          openmpi-bin libopenmpi-dev zlib1g-dev
           python3 python3-matplotlib python3-numpy)
 missing=()
 for p in "${packages[@]}"; do

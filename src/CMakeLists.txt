@@ -6,6 +6,7 @@ add_library(granudrum_lib STATIC ${GRANUDRUM_SOURCES})
 target_include_directories(granudrum_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(granudrum_lib PUBLIC GRANUDRUM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(granudrum_lib PUBLIC fmt::fmt nlohmann_json::nlohmann_json PkgConfig::TOMLPP)
+target_link_libraries(granudrum_lib PRIVATE ZLIB::ZLIB) # io/vtk_writer.cpp only
 if(GRANUDRUM_OPENMP)
   target_link_libraries(granudrum_lib PUBLIC OpenMP::OpenMP_CXX)
 endif()

@@ -23,6 +23,8 @@ endforeach()
 # The fuzz regressions replay the command-line target too, which needs the program's command
 # line (apps/granudrum/command_line.cpp).
 target_link_libraries(unit_test_fuzz_regressions PRIVATE granudrum_cli)
+# The binary .vtu test decompresses the binary_zlib blocks itself.
+target_link_libraries(unit_test_vtk_binary PRIVATE ZLIB::ZLIB)
 
 # The mpi tier (GRANUDRUM_MPI=ON only): each tests/mpi/test_*.cpp is one executable with the
 # MPI GoogleTest main (tests/mpi/mpi_test_main.cpp), one CTest test run on 2 ranks by mpiexec

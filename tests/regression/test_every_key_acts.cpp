@@ -300,6 +300,7 @@ TEST_F(EveryKey, ChangingAnyDocumentedKeyChangesTheRun) {
       {"run.threads", {"2"}},
       {"run.skin_fraction", {"0.3"}},
       {"output.vtk", {"false"}},
+      {"output.vtk_format", {"ascii"}},
       // output.picture and run.checkpoint_every_rotations: their own tests below.
   };
   std::vector<std::string> inert;

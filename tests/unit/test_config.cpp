@@ -113,6 +113,7 @@ TEST(Config, DefaultsAreTheStudyTable) {
   EXPECT_EQ(c.run.skin_fraction, 0.1);
 
   EXPECT_TRUE(c.output.vtk);
+  EXPECT_EQ(c.output.vtk_format, VtkFormat::binary);
   EXPECT_TRUE(c.output.picture);
 }
 
@@ -264,6 +265,8 @@ TEST(ConfigErrors, OutOfRange) {
   expect_error("[liquid]\ndistribution = \"globall\"\n",
                {"liquid.distribution = \"globall\"", "one of 'global', 'local'"});
   expect_error("[liquid]\ncapillary_law = \"laplace\"\n", {"'richefeu', 'willett'"});
+  expect_error("[output]\nvtk_format = \"vtk\"\n",
+               {"output.vtk_format", "'binary', 'binary_zlib', 'ascii'"});
   expect_error("[granulation]\nn_wet = 50\n",
                {"granulation.n_wet = 50", "granulation.n_granule = 100"});
   expect_error("[particles]\ncount = 200\n", {"granulation.n_wet = 300", "particles.count = 200"});
@@ -393,6 +396,7 @@ snapshot_every_rotations = 0
 threads = 4
 [output]
 picture = false
+vtk_format = "binary_zlib"
 )");
   const std::string text = to_toml(c);
   EXPECT_EQ(parse_config(text, "resolved.toml"), c) << text;
@@ -433,6 +437,7 @@ TEST(ConfigJson, HoldsResolvedValues) {
   EXPECT_EQ(j["contact"]["wall"]["friction"].get<double>(), 0.5);
   EXPECT_EQ(j["liquid"]["distribution"], "global");
   EXPECT_EQ(j["run"]["dt_s"].get<double>(), 1e-7);
+  EXPECT_EQ(j["output"]["vtk_format"], "binary");
 }
 
 TEST(ConfigFile, LoadWithOverridesAndRelativeStl) {

@@ -126,7 +126,7 @@ TEST_F(OutputWriters, ParticlesVtuHasEveryFieldAndRoundTripsValues) {
   const ParticleStore store = three_particles();
   const std::vector<std::int32_t> granule{-1, 4, 4};
   const fs::path file = dir_ / "particles_000001.vtu";
-  write_particles_vtu(file, store, granule, "granule");
+  write_particles_vtu(file, store, VtkFormat::ascii, granule, "granule");
   const std::string xml = read_text(file);
   expect_xml_ish(xml);
   EXPECT_NE(xml.find("type=\"UnstructuredGrid\""), std::string::npos);
@@ -162,11 +162,11 @@ TEST_F(OutputWriters, ParticlesVtuHasEveryFieldAndRoundTripsValues) {
 
 TEST_F(OutputWriters, ParticlesVtuWithoutExtraFieldAndEmptyStore) {
   const fs::path file = dir_ / "p.vtu";
-  write_particles_vtu(file, three_particles());
+  write_particles_vtu(file, three_particles(), VtkFormat::ascii);
   std::string xml = read_text(file);
   EXPECT_EQ(count(xml, "<DataArray "), 11u);
   ParticleStore empty;
-  write_particles_vtu(file, empty);
+  write_particles_vtu(file, empty, VtkFormat::ascii);
   xml = read_text(file);
   expect_xml_ish(xml);
   EXPECT_NE(xml.find("NumberOfPoints=\"0\" NumberOfCells=\"0\""), std::string::npos);
@@ -176,9 +176,11 @@ TEST_F(OutputWriters, ParticlesVtuRejectsBadExtraField) {
   const ParticleStore store = three_particles();
   const std::vector<std::int32_t> two{1, 2};
   const std::vector<std::int32_t> three{1, 2, 3};
-  EXPECT_THROW(write_particles_vtu(dir_ / "a.vtu", store, two, "granule"), Error);
-  EXPECT_THROW(write_particles_vtu(dir_ / "a.vtu", store, three, ""), Error);
-  EXPECT_THROW(write_particles_vtu(dir_ / "a.vtu", store, three, "radius"), Error);
+  EXPECT_THROW(write_particles_vtu(dir_ / "a.vtu", store, VtkFormat::binary, two, "granule"),
+               Error);
+  EXPECT_THROW(write_particles_vtu(dir_ / "a.vtu", store, VtkFormat::binary, three, ""), Error);
+  EXPECT_THROW(write_particles_vtu(dir_ / "a.vtu", store, VtkFormat::ascii, three, "radius"),
+               Error);
   EXPECT_FALSE(fs::exists(dir_ / "a.vtu"));
 }
 
@@ -191,7 +193,7 @@ TEST_F(OutputWriters, MeshVtuIsInTheWorldFrame) {
   RigidRotation motion({0, 0, 0}, {0, 0, 1}, 1.0);
   motion.set_angle(0.5 * pi); // (x, y) -> (-y, x)
   const fs::path file = dir_ / "drum.vtu";
-  write_mesh_vtu(file, mesh, motion);
+  write_mesh_vtu(file, mesh, motion, VtkFormat::ascii);
   const std::string xml = read_text(file);
   expect_xml_ish(xml);
   EXPECT_NE(xml.find("NumberOfPoints=\"7\" NumberOfCells=\"2\""), std::string::npos);
@@ -456,10 +458,12 @@ TEST_F(OutputWriters, UnwritablePathsThrowErrorNamingThePath) {
         EXPECT_TRUE(has_reason) << e.what();
       }
     };
-    expect_error_naming(folder / "x.vtu",
-                        [&](const fs::path& p) { write_particles_vtu(p, store); });
-    expect_error_naming(folder / "m.vtu",
-                        [&](const fs::path& p) { write_mesh_vtu(p, mesh, motion); });
+    expect_error_naming(folder / "x.vtu", [&](const fs::path& p) {
+      write_particles_vtu(p, store, VtkFormat::binary);
+    });
+    expect_error_naming(folder / "m.vtu", [&](const fs::path& p) {
+      write_mesh_vtu(p, mesh, motion, VtkFormat::binary);
+    });
     expect_error_naming(folder / "a.pvd",
                         [&](const fs::path& p) { PvdWriter(p).add(0.0, "x.vtu"); });
     expect_error_naming(folder / "x.csv", [&](const fs::path& p) { CsvWriter(p, {"a"}); });

@@ -91,6 +91,7 @@ constexpr auto key_names = std::to_array<std::string_view>({
     "run.threads",
     "run.skin_fraction",
     "output.vtk",
+    "output.vtk_format",
     "output.picture",
 });
 
@@ -136,6 +137,12 @@ constexpr std::array<std::pair<std::string_view, CapillaryLaw>, 2> capillary_law
 constexpr std::array<std::pair<std::string_view, GranulationMode>, 2> granulation_mode_names = {{
     {"seed", GranulationMode::seed},
     {"population", GranulationMode::population},
+}};
+
+constexpr std::array<std::pair<std::string_view, VtkFormat>, 3> vtk_format_names = {{
+    {"binary", VtkFormat::binary},
+    {"binary_zlib", VtkFormat::binary_zlib},
+    {"ascii", VtkFormat::ascii},
 }};
 
 template <class E, std::size_t N>
@@ -724,6 +731,8 @@ Config read(Reader& r, Given& g) {
   ru.skin_fraction = r.number("run.skin_fraction", d.run.skin_fraction, positive, "");
 
   c.output.vtk = r.boolean("output.vtk", d.output.vtk);
+  c.output.vtk_format =
+      r.choice<VtkFormat>("output.vtk_format", d.output.vtk_format, vtk_format_names);
   c.output.picture = r.boolean("output.picture", d.output.picture);
   return c;
 }
@@ -1033,6 +1042,9 @@ std::string_view to_string(CapillaryLaw value) {
 std::string_view to_string(GranulationMode value) {
   return name_of(granulation_mode_names, value);
 }
+std::string_view to_string(VtkFormat value) {
+  return name_of(vtk_format_names, value);
+}
 
 std::span<const std::string_view> config_keys() {
   return known_keys();
@@ -1281,6 +1293,7 @@ std::string to_toml(const Config& c) {
 
   w.section("output");
   w.value("vtk", c.output.vtk);
+  w.value("vtk_format", to_string(c.output.vtk_format));
   w.value("picture", c.output.picture);
   return w.take();
 }
@@ -1363,7 +1376,9 @@ nlohmann::json to_json(const Config& c) {
       {"threads", r.threads},
       {"skin_fraction", r.skin_fraction},
   };
-  j["output"] = {{"vtk", c.output.vtk}, {"picture", c.output.picture}};
+  j["output"] = {{"vtk", c.output.vtk},
+                 {"vtk_format", to_string(c.output.vtk_format)},
+                 {"picture", c.output.picture}};
   return j;
 }
 

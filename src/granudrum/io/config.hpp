@@ -3,6 +3,7 @@
 // are computed here and nowhere else. docs/config.md describes every key.
 #pragma once
 
+#include "granudrum/io/vtk_writer.hpp"
 #include "granudrum/particles/size_distribution.hpp"
 
 #include <nlohmann/json.hpp>
@@ -160,6 +161,9 @@ struct RunConfig {
 /// [output]: optional outputs.
 struct OutputConfig {
   bool vtk = true;
+  /// How the .vtu snapshots store their arrays: "binary" (raw appended), "binary_zlib" or
+  /// "ascii" (docs/outputs.md).
+  VtkFormat vtk_format = VtkFormat::binary;
   bool picture = true;
 
   bool operator==(const OutputConfig&) const = default;
@@ -212,5 +216,6 @@ std::string_view to_string(SizeDistributionKind value);
 std::string_view to_string(LiquidDistribution value);
 std::string_view to_string(CapillaryLaw value);
 std::string_view to_string(GranulationMode value);
+std::string_view to_string(VtkFormat value);
 
 } // namespace granudrum

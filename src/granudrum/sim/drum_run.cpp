@@ -1132,10 +1132,11 @@ private:
       write_snapshot_csv(options_.outdir / "snapshots" / (stem + ".csv"), *all, labels);
       if (config_.output.vtk) {
         const Wall& wall = engine_->drum_wall();
-        write_particles_vtu(options_.outdir / "snapshots" / (stem + ".vtu"), *all, labels,
+        const VtkFormat format = config_.output.vtk_format;
+        write_particles_vtu(options_.outdir / "snapshots" / (stem + ".vtu"), *all, format, labels,
                             "granule");
         write_mesh_vtu(options_.outdir / "snapshots" / ("drum_" + stem + ".vtu"), wall.mesh,
-                       wall.motion);
+                       wall.motion, format);
       }
       add_frame_to_pvd(state_.frame, engine_->time());
     });
