@@ -5,7 +5,8 @@
 # are for the fuzz stage (scripts/fuzz.sh); clang-format for the style test
 # (scripts/check-format.sh); openmpi-bin and libopenmpi-dev are for the MPI
 # build (GRANUDRUM_MPI, docs/mpi.md) and its mpiexec-launched tests; zlib1g-dev compresses the
-# binary_zlib snapshots (output.vtk_format).
+# binary_zlib snapshots (output.vtk_format); python3-vtk9 is VTK's own reader, which
+# tests/io/check_vtu_with_vtk.py opens the snapshots with.
 # Idempotent: packages already present are left as they are; apt is only asked when needed.
 set -euo pipefail
 packages=(build-essential cmake ninja-build pkg-config git
@@ -13,7 +14,7 @@ packages=(build-essential cmake ninja-build pkg-config git
           libgtest-dev libgmock-dev libbenchmark-dev
           clang libclang-rt-14-dev clang-format
           openmpi-bin libopenmpi-dev zlib1g-dev
-          python3 python3-matplotlib python3-numpy)
+          python3 python3-matplotlib python3-numpy python3-vtk9)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

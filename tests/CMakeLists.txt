@@ -26,6 +26,24 @@ target_link_libraries(unit_test_fuzz_regressions PRIVATE granudrum_cli)
 # The binary .vtu test decompresses the binary_zlib blocks itself.
 target_link_libraries(unit_test_vtk_binary PRIVATE ZLIB::ZLIB)
 
+# VTK's own reader (Debian's python3-vtk9, from scripts/install-deps.sh) opens the particles,
+# drum and .pvd series of a short run in each output.vtk_format and checks them against the
+# run's CSV snapshots (tests/io/check_vtu_with_vtk.py). Exit status 77, a skip, only when VTK for
+# Python is missing. python3-vtk9 is a module of Debian's own python3, /usr/bin/python3, which a
+# python3 found first on the PATH (pyenv, a virtual environment) does not see: that one is used.
+find_program(GRANUDRUM_VTK_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+find_program(GRANUDRUM_VTK_PYTHON NAMES python3)
+if(GRANUDRUM_VTK_PYTHON)
+  add_test(NAME VtkReader.OpensEverySnapshotFormatOfARun
+           COMMAND ${GRANUDRUM_VTK_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/check_vtu_with_vtk.py
+                   $<TARGET_FILE:granudrum> ${PROJECT_SOURCE_DIR}/examples/quick-wet.toml)
+  set_tests_properties(VtkReader.OpensEverySnapshotFormatOfARun
+                       PROPERTIES LABELS regression SKIP_RETURN_CODE 77 TIMEOUT 300
+                                  ENVIRONMENT "OMP_NUM_THREADS=1")
+else()
+  message(WARNING "python3 not found: no VtkReader test (run scripts/install-deps.sh)")
+endif()
+
 # The mpi tier (GRANUDRUM_MPI=ON only): each tests/mpi/test_*.cpp is one executable with the
 # MPI GoogleTest main (tests/mpi/mpi_test_main.cpp), one CTest test run on 2 ranks by mpiexec
 # (docs/mpi.md). The environment lets Open MPI run as root and on a machine with no network:
