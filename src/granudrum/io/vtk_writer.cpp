@@ -273,6 +273,9 @@ public:
     add(vtk_type_name<T>(), name, 1, n * sizeof(T));
   }
 
+  // The size of the appended block.
+  std::size_t bytes() const { return offset_; }
+
   // The XML up to the first byte of the appended block.
   std::string take() {
     xml_ += grid_end;
@@ -328,8 +331,12 @@ private:
 // block], then each block as one zlib stream.
 class ZlibSink {
 public:
-  explicit ZlibSink(std::filesystem::path path)
-      : path_(std::move(path)), xml_(file_head(VtkFormat::binary_zlib)) {}
+  // `reserve`: the raw size of the arrays, which the compressed block hardly ever exceeds (the
+  // memory is taken as the block grows; reserving spares its copies as it grows).
+  ZlibSink(std::filesystem::path path, std::size_t reserve)
+      : path_(std::move(path)), xml_(file_head(VtkFormat::binary_zlib)) {
+    block_.reserve(reserve);
+  }
 
   void text(std::string_view t) { xml_ += t; }
   template <class Get>
@@ -465,7 +472,9 @@ void write_vtu(const std::filesystem::path& path, VtkFormat format, std::size_t 
     return;
   }
   case VtkFormat::binary_zlib: {
-    ZlibSink sink(path);
+    RawLayoutSink layout;
+    describe(layout);
+    ZlibSink sink(path, layout.bytes());
     describe(sink);
     sink.write();
     return;
@@ -542,7 +551,9 @@ void write_particles_vtu(const std::filesystem::path& path, const ParticleStore&
                               path.string(), extra_int_name));
     }
   }
-  write_vtu(path, format, 256 + n * 200, [&](auto& sink) {
+  // ascii: up to about 230 bytes per particle (9 digits and an exponent for most values); a
+  // reserve below the size would make the string grow to twice the file while it is written.
+  write_vtu(path, format, 256 + n * 240, [&](auto& sink) {
     describe_particles(sink, particles, extra_int_field, extra_int_name);
   });
 }
