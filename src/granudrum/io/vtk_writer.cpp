@@ -1,13 +1,13 @@
 // VTK XML writers (particles, facet mesh) in ASCII or appended binary (raw, or zlib-compressed
 // blocks as vtkXMLWriter writes them), and the .pvd time collection, all written atomically.
 //
-// Each file's content is described once (describe_particles, describe_mesh) to a "sink" of the
-// format: XML text, and arrays given by their length and a getter of the i-th value. The ascii
-// sink prints them; the raw binary file is written in two passes, the XML with every array's
-// offset (known from the lengths alone), then the values streamed to the file in small blocks,
-// so that a frame of a million particles needs no copy of itself in memory; the zlib sink
-// compresses each array block by block into memory (compressed sizes, and so the offsets, are
-// known only then) and writes the XML and the blocks after.
+// Each file's content is described once (describe_particles, and the mesh in write_mesh_vtu) to
+// a "sink" of the format: XML text, and arrays given by their length and a getter of the i-th
+// value. The ascii sink prints them. The raw binary file is written in two passes: the XML with
+// every array's offset (known from the lengths alone), then the values streamed to the file in
+// small pieces, so that a frame of a million particles needs no copy of itself in memory. The
+// zlib sink compresses each array block by block into memory (the compressed sizes, and so the
+// offsets, are known only then) and writes the XML and the blocks after.
 #include "granudrum/io/vtk_writer.hpp"
 
 #include "granudrum/core/error.hpp"
@@ -399,7 +399,7 @@ private:
   }
 
   // One zlib stream per block, as vtkZLibDataCompressor's compress2 makes it; the deflate state
-  // is made once and reset for each block (a fresh one per 32 KiB block costs as much again).
+  // is made once per file and reset for each block instead of allocated anew per block.
   void compress(std::string_view raw) {
     if (!deflater_)
       deflater_.emplace(path_);
