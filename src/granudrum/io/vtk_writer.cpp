@@ -127,8 +127,10 @@ void append_appended_element(std::string& xml, std::string_view type, std::strin
 std::uint64_t bits_of(double v) {
   return std::bit_cast<std::uint64_t>(v);
 }
+// (auto: a return type of make_unsigned_t<T> would be formed for T = double too while the
+// call bits_of(double) picks its overload, a hard error in clang 14.)
 template <std::integral T>
-std::make_unsigned_t<T> bits_of(T v) {
+auto bits_of(T v) {
   return static_cast<std::make_unsigned_t<T>>(v);
 }
 
