@@ -157,8 +157,10 @@ def check_particles(grid, frame_csv, name, exact):
     check(int(v["wet"].sum()) == WET, f"{name}: {int(v['wet'].sum())} wet particles")
     check(bool(np.all((v["liquid_volume"] > 0) == (v["wet"] == 1))),
           f"{name}: liquid on a dry particle or none on a wet one")
+    # The seed granule may take in free wet particles it touches within the first frames: its
+    # members are wet, at most all N_w of them.
     members = v["granule"] == 0
-    check(0 < members.sum() <= GRANULE and bool(np.all(v["wet"][members] == 1)),
+    check(0 < members.sum() <= WET and bool(np.all(v["wet"][members] == 1)),
           f"{name}: granule of {members.sum()} particles")
     # |velocity| to round-off, or to the 9 digits of each component in ascii.
     tolerance = 1e-14 if exact else 4 * DIGITS9

@@ -260,6 +260,22 @@ TEST(SweepSpec, ManifestDifferenceNamesWhatChanged) {
   EXPECT_NE(manifest_difference(manifest(a), manifest(d)).find("run.rotations"), std::string::npos);
 }
 
+TEST(SweepSpec, AKeyAddedSinceTheFolderWasWrittenIsTheSameSweepAtItsDefault) {
+  // A folder written by a granudrum that did not know a key yet: its manifest lacks the key.
+  // At its default now, that is what the folder's runs ran with (as their config.toml, read
+  // with today's defaults, says), so the folder holds the same sweep; set otherwise, it does not.
+  const auto now = expand_text("beds = 2\n[grid]\n\"particles.alpha\" = [1, 2]\n");
+  nlohmann::json older = manifest(now);
+  ASSERT_TRUE(older["base_config"]["output"].contains("vtk"));
+  older["base_config"]["output"].erase("vtk");
+  EXPECT_EQ(manifest_difference(older, manifest(now)), "");
+  const auto changed =
+      expand_text("beds = 2\n[base]\noutput.vtk = false\n[grid]\n\"particles.alpha\" = [1, 2]\n");
+  EXPECT_NE(manifest_difference(older, manifest(changed)).find("'output.vtk' = absent"),
+            std::string::npos)
+      << manifest_difference(older, manifest(changed));
+}
+
 TEST(SweepSpec, ErrorsNameTheKeyAndWhatIsValid) {
   EXPECT_NE(error_of("bads = 2\n").find("unknown sweep key 'bads'"), std::string::npos);
   EXPECT_NE(error_of("bads = 2\n").find("'beds'"), std::string::npos);

@@ -368,6 +368,22 @@ void flatten_json(const nlohmann::json& j, const std::string& prefix,
   }
 }
 
+// The name's hash of a bed: its fill configuration's keys that differ from their defaults, one
+// "key=value" line each in key order. A key added in a later version, at its default, leaves
+// every bed's name as it was, so a folder's finished runs and their beds stay its own.
+std::string bed_hash(const Config& bed) {
+  std::map<std::string, std::string> values, defaults;
+  flatten_json(to_json(bed), "", values);
+  flatten_json(to_json(parse_config("", "the defaults")), "", defaults);
+  std::string text;
+  for (const auto& [k, v] : values) {
+    const auto d = defaults.find(k);
+    if (d == defaults.end() || d->second != v)
+      text += fmt::format("{}={}\n", k, v);
+  }
+  return hex64(fnv1a64(text)).substr(0, 12);
+}
+
 } // namespace
 
 std::span<const std::string_view> sweep_keys() {
@@ -756,8 +772,7 @@ ExpandedSweep expand(const SweepSpec& spec) {
         (void)parse_config(spec.base_toml, fmt::format("run {}", run.id), run.overrides);
         const Config bed =
             parse_config(spec.base_toml, fmt::format("bed of run {}", run.id), run.bed_overrides);
-        run.bed_id =
-            fmt::format("bed-s{}-{}", run.seed, hex64(fnv1a64(to_toml(bed))).substr(0, 12));
+        run.bed_id = fmt::format("bed-s{}-{}", run.seed, bed_hash(bed));
       } catch (const Error& e) {
         errors.push_back(e.what());
       }
@@ -892,12 +907,19 @@ std::string manifest_difference(const nlohmann::json& stored, const nlohmann::js
                                 value(stored, "swept_keys").dump(),
                                 value(current, "swept_keys").dump()));
   }
-  std::map<std::string, std::string> old_base, new_base;
+  std::map<std::string, std::string> old_base, new_base, defaults;
   flatten_json(value(stored, "base_config"), "", old_base);
   flatten_json(value(current, "base_config"), "", new_base);
+  flatten_json(to_json(parse_config("", "the defaults")), "", defaults);
   std::size_t base_diffs = 0;
   for (const auto& [k, v] : new_base) {
     const auto it = old_base.find(k);
+    // A key the folder's granudrum did not have yet, at its default now, is what that version
+    // ran with: the same rule as a run's own config.toml, read with today's defaults for the
+    // keys it lacks (a finished run is never redone for a key added since).
+    const auto d = defaults.find(k);
+    if (it == old_base.end() && d != defaults.end() && d->second == v)
+      continue;
     const std::string before_text = it == old_base.end() ? "absent" : it->second;
     if (before_text != v && ++base_diffs <= 4) {
       diffs.push_back(

@@ -79,8 +79,9 @@ SweepSpec load_sweep(const std::filesystem::path& path,
                      std::span<const std::string> base_overrides = {});
 
 /// Whether a configuration key is a bed key: the keys that make the settled bed (particles.*,
-/// fill.*, drum.* except froude and omega_rad_s, and the contact stiffnesses k_n_N_m and k_t_N_m). A bed is filled with the base configuration
-/// and the point's values of its bed keys only, so every point that shares them shares the bed.
+/// fill.*, drum.* except froude and omega_rad_s, and the contact stiffnesses k_n_N_m and k_t_N_m).
+/// A bed is filled with the base configuration and the point's values of its bed keys only, so
+/// every point that shares them shares the bed.
 bool is_bed_key(std::string_view key);
 
 /// Expands the grid into points (Cartesian product, first axis slowest) and runs (beds
