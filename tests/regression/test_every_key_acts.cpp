@@ -235,6 +235,10 @@ TEST_F(EveryKey, ChangingAnyDocumentedKeyChangesTheRun) {
       "granulation.n_granule=100", "granulation.n_wet=300", "granulation.disappear_threshold=10"};
   std::vector<std::string> population_base = population_defaults;
   population_base.push_back("granulation.mode=population");
+  // The keys of a spray and of dripping act when there is one (three drops: the interval acts).
+  std::vector<std::string> spray_base = population_base, drip_base = population_base;
+  spray_base.push_back("spray.rate_m3_s=1e-10");
+  drip_base.push_back("drip.drops=3");
   const std::map<std::string, Change> changes = {
       {"particles.count", {"50"}},
       {"particles.density_kg_m3", {"2500"}},
@@ -291,6 +295,19 @@ TEST_F(EveryKey, ChangingAnyDocumentedKeyChangesTheRun) {
         population_defaults}},
       {"granulation.wet_fraction", {"0.5", population_base, "a key of mode \"population\""}},
       {"granulation.min_granule_size", {"3", population_base, "a key of mode \"population\""}},
+      {"spray.rate_m3_s", {"1e-10", population_base, "a spray needs mode \"population\""}},
+      {"spray.x_over_radius", {"-0.3", spray_base, "a key of a spray"}},
+      {"spray.width_over_radius", {"0.8", spray_base, "a key of a spray"}},
+      {"spray.axial_start_fraction", {"0.5", spray_base, "a key of a spray"}},
+      {"spray.axial_end_fraction", {"0.5", spray_base, "a key of a spray"}},
+      {"spray.start_rotations", {"0.001", spray_base, "a key of a spray"}},
+      {"spray.stop_rotations", {"0.001", spray_base, "a key of a spray"}},
+      {"drip.drops", {"2", population_base, "drops need mode \"population\""}},
+      {"drip.drop_volume_m3", {"3e-12", drip_base, "a key of dripping"}},
+      {"drip.start_rotations", {"0.001", drip_base, "a key of dripping"}},
+      {"drip.interval_rotations", {"0.0005", drip_base, "a key of dripping (3 drops)"}},
+      {"drip.x_over_radius", {"-0.3", drip_base, "a key of dripping"}},
+      {"drip.axial_fraction", {"0.1", drip_base, "a key of dripping"}},
       {"run.rotations", {"0.0045"}},
       {"run.dt_s", {"3e-7"}},
       {"run.dt_safety", {"0.1", {"run.dt_s=auto"}, "dt_safety sets the step of dt_s = \"auto\""}},

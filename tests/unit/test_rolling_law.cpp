@@ -292,7 +292,7 @@ TEST(RollingHistory, ACheckpointOfTheFormatBeforeTheRollingTorqueIsRefusedClearl
   } catch (const Error& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find("format version 1"), std::string::npos) << what;
-    EXPECT_NE(what.find("reads version 4"), std::string::npos) << what;
+    EXPECT_NE(what.find("reads version 5"), std::string::npos) << what;
     EXPECT_NE(what.find("start the run again from its bed"), std::string::npos) << what;
   }
   std::filesystem::remove(path);

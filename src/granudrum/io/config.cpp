@@ -27,9 +27,9 @@ namespace {
 // ---------------------------------------------------------------------------------------------
 // The schema: every section and every key, as full dotted paths.
 
-constexpr std::array<std::string_view, 9> section_names = {
-    "particles", "contact",     "contact.wall", "liquid", "drum",
-    "fill",      "granulation", "run",          "output",
+constexpr std::array<std::string_view, 11> section_names = {
+    "particles",   "contact", "contact.wall", "liquid", "drum",   "fill",
+    "granulation", "spray",   "drip",         "run",    "output",
 };
 
 constexpr auto key_names = std::to_array<std::string_view>({
@@ -81,6 +81,19 @@ constexpr auto key_names = std::to_array<std::string_view>({
     "granulation.mode",
     "granulation.wet_fraction",
     "granulation.min_granule_size",
+    "spray.rate_m3_s",
+    "spray.x_over_radius",
+    "spray.width_over_radius",
+    "spray.axial_start_fraction",
+    "spray.axial_end_fraction",
+    "spray.start_rotations",
+    "spray.stop_rotations",
+    "drip.drops",
+    "drip.drop_volume_m3",
+    "drip.start_rotations",
+    "drip.interval_rotations",
+    "drip.x_over_radius",
+    "drip.axial_fraction",
     "run.rotations",
     "run.dt_s",
     "run.dt_safety",
@@ -704,10 +717,37 @@ Config read(Reader& r, Given& g) {
                                     d.granulation.wet_after_rotations, non_negative, "rotations");
   gr.mode =
       r.choice<GranulationMode>("granulation.mode", d.granulation.mode, granulation_mode_names);
-  gr.wet_fraction =
-      r.number("granulation.wet_fraction", d.granulation.wet_fraction, unit_fraction, "");
+  // 0 only with liquid added during the run (check_liquid_addition).
+  gr.wet_fraction = r.number("granulation.wet_fraction", d.granulation.wet_fraction,
+                             Range{0.0, true, 1.0, true}, "");
   gr.min_granule_size = r.count("granulation.min_granule_size", d.granulation.min_granule_size, 2,
                                 max_particle_count);
+
+  auto& sp = c.spray;
+  constexpr Range across{-1.0, false, 1.0, false};
+  constexpr Range axial{0.0, true, 1.0, true};
+  sp.rate_m3_s = r.number("spray.rate_m3_s", d.spray.rate_m3_s, non_negative, "m^3/s");
+  sp.x_over_radius = r.number("spray.x_over_radius", d.spray.x_over_radius, across, "");
+  sp.width_over_radius = r.number("spray.width_over_radius", d.spray.width_over_radius,
+                                  Range{0.0, false, 2.0, true}, "");
+  sp.axial_start_fraction =
+      r.number("spray.axial_start_fraction", d.spray.axial_start_fraction, axial, "");
+  sp.axial_end_fraction =
+      r.number("spray.axial_end_fraction", d.spray.axial_end_fraction, axial, "");
+  sp.start_rotations =
+      r.number("spray.start_rotations", d.spray.start_rotations, non_negative, "rotations");
+  sp.stop_rotations =
+      r.number("spray.stop_rotations", d.spray.stop_rotations, non_negative, "rotations");
+
+  auto& dp = c.drip;
+  dp.drops = r.count("drip.drops", d.drip.drops, 0, max_count);
+  dp.drop_volume_m3 = r.number("drip.drop_volume_m3", d.drip.drop_volume_m3, positive, "m^3");
+  dp.start_rotations =
+      r.number("drip.start_rotations", d.drip.start_rotations, non_negative, "rotations");
+  dp.interval_rotations =
+      r.number("drip.interval_rotations", d.drip.interval_rotations, positive, "rotations");
+  dp.x_over_radius = r.number("drip.x_over_radius", d.drip.x_over_radius, across, "");
+  dp.axial_fraction = r.number("drip.axial_fraction", d.drip.axial_fraction, axial, "");
 
   auto& ru = c.run;
   ru.rotations = r.number("run.rotations", d.run.rotations, positive, "rotations");
@@ -925,6 +965,93 @@ void cross_check(const Config& c, Reader& r) {
   }
 }
 
+// [spray] and [drip]: the liquid added during a run goes to the granule population, so both
+// need mode "population"; their keys act only when the spray or the dripping is on.
+void check_liquid_addition(const Config& c, Reader& r) {
+  const SprayConfig& sp = c.spray;
+  const DripConfig& dp = c.drip;
+  const GranulationConfig& gr = c.granulation;
+  const bool spray = sp.rate_m3_s > 0.0, drip = dp.drops > 0;
+  const auto inert = [&](std::string_view key, bool differs, std::string_view what) {
+    if (differs)
+      r.fail(key, fmt::format("{} acts only with {}; give that or remove the key", key, what));
+  };
+  const SprayConfig ds{};
+  if (!spray) {
+    const std::string_view on = "spray.rate_m3_s > 0";
+    inert("spray.x_over_radius", sp.x_over_radius != ds.x_over_radius, on);
+    inert("spray.width_over_radius", sp.width_over_radius != ds.width_over_radius, on);
+    inert("spray.axial_start_fraction", sp.axial_start_fraction != ds.axial_start_fraction, on);
+    inert("spray.axial_end_fraction", sp.axial_end_fraction != ds.axial_end_fraction, on);
+    inert("spray.start_rotations", sp.start_rotations != ds.start_rotations, on);
+    inert("spray.stop_rotations", sp.stop_rotations != ds.stop_rotations, on);
+  }
+  const DripConfig dd{};
+  if (!drip) {
+    const std::string_view on = "drip.drops > 0";
+    inert("drip.drop_volume_m3", dp.drop_volume_m3 != dd.drop_volume_m3, on);
+    inert("drip.start_rotations", dp.start_rotations != dd.start_rotations, on);
+    inert("drip.interval_rotations", dp.interval_rotations != dd.interval_rotations, on);
+    inert("drip.x_over_radius", dp.x_over_radius != dd.x_over_radius, on);
+    inert("drip.axial_fraction", dp.axial_fraction != dd.axial_fraction, on);
+  }
+  const bool population = gr.enabled && gr.mode == GranulationMode::population;
+  if (population && gr.wet_fraction == 0.0 && !spray && !drip) {
+    r.fail("granulation.wet_fraction",
+           "granulation.wet_fraction = 0 wets no particle, and no liquid is added during the "
+           "run: give a fraction in (0, 1], a spray (spray.rate_m3_s > 0) or drops (drip.drops > "
+           "0)");
+  }
+  const auto needs_population = [&](std::string_view key, std::string_view value) {
+    r.fail(key, fmt::format("{} = {} needs granulation.enabled = true and granulation.mode = "
+                            "\"population\": the liquid added during the run is followed by the "
+                            "granule population; set the mode or remove the key",
+                            key, value));
+  };
+  // The start must be within the run, after the wetting that starts the population.
+  const auto check_start = [&](std::string_view key, double start) {
+    if (start < gr.wet_after_rotations) {
+      r.fail(key, fmt::format("{} = {} is out of range: it must be >= "
+                              "granulation.wet_after_rotations = {} (the liquid goes to the "
+                              "population that the wetting starts)",
+                              key, start, gr.wet_after_rotations));
+    }
+    if (start >= c.run.rotations) {
+      r.fail(key, fmt::format("{} = {} is out of range: it must be below run.rotations = {}", key,
+                              start, c.run.rotations));
+    }
+  };
+  if (spray) {
+    if (!population)
+      needs_population("spray.rate_m3_s", fmt::format("{}", sp.rate_m3_s));
+    if (std::abs(sp.x_over_radius) + 0.5 * sp.width_over_radius > 1.0) {
+      r.fail("spray.width_over_radius",
+             fmt::format("the spray band from x = {} R to {} R leaves the drum: "
+                         "|spray.x_over_radius| + spray.width_over_radius / 2 must be <= 1",
+                         sp.x_over_radius - 0.5 * sp.width_over_radius,
+                         sp.x_over_radius + 0.5 * sp.width_over_radius));
+    }
+    if (sp.axial_end_fraction <= sp.axial_start_fraction) {
+      r.fail("spray.axial_end_fraction",
+             fmt::format("spray.axial_end_fraction = {} is out of range: it must be above "
+                         "spray.axial_start_fraction = {}",
+                         sp.axial_end_fraction, sp.axial_start_fraction));
+    }
+    check_start("spray.start_rotations", sp.start_rotations);
+    if (sp.stop_rotations > 0.0 && sp.stop_rotations <= sp.start_rotations) {
+      r.fail("spray.stop_rotations",
+             fmt::format("spray.stop_rotations = {} is out of range: it must be above "
+                         "spray.start_rotations = {}, or 0 (no stop)",
+                         sp.stop_rotations, sp.start_rotations));
+    }
+  }
+  if (drip) {
+    if (!population)
+      needs_population("drip.drops", fmt::format("{}", dp.drops));
+    check_start("drip.start_rotations", dp.start_rotations);
+  }
+}
+
 [[noreturn]] void throw_errors(const std::vector<std::string>& errors, std::string_view source) {
   if (errors.size() == 1) {
     throw Error(errors.front());
@@ -1137,6 +1264,7 @@ Config parse_config(std::string_view toml_text, std::string_view source_name,
   }
   if (errors.empty()) {
     cross_check(config, reader);
+    check_liquid_addition(config, reader);
   }
   if (!errors.empty()) {
     throw_errors(errors, source_name);
@@ -1263,6 +1391,25 @@ std::string to_toml(const Config& c) {
   w.value("wet_fraction", g.wet_fraction);
   w.value("min_granule_size", g.min_granule_size);
 
+  const auto& sp = c.spray;
+  w.section("spray");
+  w.value("rate_m3_s", sp.rate_m3_s);
+  w.value("x_over_radius", sp.x_over_radius);
+  w.value("width_over_radius", sp.width_over_radius);
+  w.value("axial_start_fraction", sp.axial_start_fraction);
+  w.value("axial_end_fraction", sp.axial_end_fraction);
+  w.value("start_rotations", sp.start_rotations);
+  w.value("stop_rotations", sp.stop_rotations);
+
+  const auto& dp = c.drip;
+  w.section("drip");
+  w.value("drops", dp.drops);
+  w.value("drop_volume_m3", dp.drop_volume_m3);
+  w.value("start_rotations", dp.start_rotations);
+  w.value("interval_rotations", dp.interval_rotations);
+  w.value("x_over_radius", dp.x_over_radius);
+  w.value("axial_fraction", dp.axial_fraction);
+
   const auto& r = c.run;
   w.section("run");
   w.value("rotations", r.rotations);
@@ -1350,6 +1497,25 @@ nlohmann::json to_json(const Config& c) {
       {"mode", to_string(g.mode)},
       {"wet_fraction", g.wet_fraction},
       {"min_granule_size", g.min_granule_size},
+  };
+  const auto& sp = c.spray;
+  j["spray"] = {
+      {"rate_m3_s", sp.rate_m3_s},
+      {"x_over_radius", sp.x_over_radius},
+      {"width_over_radius", sp.width_over_radius},
+      {"axial_start_fraction", sp.axial_start_fraction},
+      {"axial_end_fraction", sp.axial_end_fraction},
+      {"start_rotations", sp.start_rotations},
+      {"stop_rotations", sp.stop_rotations},
+  };
+  const auto& dp = c.drip;
+  j["drip"] = {
+      {"drops", dp.drops},
+      {"drop_volume_m3", dp.drop_volume_m3},
+      {"start_rotations", dp.start_rotations},
+      {"interval_rotations", dp.interval_rotations},
+      {"x_over_radius", dp.x_over_radius},
+      {"axial_fraction", dp.axial_fraction},
   };
   const auto& r = c.run;
   j["run"] = {

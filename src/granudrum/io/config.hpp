@@ -142,6 +142,31 @@ struct GranulationConfig {
   bool operator==(const GranulationConfig&) const = default;
 };
 
+/// [spray]: liquid sprayed onto a band of the free surface during a run (docs/population.md).
+struct SprayConfig {
+  double rate_m3_s = 0.0;          ///< liquid reaching the bed per second; 0: no spray
+  double x_over_radius = 0.0;      ///< centre of the band across the drum, x / R
+  double width_over_radius = 0.4;  ///< width of the band across the drum over R
+  double axial_start_fraction = 0; ///< the band along the axis from z = this L ...
+  double axial_end_fraction = 1.0; ///< ... to z = this L
+  double start_rotations = 0.0;    ///< N_r at which the spray starts
+  double stop_rotations = 0.0;     ///< N_r at which it stops; 0: at the end of the run
+
+  bool operator==(const SprayConfig&) const = default;
+};
+
+/// [drip]: drops of liquid falling onto the free surface during a run (docs/population.md).
+struct DripConfig {
+  std::size_t drops = 0;           ///< drops in all; 0: no dripping
+  double drop_volume_m3 = 1e-12;   ///< volume of one drop
+  double start_rotations = 0.0;    ///< N_r of the first drop
+  double interval_rotations = 0.1; ///< rotations between two drops
+  double x_over_radius = 0.0;      ///< landing point across the drum, x / R
+  double axial_fraction = 0.5;     ///< landing point along the axis, z / L
+
+  bool operator==(const DripConfig&) const = default;
+};
+
 /// [run]: the time stepping and the periodic operations.
 struct RunConfig {
   double rotations = 50.0;           ///< length of the run in drum rotations N_r
@@ -173,6 +198,8 @@ struct Config {
   DrumConfig drum;
   FillConfig fill;
   GranulationConfig granulation;
+  SprayConfig spray;
+  DripConfig drip;
   RunConfig run;
   OutputConfig output;
 

@@ -13,6 +13,7 @@
 #include "granudrum/io/run_folder.hpp"
 #include "granudrum/io/snapshot_csv.hpp"
 #include "granudrum/io/vtk_writer.hpp"
+#include "granudrum/liquid/spray.hpp"
 #include "granudrum/liquid/wetting.hpp"
 #include "granudrum/sim/drum_engine.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
@@ -229,8 +230,9 @@ constexpr std::string_view checkpoint_magic = "GRANUDRUM-CHECKPOINT\n";
 // Version 3: the contact history holds the exact normal step's drift offset and the rolling
 // torque, and the file ends with the folder identity (below) instead of the wall-clock time of
 // version 1, so that its bytes depend on the state alone. Version 4: the contact history also
-// holds the exact tangential step's offset. Older versions are refused.
-constexpr std::uint32_t checkpoint_version = 4;
+// holds the exact tangential step's offset. Version 5: the run's state holds the liquid added by
+// the spray and the drops (RunState). Older versions are refused.
+constexpr std::uint32_t checkpoint_version = 5;
 constexpr std::string_view wall_time_file = ".granudrum-wall-time";
 
 // What a checkpoint belongs to, so that a resume can check that the folder's other files are
@@ -366,11 +368,27 @@ std::string config_differences(const std::string& saved, const std::string& here
 }
 
 const std::vector<std::string>& series_columns() {
-  static const std::vector<std::string> columns = {
-      "step",        "t_s",         "N_r",           "kinetic_energy_J",  "mean_speed_m_s",
-      "beta_deg",    "contacts",    "wall_contacts", "bridges",           "liquid_total_m3",
-      "N_g",         "N_g_plus",    "N_g_minus",     "granule_volume_m3", "granule_x_m",
-      "granule_y_m", "granule_z_m", "granule_rg_m",  "free_wet",          "clusters"};
+  static const std::vector<std::string> columns = {"step",
+                                                   "t_s",
+                                                   "N_r",
+                                                   "kinetic_energy_J",
+                                                   "mean_speed_m_s",
+                                                   "beta_deg",
+                                                   "contacts",
+                                                   "wall_contacts",
+                                                   "bridges",
+                                                   "liquid_total_m3",
+                                                   "liquid_added_m3",
+                                                   "N_g",
+                                                   "N_g_plus",
+                                                   "N_g_minus",
+                                                   "granule_volume_m3",
+                                                   "granule_x_m",
+                                                   "granule_y_m",
+                                                   "granule_z_m",
+                                                   "granule_rg_m",
+                                                   "free_wet",
+                                                   "clusters"};
   return columns;
 }
 
@@ -590,6 +608,26 @@ struct RunState {
   // so that the checkpoint's layout is the same for both.
   std::string tracker;
   VelocityProfile profile;
+  // The liquid added during the run ([spray], [drip]), on the writer: what reached the
+  // particles, and what found none under it (a zone or a drop over no particle).
+  double sprayed_m3 = 0.0, dropped_m3 = 0.0, missed_m3 = 0.0;
+  double sprayed_until_s = 0.0; ///< the spray's liquid is added up to this time
+  std::uint64_t drops_fallen = 0;
+
+  void save_liquid_added(BinaryWriter& w) const {
+    w.put(sprayed_m3);
+    w.put(dropped_m3);
+    w.put(missed_m3);
+    w.put(sprayed_until_s);
+    w.put(drops_fallen);
+  }
+  void load_liquid_added(BinaryReader& r) {
+    sprayed_m3 = r.get<double>();
+    dropped_m3 = r.get<double>();
+    missed_m3 = r.get<double>();
+    sprayed_until_s = r.get<double>();
+    drops_fallen = r.get<std::uint64_t>();
+  }
 };
 
 constexpr double max_steps = 9007199254740992.0; // 2^53
@@ -618,6 +656,7 @@ public:
     snapshot_every_ = steps_for(config_.run.snapshot_every_rotations);
     checkpoint_every_ = steps_for(config_.run.checkpoint_every_rotations);
     state_.profile.configure(0.5 * drum_.diameter_m, 0.5 * config_.particles.d_min_m);
+    configure_liquid_addition();
   }
 
   void start_fresh() {
@@ -637,6 +676,7 @@ public:
     engine_->prepare();
     state_.next_snapshot = snapshot_every_;
     state_.next_checkpoint = checkpoint_every_;
+    add_liquid();
     sample(false);
     snapshot();
     // A checkpoint at step 0: a run whose output fails before its first periodic checkpoint
@@ -666,6 +706,7 @@ public:
     state_.frame_times = r.get_vector<double>();
     state_.tracker = r.get_string();
     state_.profile.load(r);
+    state_.load_liquid_added(r);
     if (!r.at_end())
       r.fail("trailing data");
     if (!state_.tracker.empty()) {
@@ -758,8 +799,10 @@ public:
               config_.granulation.wet_after_rotations) {
         wet_now();
       }
-      if (engine_->step_count() % sample_every_ == 0 || engine_->step_count() == total_steps_)
+      if (engine_->step_count() % sample_every_ == 0 || engine_->step_count() == total_steps_) {
+        add_liquid();
         sample(true);
+      }
       if (snapshot_every_ > 0 && engine_->step_count() >= state_.next_snapshot) {
         snapshot();
         state_.next_snapshot += snapshot_every_;
@@ -989,6 +1032,7 @@ private:
         drum_.diameter_m, drum_.length_m, drum_.n_facets, drum_.omega_rad_s, period_s_,
         engine_->particle_count(), params_.dt, total_steps_, config_.run.rotations,
         comm_.ranks() > 1 ? fmt::format("; {} MPI ranks", comm_.ranks()) : ""));
+    report_liquid_addition();
   }
 
   // Collective. Before the first step every process wets its own copy of the whole bed (the
@@ -1020,6 +1064,89 @@ private:
         "wetting: {} granule particles (probe radius {:.4g} m) and {} free wet particles, "
         "{:.4g} m^3 of liquid",
         w.granule.size(), w.probe_radius_m, w.free_wet.size(), w.total_liquid_m3));
+  }
+
+  // The spray zone and the drip of [spray] and [drip] in the drum's own size (R, L), their rays
+  // d_min/8 apart: the smallest particle's disc holds about 50 of them.
+  void configure_liquid_addition() {
+    const double radius = 0.5 * drum_.diameter_m, length = drum_.length_m;
+    const double spacing = 0.25 * bed_.particles.min_radius();
+    const SprayConfig& sc = config_.spray;
+    if (sc.rate_m3_s > 0.0) {
+      SprayZone z;
+      z.x_min_m = (sc.x_over_radius - 0.5 * sc.width_over_radius) * radius;
+      z.x_max_m = (sc.x_over_radius + 0.5 * sc.width_over_radius) * radius;
+      z.z_min_m = sc.axial_start_fraction * length;
+      z.z_max_m = sc.axial_end_fraction * length;
+      z.rate_m3_s = sc.rate_m3_s;
+      z.start_s = sc.start_rotations * period_s_;
+      z.stop_s = sc.stop_rotations * period_s_;
+      spray_ = z;
+      spray_region_ = FallRegion::band(z.x_min_m, z.x_max_m, z.z_min_m, z.z_max_m, spacing);
+    }
+    const DripConfig& dc = config_.drip;
+    if (dc.drops > 0) {
+      DripSchedule d;
+      d.x_m = dc.x_over_radius * radius;
+      d.z_m = dc.axial_fraction * length;
+      d.drop_volume_m3 = dc.drop_volume_m3;
+      d.drops = dc.drops;
+      d.start_s = dc.start_rotations * period_s_;
+      d.interval_s = dc.interval_rotations * period_s_;
+      drip_ = d;
+      drop_region_ = FallRegion::disc(d.x_m, d.z_m, 0.5 * d.drop_diameter_m(), spacing);
+    }
+  }
+
+  void report_liquid_addition() const {
+    if (spray_) {
+      const SprayZone& z = *spray_;
+      log(fmt::format("spray: {:.4g} m^3/s onto x in [{:.4g}, {:.4g}] m, z in [{:.4g}, {:.4g}] m "
+                      "({} x {} rays), from N_r = {}{}, added at every sample",
+                      z.rate_m3_s, z.x_min_m, z.x_max_m, z.z_min_m, z.z_max_m, spray_region_.nx(),
+                      spray_region_.nz(), config_.spray.start_rotations,
+                      z.stop_s > z.start_s
+                          ? fmt::format(" to N_r = {}", config_.spray.stop_rotations)
+                          : std::string()));
+    }
+    if (drip_) {
+      const DripSchedule& d = *drip_;
+      log(fmt::format(
+          "drip: {} drops of {:.4g} m^3 (diameter {:.4g} m, {} rays) at x = {:.4g} m, "
+          "z = {:.4g} m, from N_r = {} every {} rotations, each at the first sample at or "
+          "after its time",
+          d.drops, d.drop_volume_m3, d.drop_diameter_m(), drop_region_.ray_count(), d.x_m, d.z_m,
+          config_.drip.start_rotations, config_.drip.interval_rotations));
+    }
+  }
+
+  // Collective: the liquid the spray and the drops add since the last call, onto the particles
+  // that it meets first (liquid/spray.hpp), on the writer; the engine then rebuilds its lists
+  // and shares the new liquid among the bridges as the liquid model does.
+  void add_liquid() {
+    if (!state_.wetted || (!spray_ && !drip_))
+      return;
+    const double t = engine_->time();
+    const double spray_volume = spray_ ? spray_->volume_between(state_.sprayed_until_s, t) : 0.0;
+    state_.sprayed_until_s = t;
+    const std::uint64_t due = drip_ ? drip_->due_by(t, params_.dt) : 0;
+    if (!(spray_volume > 0.0) && due == state_.drops_fallen)
+      return;
+    const std::uint64_t drops = due - state_.drops_fallen;
+    state_.drops_fallen = due;
+    engine_->modify_particles([&](ParticleStore& p) {
+      const auto fall = [&](const FallRegion& region, double volume) {
+        const double added = deposit_liquid(
+            p, catch_falling_liquid(p.position(), p.radius(), p.id(), region), volume);
+        if (added == 0.0)
+          state_.missed_m3 += volume;
+        return added;
+      };
+      if (spray_volume > 0.0)
+        state_.sprayed_m3 += fall(spray_region_, spray_volume);
+      for (std::uint64_t k = 0; k < drops; ++k)
+        state_.dropped_m3 += fall(drop_region_, drip_->drop_volume_m3);
+    });
   }
 
   // Collective: the sums and the gathered particles and bridges, then the writer's analysis.
@@ -1078,6 +1205,7 @@ private:
                             static_cast<double>(wall_contacts),
                             static_cast<double>(liquid.bridges),
                             liquid.total(),
+                            state_.sprayed_m3 + state_.dropped_m3,
                             static_cast<double>(g.size),
                             static_cast<double>(g.accreted_total),
                             static_cast<double>(g.eroded_total),
@@ -1159,6 +1287,7 @@ private:
       w.put_vector(state_.frame_times);
       w.put_string(state_.tracker);
       state_.profile.save(w);
+      state_.save_liquid_added(w);
       folder_identity().append_to(w);
       const std::string payload = w.take();
       BinaryWriter head;
@@ -1246,6 +1375,10 @@ private:
       summary["phase_seconds"] = phases;
       summary["neighbor_builds"] = engine_->neighbor_builds();
       summary["granulation_enabled"] = config_.granulation.enabled;
+      summary["liquid_added"] = {{"spray_m3", state_.sprayed_m3},
+                                 {"drops", state_.drops_fallen},
+                                 {"drops_m3", state_.dropped_m3},
+                                 {"missed_m3", state_.missed_m3}};
       summary["ranks"] = comm_.ranks();
       engine_->describe(summary);
       write_json_atomic(options_.outdir / "summary.json", summary);
@@ -1277,11 +1410,13 @@ private:
     return config_.granulation.enabled && config_.granulation.mode == GranulationMode::population;
   }
 
-  // The wet particles of mode "population": wet_fraction of the bed, rounded, at least one.
+  // The wet particles of mode "population": wet_fraction of the bed, rounded, at least one;
+  // none at wet_fraction = 0 (a bed that only the spray or the drops wet).
   std::size_t population_wet_count() const {
-    const auto n = static_cast<std::size_t>(std::llround(
-        config_.granulation.wet_fraction * static_cast<double>(engine_->particle_count())));
-    return std::max<std::size_t>(1, n);
+    const double fraction = config_.granulation.wet_fraction;
+    const auto n = static_cast<std::size_t>(
+        std::llround(fraction * static_cast<double>(engine_->particle_count())));
+    return fraction > 0.0 ? std::max<std::size_t>(1, n) : 0;
   }
 
   SizeClasses population_size_classes() const {
@@ -1384,6 +1519,9 @@ private:
   double wall_before_ = 0.0;
   std::optional<GranuleTracker> tracker_;
   std::optional<GranulePopulation> population_; ///< mode "population", after wetting
+  std::optional<SprayZone> spray_;              ///< [spray], when on
+  std::optional<DripSchedule> drip_;            ///< [drip], when on
+  FallRegion spray_region_, drop_region_;
   std::optional<CsvWriter> series_;
   std::optional<CsvWriter> granules_csv_, events_csv_, psd_csv_; ///< mode "population"
   std::vector<PopulationParticle> pop_particles_;
