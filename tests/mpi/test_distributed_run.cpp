@@ -1,6 +1,7 @@
 // The drum run (`granudrum run`) on two MPI ranks: against the one-process run over a rotation,
 // stopped and resumed bit for bit, checkpoints continued on another number of ranks, and the
-// seed granule across the cut with the members it has on one process.
+// seed granule across the cut with the members it has on one process, and liquid sprayed onto a
+// population bed conserved on two ranks.
 #include "granudrum/analysis/union_find.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/io/csv_writer.hpp"
@@ -422,6 +423,40 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
     for (const fs::path& d : {ref, one, two, back})
       fs::remove_all(d);
   });
+}
+
+// A spray onto a dry population bed (docs/population.md, "Spraying and dripping"): on two ranks
+// the liquid is added on rank 0 to the gathered particles and distributed again at every sample;
+// the total liquid is what was added, to round-off, and that is what one process adds.
+TEST_F(DistributedRun, SprayedLiquidIsConservedOnTwoRanks) {
+  const fs::path one = shared_dir("spray-one"), two = shared_dir("spray-two");
+  const Config config = parse_config(
+      read_text(fs::path(GRANUDRUM_SOURCE_DIR) / "examples/quick-population.toml"),
+      "quick-population.toml",
+      std::vector<std::string>{
+          "particles.count=400", "granulation.min_granule_size=3", "granulation.wet_fraction=0",
+          "spray.rate_m3_s=1e-10", "spray.x_over_radius=0.1", "spray.width_over_radius=0.6",
+          "run.rotations=0.05", "run.sample_every_steps=100", "run.checkpoint_every_rotations=0.05",
+          "run.snapshot_every_rotations=0", "output.picture=false", "output.vtk=false",
+          "run.threads=1"});
+  on_rank0([&] { run_drum(config, quick_bed(), options_for(one, nullptr)); });
+  MpiRunComm ranks(MPI_COMM_WORLD);
+  EXPECT_TRUE(run_drum(config, quick_bed(), options_for(two, &ranks)).completed);
+  if (world().rank != 0)
+    return;
+  const Series a = read_series(one), b = read_series(two);
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  const std::size_t total = b.col("liquid_total_m3"), added = b.col("liquid_added_m3");
+  for (std::size_t k = 0; k < b.rows.size(); ++k) {
+    EXPECT_NEAR(b.rows[k][total], b.rows[k][added], 1e-12 * b.rows[k][added]) << "row " << k;
+    EXPECT_NEAR(b.rows[k][added], a.rows[k][added], 1e-12 * a.rows[k][added]) << "row " << k;
+  }
+  EXPECT_GT(b.rows.back()[added], 0.0);
+  const auto summary = read_json(two / "summary.json");
+  EXPECT_EQ(summary["ranks"].get<int>(), 2);
+  EXPECT_EQ(summary["liquid_added"]["missed_m3"].get<double>(), 0.0);
+  fs::remove_all(one);
+  fs::remove_all(two);
 }
 
 // The seed granule sits at the bed's centre, where the two slabs meet: its bridges cross the
