@@ -265,6 +265,7 @@ constexpr Range non_negative{0.0, true};
 constexpr Range at_least_one{1.0, true};
 constexpr Range open_unit{0.0, false, 1.0, false};
 constexpr Range unit_fraction{0.0, false, 1.0, true};
+constexpr Range closed_unit{0.0, true, 1.0, true};
 
 std::string format_double(double v) {
   return fmt::format("{}", v);
@@ -718,22 +719,21 @@ Config read(Reader& r, Given& g) {
   gr.mode =
       r.choice<GranulationMode>("granulation.mode", d.granulation.mode, granulation_mode_names);
   // 0 only with liquid added during the run (check_liquid_addition).
-  gr.wet_fraction = r.number("granulation.wet_fraction", d.granulation.wet_fraction,
-                             Range{0.0, true, 1.0, true}, "");
+  gr.wet_fraction =
+      r.number("granulation.wet_fraction", d.granulation.wet_fraction, closed_unit, "");
   gr.min_granule_size = r.count("granulation.min_granule_size", d.granulation.min_granule_size, 2,
                                 max_particle_count);
 
   auto& sp = c.spray;
   constexpr Range across{-1.0, false, 1.0, false};
-  constexpr Range axial{0.0, true, 1.0, true};
   sp.rate_m3_s = r.number("spray.rate_m3_s", d.spray.rate_m3_s, non_negative, "m^3/s");
   sp.x_over_radius = r.number("spray.x_over_radius", d.spray.x_over_radius, across, "");
   sp.width_over_radius = r.number("spray.width_over_radius", d.spray.width_over_radius,
                                   Range{0.0, false, 2.0, true}, "");
   sp.axial_start_fraction =
-      r.number("spray.axial_start_fraction", d.spray.axial_start_fraction, axial, "");
+      r.number("spray.axial_start_fraction", d.spray.axial_start_fraction, closed_unit, "");
   sp.axial_end_fraction =
-      r.number("spray.axial_end_fraction", d.spray.axial_end_fraction, axial, "");
+      r.number("spray.axial_end_fraction", d.spray.axial_end_fraction, closed_unit, "");
   sp.start_rotations =
       r.number("spray.start_rotations", d.spray.start_rotations, non_negative, "rotations");
   sp.stop_rotations =
@@ -747,7 +747,7 @@ Config read(Reader& r, Given& g) {
   dp.interval_rotations =
       r.number("drip.interval_rotations", d.drip.interval_rotations, positive, "rotations");
   dp.x_over_radius = r.number("drip.x_over_radius", d.drip.x_over_radius, across, "");
-  dp.axial_fraction = r.number("drip.axial_fraction", d.drip.axial_fraction, axial, "");
+  dp.axial_fraction = r.number("drip.axial_fraction", d.drip.axial_fraction, closed_unit, "");
 
   auto& ru = c.run;
   ru.rotations = r.number("run.rotations", d.run.rotations, positive, "rotations");

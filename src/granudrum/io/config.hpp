@@ -144,13 +144,13 @@ struct GranulationConfig {
 
 /// [spray]: liquid sprayed onto a band of the free surface during a run (docs/population.md).
 struct SprayConfig {
-  double rate_m3_s = 0.0;          ///< liquid reaching the bed per second; 0: no spray
-  double x_over_radius = 0.0;      ///< centre of the band across the drum, x / R
-  double width_over_radius = 0.4;  ///< width of the band across the drum over R
-  double axial_start_fraction = 0; ///< the band along the axis from z = this L ...
-  double axial_end_fraction = 1.0; ///< ... to z = this L
-  double start_rotations = 0.0;    ///< N_r at which the spray starts
-  double stop_rotations = 0.0;     ///< N_r at which it stops; 0: at the end of the run
+  double rate_m3_s = 0.0;            ///< liquid reaching the bed per second; 0: no spray
+  double x_over_radius = 0.0;        ///< centre of the band across the drum, x / R
+  double width_over_radius = 0.4;    ///< width of the band across the drum over R
+  double axial_start_fraction = 0.0; ///< the band along the axis from z = this L ...
+  double axial_end_fraction = 1.0;   ///< ... to z = this L
+  double start_rotations = 0.0;      ///< N_r at which the spray starts
+  double stop_rotations = 0.0;       ///< N_r at which it stops; 0: at the end of the run
 
   bool operator==(const SprayConfig&) const = default;
 };
