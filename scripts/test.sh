@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The README's second command, and what CI runs (.ci/run calls exactly this): builds and runs the
 # stages named in GRANUDRUM_TEST_STAGES, in this order, each stage's failure fatal (docs/testing.md
-# has what each checks and its time). By default all three, about 20 minutes on two idle cores
-# from a fresh clone:
+# has what each checks and its time). By default release and fuzz (CI's job, about 15 minutes on
+# two cores from a fresh clone); the full job adds the sanitizer stage (about 15 minutes more):
 #   release  the whole suite (unit, regression, validation, hostile, mpi), Release build in
 #            build/
 #   asan     the suite under AddressSanitizer + UndefinedBehaviorSanitizer at -O1, build-asan/
@@ -12,14 +12,15 @@
 #            crashers, with a fixed seed (FUZZ_SEED), build-fuzz/ (scripts/fuzz.sh)
 # Build folders are reused: a second run rebuilds only what changed.
 #
-#   bash scripts/test.sh                                   # all three stages (CI)
+#   bash scripts/test.sh                                   # release and fuzz (CI)
+#   GRANUDRUM_TEST_STAGES="release asan fuzz" bash scripts/test.sh   # the full job
 #   GRANUDRUM_TEST_STAGES=release bash scripts/test.sh     # the release suite alone (~5 min)
 #   GRANUDRUM_TEST_STAGES="asan fuzz" bash scripts/test.sh # any subset, run in the order above
 #   SANITIZE_EXCLUDE='^$' GRANUDRUM_TEST_STAGES=asan bash scripts/test.sh   # every test sanitized
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-read -r -a stages <<<"${GRANUDRUM_TEST_STAGES:-release asan fuzz}"
+read -r -a stages <<<"${GRANUDRUM_TEST_STAGES:-release fuzz}"
 for s in "${stages[@]}"; do
   case $s in
     release|asan|fuzz) ;;

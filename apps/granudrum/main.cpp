@@ -20,6 +20,7 @@
 #include <filesystem>
 #include <fmt/format.h>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <tuple>
 #include <unistd.h>

@@ -19,6 +19,7 @@
 #include "support/bed_cache.hpp"
 #include "support/files.hpp"
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <gtest/gtest.h>
 

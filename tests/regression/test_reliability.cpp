@@ -12,6 +12,7 @@
 #include "support/files.hpp"
 #include "support/quick_wet.hpp"
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <gtest/gtest.h>
 

@@ -6,6 +6,7 @@
 
 #include "support/files.hpp"
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <gtest/gtest.h>
 

@@ -4,6 +4,7 @@
 #include "granudrum/sim/bench.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <string>

@@ -10,6 +10,7 @@
 #include "support/kinetic_draws.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cmath>

@@ -5,6 +5,7 @@
 #include "granudrum/io/config.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <filesystem>
 

@@ -6,6 +6,7 @@
 #include "granudrum/sweep/sweep_spec.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <filesystem>

@@ -4,6 +4,7 @@
 #include "granudrum/sweep/sweep_spec.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <set>

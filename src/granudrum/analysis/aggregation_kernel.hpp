@@ -6,7 +6,7 @@
 
 #include "granudrum/analysis/granule_population.hpp"
 
-#include <nlohmann/json.hpp>
+#include <nlohmann/json_fwd.hpp>
 
 #include <array>
 #include <cstddef>

@@ -2,7 +2,7 @@
 // number of drum rotations, and its least-squares fit for k+ and k- with N_w known.
 #pragma once
 
-#include <nlohmann/json.hpp>
+#include <nlohmann/json_fwd.hpp>
 
 #include <cstddef>
 #include <string>

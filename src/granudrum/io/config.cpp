@@ -8,6 +8,7 @@
 #include "granudrum/core/error.hpp"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <toml++/toml.h>
 
 #include <algorithm>

@@ -6,7 +6,7 @@
 #include "granudrum/io/vtk_writer.hpp"
 #include "granudrum/particles/size_distribution.hpp"
 
-#include <nlohmann/json.hpp>
+#include <nlohmann/json_fwd.hpp>
 
 #include <cstddef>
 #include <cstdint>

@@ -6,6 +6,7 @@
 #include "granudrum/io/run_folder.hpp"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <cerrno>
 #include <cstdio>

@@ -4,7 +4,7 @@
 
 #include "granudrum/core/error.hpp"
 
-#include <nlohmann/json.hpp>
+#include <nlohmann/json_fwd.hpp>
 
 #include <cstdio>
 #include <filesystem>

@@ -11,7 +11,7 @@
 #include "granudrum/io/config.hpp"
 #include "granudrum/sim/drum_setup.hpp"
 
-#include <nlohmann/json.hpp>
+#include <nlohmann/json_fwd.hpp>
 
 #include <array>
 #include <chrono>

@@ -9,7 +9,7 @@
 #include "granudrum/io/binary_io.hpp"
 #include "granudrum/sim/simulation.hpp"
 
-#include <nlohmann/json.hpp>
+#include <nlohmann/json_fwd.hpp>
 
 #include <cstdint>
 #include <functional>

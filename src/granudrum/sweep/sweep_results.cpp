@@ -6,6 +6,7 @@
 #include "granudrum/io/json_file.hpp"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <cstdlib>

@@ -2,7 +2,7 @@
 // started) read from its files, and the tables results.csv / points.csv rebuilt from them.
 #pragma once
 
-#include <nlohmann/json.hpp>
+#include <nlohmann/json_fwd.hpp>
 
 #include <cstddef>
 #include <filesystem>

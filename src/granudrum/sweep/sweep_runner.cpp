@@ -9,6 +9,7 @@
 #include "granudrum/sweep/sweep_spec.hpp"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <chrono>
 #include <csignal>

@@ -7,6 +7,7 @@
 #include "granudrum/io/run_folder.hpp"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <toml++/toml.h>
 
 #include <algorithm>

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <exception>
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <numeric>
 #include <thread>
 
