@@ -8,6 +8,11 @@ option(GRANUDRUM_OPENMP "Use OpenMP threads" ON)
 option(GRANUDRUM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(GRANUDRUM_BUILD_FUZZERS "Build the libFuzzer targets (clang only)" OFF)
 option(GRANUDRUM_MPI "Build the MPI layer granudrum_mpi and its mpi test tier (docs/mpi.md)" ON)
+# The Python package (python/, docs/python.md) is ON by default when pybind11 and the headers of
+# Debian's python3 are found, and OFF in sanitized and fuzz builds: a Python extension under ASan
+# needs the sanitizer runtime preloaded into the interpreter.
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(GranudrumPython)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -17,7 +22,6 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GranudrumWarnings)
 
 find_package(fmt REQUIRED)
@@ -42,6 +46,9 @@ endif()
 
 add_subdirectory(src)
 add_subdirectory(apps)
+if(GRANUDRUM_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 if(GRANUDRUM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

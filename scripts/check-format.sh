@@ -4,9 +4,9 @@
 #   clang-format -i $(git ls-files '*.cpp' '*.hpp')
 set -euo pipefail
 cd "$(dirname "$0")/.."
-mapfile -t files < <(find apps bench fuzz src tests -type f \( -name '*.cpp' -o -name '*.hpp' \) | sort)
+mapfile -t files < <(find apps bench fuzz python src tests -type f \( -name '*.cpp' -o -name '*.hpp' \) | sort)
 if ((${#files[@]} == 0)); then
-  echo "check-format: no C++ sources found under apps bench fuzz src tests" >&2
+  echo "check-format: no C++ sources found under apps bench fuzz python src tests" >&2
   exit 2
 fi
 if ! clang-format --dry-run --Werror "${files[@]}"; then

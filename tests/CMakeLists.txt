@@ -44,6 +44,25 @@ else()
   message(WARNING "python3 not found: no VtkReader test (run scripts/install-deps.sh)")
 endif()
 
+# The python tier (GRANUDRUM_BUILD_PYTHON=ON only; docs/testing.md, docs/python.md): pytest
+# (Debian's python3-pytest) under Debian's python3 on the package of build/python, one CTest test
+# per tests/python/test_*.py. The tests run the program too (GRANUDRUM_EXECUTABLE) to compare.
+if(GRANUDRUM_BUILD_PYTHON)
+  file(GLOB python_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/test_*.py)
+  foreach(src ${python_tests})
+    get_filename_component(name ${src} NAME_WE)
+    add_test(NAME Python.${name}
+             COMMAND ${GRANUDRUM_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${src})
+    set_tests_properties(
+      Python.${name}
+      PROPERTIES LABELS python TIMEOUT 600
+                 ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;\
+OMP_NUM_THREADS=1;GRANUDRUM_EXECUTABLE=$<TARGET_FILE:granudrum>;\
+GRANUDRUM_SOURCE_DIR=${PROJECT_SOURCE_DIR};GRANUDRUM_BINARY_DIR=${PROJECT_BINARY_DIR};\
+GRANUDRUM_CMAKE=${CMAKE_COMMAND}")
+  endforeach()
+endif()
+
 # The mpi tier (GRANUDRUM_MPI=ON only): each tests/mpi/test_*.cpp is one executable with the
 # MPI GoogleTest main (tests/mpi/mpi_test_main.cpp), one CTest test run on 2 ranks by mpiexec
 # (docs/mpi.md). The environment lets Open MPI run as root and on a machine with no network:

@@ -82,7 +82,9 @@ void apply_order(std::vector<T>& field, std::span<const std::size_t> order,
   scratch.resize(field.size());
   for (std::size_t k = 0; k < order.size(); ++k)
     scratch[k] = field[order[k]];
-  field.swap(scratch);
+  // Copied back, not swapped: the field keeps its storage, which the Python package's arrays
+  // view (docs/python.md), so that a reordering never leaves them pointing at freed memory.
+  std::copy(scratch.begin(), scratch.end(), field.begin());
 }
 } // namespace
 

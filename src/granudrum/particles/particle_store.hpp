@@ -62,7 +62,8 @@ public:
   }
   ParticleId max_id() const { return next_id_; }
 
-  /// Reorders the storage: new index k holds the particle that was at old index order[k].
+  /// Reorders the storage: new index k holds the particle that was at old index order[k]. Each
+  /// field keeps its buffer (the spans and the Python package's arrays stay valid).
   void permute(std::span<const std::size_t> order);
   /// Reorders the storage by increasing id (the canonical order of portable states).
   void sort_by_id();

@@ -684,12 +684,15 @@ public:
     checkpoint();
   }
 
-  void start_resumed() {
+  // inspect_only: the state alone, for reading (SteppedDrumRun::inspect): no lock, and nothing in
+  // the folder is touched.
+  void start_resumed(bool inspect_only = false) {
     const std::filesystem::path path = options_.outdir / "checkpoint.bin";
     std::string payload;
     std::optional<SeriesText> series;
     comm_.on_writer([&] {
-      lock_ = RunFolderLock(options_.outdir);
+      if (!inspect_only)
+        lock_ = RunFolderLock(options_.outdir);
       payload = read_checkpoint_file(path, nullptr);
       series = check_folder(FolderIdentity::split_from(payload, describe(path)));
     });
@@ -717,6 +720,8 @@ public:
     }
     last_checkpoint_step_ = engine_->step_count();
     last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, engine_->time());
+    if (inspect_only)
+      return;
     comm_.on_writer([&] {
       for (std::size_t k = 0; k < state_.frame_times.size(); ++k)
         add_frame_to_pvd(static_cast<int>(k), state_.frame_times[k]);
@@ -750,17 +755,58 @@ public:
     report_start();
   }
 
-  RunResult run() {
+  // Runs to the end, a stop request or --stop-at-rotations; or, for SteppedDrumRun, returns at
+  // step `pause_at` (completed false, stopped() false) and goes on at the next call as if it had
+  // not paused: the chunk boundaries, and with them every output, are those of one call.
+  RunResult run(std::uint64_t pause_at = std::numeric_limits<std::uint64_t>::max()) {
     const auto wall_start = std::chrono::steady_clock::now();
+    if (entered_)
+      return run_on(pause_at, wall_start);
+    entered_ = true;
     segment_start_ = wall_start;
-    auto last_report = wall_start;
-    RunResult result;
     const double stop_at = options_.stop_at_rotations;
     if (stop_at > 0.0 && rotations(drum_.omega_rad_s, engine_->time()) >= stop_at) {
       throw Error(fmt::format("the run is already at N_r = {:.4f} rotations, not short of "
                               "--stop-at-rotations {}; give a later stop or none",
                               rotations(drum_.omega_rad_s, engine_->time()), stop_at));
     }
+    return run_on(pause_at, wall_start);
+  }
+
+  bool stopped() const { return stopped_; }
+  const DrumEngine& engine() const { return *engine_; }
+  std::uint64_t total_steps() const { return total_steps_; }
+  std::uint64_t sample_every() const { return sample_every_; }
+  const DrumGeometry& drum() const { return drum_; }
+  const Config& config() const { return config_; }
+  const std::filesystem::path& output_folder() const { return options_.outdir; }
+
+  // The granule label of each particle by storage index, as the snapshots write it (from the
+  // granule analysis of the last sample): 0 for a member of the seed granule, the granule's id
+  // in mode "population", -1 otherwise.
+  std::vector<std::int32_t> labels_of(const ParticleStore& particles) const {
+    std::vector<std::int32_t> labels(particles.size(), -1);
+    if (tracker_) {
+      for (ParticleId id : tracker_->members())
+        labels[particles.index_of(id)] = 0;
+    }
+    if (population_) {
+      // Capped at int32's largest value, far beyond the ids of a run.
+      for (const Granule& g : population_->granules()) {
+        const auto label = static_cast<std::int32_t>(
+            std::min<GranuleId>(g.id, std::numeric_limits<std::int32_t>::max()));
+        for (ParticleId id : g.members)
+          labels[particles.index_of(id)] = label;
+      }
+    }
+    return labels;
+  }
+
+private:
+  RunResult run_on(std::uint64_t pause_at, std::chrono::steady_clock::time_point wall_start) {
+    auto last_report = wall_start;
+    RunResult result;
+    const double stop_at = options_.stop_at_rotations;
     const auto stop_here = [&](bool signalled) {
       end_segment();
       checkpoint();
@@ -769,19 +815,27 @@ public:
                       signalled ? "on request" : "at --stop-at-rotations", engine_->step_count(),
                       rotations(drum_.omega_rad_s, engine_->time()), options_.outdir.string()));
       result.completed = false;
+      stopped_ = true;
     };
     while (engine_->step_count() < total_steps_) {
       // Every process stops at the same chunk: a signal may reach them at different moments;
       // the simulated time is the same on all of them.
       const bool signalled = comm_.any(options_.stop_requested && options_.stop_requested->load());
       const bool at_stop =
-          stop_at > 0.0 && rotations(drum_.omega_rad_s, engine_->time()) >= stop_at;
+          chunk_ended_ && stop_at > 0.0 && rotations(drum_.omega_rad_s, engine_->time()) >= stop_at;
       if (signalled || at_stop) {
         stop_here(signalled);
         break;
       }
-      const std::uint64_t chunk = std::min(sample_every_ - engine_->step_count() % sample_every_,
-                                           total_steps_ - engine_->step_count());
+      if (engine_->step_count() >= pause_at) {
+        result.completed = false;
+        result.steps = engine_->step_count();
+        result.simulated_rotations = rotations(drum_.omega_rad_s, engine_->time());
+        return result;
+      }
+      const std::uint64_t chunk =
+          std::min({sample_every_ - engine_->step_count() % sample_every_,
+                    total_steps_ - engine_->step_count(), pause_at - engine_->step_count()});
       std::uint64_t steps_done = 0;
       try {
         steps_done = run_chunk(chunk);
@@ -794,6 +848,11 @@ public:
         stop_here(true);
         break;
       }
+      // A pause inside a sample interval: what follows happens at the interval's end only.
+      chunk_ended_ =
+          engine_->step_count() % sample_every_ == 0 || engine_->step_count() == total_steps_;
+      if (!chunk_ended_)
+        continue;
       if (config_.granulation.enabled && !state_.wetted &&
           rotations(drum_.omega_rad_s, engine_->time()) >=
               config_.granulation.wet_after_rotations) {
@@ -847,6 +906,7 @@ public:
     return result;
   }
 
+public:
   // An output could not be written (disk full, read-only or vanished file system): the run stops
   // at once and writes nothing more. Every file it wrote before is complete (atomic writes, whole
   // rows), and the checkpoint on disk is the last good state, so the message says how to go on.
@@ -1242,21 +1302,7 @@ private:
     const ParticleStore* all = engine_->gather_particles();
     comm_.on_writer([&] {
       const std::string stem = fmt::format("frame_{:06d}", state_.frame);
-      std::vector<std::int32_t> labels(all->size(), -1);
-      if (tracker_) {
-        for (ParticleId id : tracker_->members())
-          labels[all->index_of(id)] = 0;
-      }
-      if (population_) {
-        // Each particle of a granule is labelled with the granule's id (capped at int32's
-        // largest value, far beyond the ids of a run).
-        for (const Granule& g : population_->granules()) {
-          const auto label = static_cast<std::int32_t>(
-              std::min<GranuleId>(g.id, std::numeric_limits<std::int32_t>::max()));
-          for (ParticleId id : g.members)
-            labels[all->index_of(id)] = label;
-        }
-      }
+      const std::vector<std::int32_t> labels = labels_of(*all);
       write_snapshot_csv(options_.outdir / "snapshots" / (stem + ".csv"), *all, labels);
       if (config_.output.vtk) {
         const Wall& wall = engine_->drum_wall();
@@ -1518,6 +1564,9 @@ private:
   std::optional<double> segment_seconds_; ///< set when the segment ended
   std::uint64_t piece_steps_ = 16;        ///< steps between two looks at a stop request
   double wall_before_ = 0.0;
+  bool entered_ = false;    ///< run() was called (SteppedDrumRun calls it again)
+  bool chunk_ended_ = true; ///< the last step ends a chunk (or the run starts here)
+  bool stopped_ = false;    ///< stopped on request or at --stop-at-rotations
   std::optional<GranuleTracker> tracker_;
   std::optional<GranulePopulation> population_; ///< mode "population", after wetting
   std::optional<SprayZone> spray_;              ///< [spray], when on
@@ -1633,6 +1682,21 @@ RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& optio
   }
 }
 
+namespace {
+// The configuration and bed of the run folder `dir`, for a resume.
+void read_run_inputs(const std::filesystem::path& dir, std::optional<Config>& config,
+                     std::optional<Bed>& bed) {
+  namespace fs = std::filesystem;
+  if (!fs::exists(dir / "config.toml") || !fs::exists(dir / "bed.txt")) {
+    throw Error(
+        fmt::format("cannot resume '{}': it holds no config.toml and bed.txt of a granudrum run",
+                    dir.string()));
+  }
+  config = load_config(dir / "config.toml", {});
+  bed = read_bed(dir / "bed.txt");
+}
+} // namespace
+
 RunResult resume_drum(const RunOptions& options) {
   namespace fs = std::filesystem;
   RunComm one_process;
@@ -1644,13 +1708,7 @@ RunResult resume_drum(const RunOptions& options) {
   std::optional<Bed> bed;
   std::string config_text, bed_text;
   comm.on_writer([&] {
-    if (!fs::exists(dir / "config.toml") || !fs::exists(dir / "bed.txt")) {
-      throw Error(
-          fmt::format("cannot resume '{}': it holds no config.toml and bed.txt of a granudrum run",
-                      dir.string()));
-    }
-    config = load_config(dir / "config.toml", {});
-    bed = read_bed(dir / "bed.txt");
+    read_run_inputs(dir, config, bed);
     config_text = to_toml(*config);
     bed_text = format_bed(*bed);
   });
@@ -1669,6 +1727,127 @@ RunResult resume_drum(const RunOptions& options) {
   } catch (const OutputError& e) {
     throw run.stopped_by_output(e);
   }
+}
+
+struct SteppedDrumRun::Impl {
+  RunComm comm; // one process
+  std::optional<DrumRun> run;
+  bool read_only = false;
+  bool finished = false;
+};
+
+SteppedDrumRun::SteppedDrumRun(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+SteppedDrumRun::SteppedDrumRun(SteppedDrumRun&&) noexcept = default;
+SteppedDrumRun& SteppedDrumRun::operator=(SteppedDrumRun&&) noexcept = default;
+SteppedDrumRun::~SteppedDrumRun() = default;
+
+SteppedDrumRun SteppedDrumRun::start(const Config& config, const Bed& bed,
+                                     const RunOptions& options) {
+  check_config_matches_bed(config, bed, options.bed_name);
+  auto impl = std::make_unique<Impl>();
+  RunOptions one_process = options;
+  one_process.comm = nullptr;
+  impl->run.emplace(config, bed, one_process, impl->comm);
+  try {
+    impl->run->start_fresh();
+  } catch (const OutputError& e) {
+    throw impl->run->stopped_by_output(e);
+  }
+  return SteppedDrumRun(std::move(impl));
+}
+
+SteppedDrumRun SteppedDrumRun::resume(const RunOptions& options) {
+  std::optional<Config> config;
+  std::optional<Bed> bed;
+  read_run_inputs(options.outdir, config, bed);
+  RunOptions named = options;
+  named.comm = nullptr;
+  named.bed_name = (options.outdir / "bed.txt").string();
+  auto impl = std::make_unique<Impl>();
+  impl->run.emplace(*config, *bed, named, impl->comm);
+  try {
+    impl->run->start_resumed();
+  } catch (const OutputError& e) {
+    throw impl->run->stopped_by_output(e);
+  }
+  return SteppedDrumRun(std::move(impl));
+}
+
+SteppedDrumRun SteppedDrumRun::inspect(const std::filesystem::path& outdir) {
+  std::optional<Config> config;
+  std::optional<Bed> bed;
+  read_run_inputs(outdir, config, bed);
+  RunOptions options;
+  options.outdir = outdir;
+  options.bed_name = (outdir / "bed.txt").string();
+  auto impl = std::make_unique<Impl>();
+  impl->run.emplace(*config, *bed, options, impl->comm);
+  impl->run->start_resumed(true);
+  impl->read_only = true;
+  return SteppedDrumRun(std::move(impl));
+}
+
+RunResult SteppedDrumRun::advance_to(std::uint64_t step) {
+  const std::string dir = impl_->run->output_folder().string();
+  if (impl_->read_only) {
+    throw Error(fmt::format("the run in '{}' was opened for reading its checkpoint; resume it to "
+                            "go on with it",
+                            dir));
+  }
+  if (impl_->finished) {
+    throw Error(fmt::format("the run in '{}' is {} at step {}; {}", dir,
+                            impl_->run->stopped() ? "stopped" : "over", this->step(),
+                            impl_->run->stopped() ? "resume it to go on"
+                                                  : "start a new run to simulate more"));
+  }
+  try {
+    RunResult r = impl_->run->run(step);
+    impl_->finished = r.completed || impl_->run->stopped();
+    return r;
+  } catch (const OutputError& e) {
+    impl_->finished = true;
+    throw impl_->run->stopped_by_output(e);
+  } catch (...) {
+    impl_->finished = true; // a failed run resumes from its last checkpoint
+    throw;
+  }
+}
+
+bool SteppedDrumRun::finished() const {
+  return impl_->finished;
+}
+bool SteppedDrumRun::stopped() const {
+  return impl_->run->stopped();
+}
+bool SteppedDrumRun::read_only() const {
+  return impl_->read_only;
+}
+std::uint64_t SteppedDrumRun::step() const {
+  return impl_->run->engine().step_count();
+}
+std::uint64_t SteppedDrumRun::total_steps() const {
+  return impl_->run->total_steps();
+}
+std::uint64_t SteppedDrumRun::sample_every() const {
+  return impl_->run->sample_every();
+}
+double SteppedDrumRun::time_s() const {
+  return impl_->run->engine().time();
+}
+double SteppedDrumRun::rotations() const {
+  return granudrum::rotations(impl_->run->drum().omega_rad_s, time_s());
+}
+const Config& SteppedDrumRun::config() const {
+  return impl_->run->config();
+}
+const DrumGeometry& SteppedDrumRun::drum() const {
+  return impl_->run->drum();
+}
+const Simulation& SteppedDrumRun::simulation() const {
+  return dynamic_cast<const LocalDrumEngine&>(impl_->run->engine()).simulation();
+}
+std::vector<std::int32_t> SteppedDrumRun::granule_labels() const {
+  return impl_->run->labels_of(simulation().particles());
 }
 
 KineticFit fit_outdir(const std::filesystem::path& outdir) {

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -107,6 +108,54 @@ RunResult run_drum(const Config& config, const Bed& bed, const RunOptions& optio
 /// to an uninterrupted run (same binary, same thread count; on MPI the same rank count). A
 /// checkpoint of one process continues on MPI ranks and the other way round (docs/mpi.md).
 RunResult resume_drum(const RunOptions& options);
+
+/// A drum run driven in steps by its caller (the Python package, docs/python.md): the run of
+/// run_drum or resume_drum on one process, with the same outputs byte for byte, which returns at
+/// the steps the caller asks for, so that the caller can read the state in between.
+class SteppedDrumRun {
+public:
+  /// Starts a run as run_drum does: the checks, the folder, the wetting, the first sample and
+  /// checkpoint (options.comm is not used: one process).
+  static SteppedDrumRun start(const Config& config, const Bed& bed, const RunOptions& options);
+  /// Continues the run in options.outdir from its checkpoint, as resume_drum does.
+  static SteppedDrumRun resume(const RunOptions& options);
+  /// The state of the checkpoint in `outdir`, for reading: the folder is checked as by a resume
+  /// but neither locked nor changed; advance_to is refused.
+  static SteppedDrumRun inspect(const std::filesystem::path& outdir);
+  SteppedDrumRun(SteppedDrumRun&&) noexcept;
+  SteppedDrumRun& operator=(SteppedDrumRun&&) noexcept;
+  ~SteppedDrumRun();
+
+  /// Runs up to step `step` (at most the last step), a stop request or the stop at
+  /// options.stop_at_rotations. At the last step the run ends as run_drum's does (the last
+  /// snapshot, the velocity profile, the checkpoint, summary, fit and pictures) and the result
+  /// is completed; at a pause or a stop it is not (stopped() tells which). Refused once
+  /// finished(). The samples, snapshots and checkpoints fall on the steps of an uninterrupted
+  /// run whatever the steps asked for.
+  RunResult advance_to(std::uint64_t step);
+  /// Completed, stopped or failed: nothing more to run here (a stopped run resumes).
+  bool finished() const;
+  bool stopped() const;
+  bool read_only() const;
+  std::uint64_t step() const;
+  std::uint64_t total_steps() const;
+  std::uint64_t sample_every() const; ///< run.sample_every_steps
+  double time_s() const;
+  double rotations() const;
+  const Config& config() const;
+  const DrumGeometry& drum() const;
+  /// The engine: particles (storage order), neighbour list, contact and bridge history.
+  const Simulation& simulation() const;
+  /// The granule label of each particle by storage index, as the snapshots write it, from the
+  /// granule analysis of the last sample: 0 for the seed granule's members, the granule's id in
+  /// mode "population", -1 otherwise.
+  std::vector<std::int32_t> granule_labels() const;
+
+private:
+  struct Impl;
+  explicit SteppedDrumRun(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
 
 /// Reads a checkpoint file and checks its framing (magic, version, size, checksum); returns the
 /// payload. Throws Error naming the file and the problem (missing, truncated, corrupted, version).
