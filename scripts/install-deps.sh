@@ -6,7 +6,10 @@
 # (scripts/check-format.sh); openmpi-bin and libopenmpi-dev are for the MPI
 # build (GRANUDRUM_MPI, docs/mpi.md) and its mpiexec-launched tests; zlib1g-dev compresses the
 # binary_zlib snapshots (output.vtk_format); python3-vtk9 is VTK's own reader, which
-# tests/io/check_vtu_with_vtk.py opens the snapshots with.
+# tests/io/check_vtu_with_vtk.py opens the snapshots with; pybind11-dev and python3-dev build the
+# Python package (python/, docs/python.md), python3-pandas is its readers' frames, and
+# python3-pytest, python3-nbclient, python3-nbformat, python3-ipykernel and jupyter-nbconvert run
+# its tests and the example notebook.
 # Idempotent: packages already present are left as they are; apt is only asked when needed.
 set -euo pipefail
 packages=(build-essential cmake ninja-build pkg-config git
@@ -14,7 +17,9 @@ packages=(build-essential cmake ninja-build pkg-config git
           libgtest-dev libgmock-dev libbenchmark-dev
           clang libclang-rt-14-dev clang-format
           openmpi-bin libopenmpi-dev zlib1g-dev
-          python3 python3-matplotlib python3-numpy python3-vtk9)
+          python3 python3-matplotlib python3-numpy python3-vtk9
+          pybind11-dev python3-dev python3-pandas python3-pytest python3-nbclient
+          python3-nbformat python3-ipykernel jupyter-nbconvert)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -63,7 +63,7 @@ def _panel(ax, particles, drum, color, marker_scale):
         norm = Normalize(0.0, top if top > 0 else 1.0)
         art = ax.scatter(px, py, pz, s=sizes, c=np.minimum(speed, norm.vmax), cmap=SPEED_CMAP,
                          norm=norm, edgecolors="none", depthshade=True)
-        plt.colorbar(art, ax=ax, shrink=0.6, pad=0.02, label="speed (m/s)")
+        plt.colorbar(art, ax=ax, shrink=0.6, pad=0.12, label="speed (m/s)")
     elif color == "wet":
         wet = particles["wet"].astype(bool)
         ax.scatter(px, py, pz, s=sizes, c=np.where(wet, WET, DRY), edgecolors="none",
@@ -131,8 +131,8 @@ def render(particles, drum, png, color="auto", title=None, max_particles=200000,
         shown = max_particles
     width = 6.4 * len(colors)
     fig = plt.figure(figsize=(width, 5.2), dpi=110)
-    # The markers' size in points: the drum's diameter spans about 0.55 of a panel's width.
-    marker_scale = 0.55 * 6.4 * 72.0 / (drum["diameter_m"] * max(1.0, drum["length_m"] /
+    # The markers' size in points: the drum's diameter spans about 0.38 of a panel's width.
+    marker_scale = 0.38 * 6.4 * 72.0 / (drum["diameter_m"] * max(1.0, drum["length_m"] /
                                                                    drum["diameter_m"]))
     for k, c in enumerate(colors):
         ax = fig.add_subplot(1, len(colors), k + 1, projection="3d")
