@@ -52,7 +52,8 @@ if(GRANUDRUM_BUILD_PYTHON)
   foreach(src ${python_tests})
     get_filename_component(name ${src} NAME_WE)
     add_test(NAME Python.${name}
-             COMMAND ${GRANUDRUM_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${src})
+             COMMAND ${GRANUDRUM_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                     --basetemp=${CMAKE_CURRENT_BINARY_DIR}/python-tmp/${name} ${src})
     set_tests_properties(
       Python.${name}
       PROPERTIES LABELS python TIMEOUT 600
