@@ -53,7 +53,7 @@ if(GRANUDRUM_BUILD_PYTHON)
     get_filename_component(name ${src} NAME_WE)
     add_test(NAME Python.${name}
              COMMAND ${GRANUDRUM_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
-                     --basetemp=${CMAKE_CURRENT_BINARY_DIR}/python-tmp/${name} ${src})
+                     --basetemp=${CMAKE_CURRENT_BINARY_DIR}/python-tmp-${name} ${src})
     set_tests_properties(
       Python.${name}
       PROPERTIES LABELS python TIMEOUT 600
