@@ -1,10 +1,11 @@
-// BinaryWriter / BinaryReader: the little-endian byte streams of checkpoints. The reader checks
-// every length against the bytes left, so truncated or hostile input gives an Error, never a
-// crash or an absurd allocation.
+// BinaryWriter / BinaryReader: the little-endian byte streams of checkpoints, bed caches and MPI
+// messages. The reader checks every length against the bytes left, so truncated or hostile input
+// gives an Error, never a crash or an absurd allocation.
 #pragma once
 
 #include "granudrum/core/error.hpp"
 
+#include <bit>
 #include <cstdint>
 #include <cstring>
 #include <span>
@@ -14,6 +15,16 @@
 #include <vector>
 
 namespace granudrum {
+
+// The streams copy values (doubles, integers, and structs of them such as Vec3) as the host
+// stores them, which is little-endian on every architecture granudrum is built for (amd64, arm64,
+// ppc64el, riscv64). A big-endian host would write files that say little-endian and are not, and
+// read every checkpoint of the others wrongly: it is refused here, at compile time, rather than
+// byte-swapping each field of each struct on the hot path of MPI messages (docs/ARCHITECTURE.md).
+static_assert(std::endian::native == std::endian::little,
+              "granudrum's checkpoints, bed caches and messages are little-endian and are written "
+              "as the host stores its values: build on a little-endian host (amd64, arm64, "
+              "ppc64el, riscv64)");
 
 class BinaryWriter {
 public:
