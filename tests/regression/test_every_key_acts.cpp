@@ -302,6 +302,7 @@ TEST_F(EveryKey, ChangingAnyDocumentedKeyChangesTheRun) {
       {"spray.axial_end_fraction", {"0.5", spray_base, "a key of a spray"}},
       {"spray.start_rotations", {"0.001", spray_base, "a key of a spray"}},
       {"spray.stop_rotations", {"0.001", spray_base, "a key of a spray"}},
+      {"spray.droplet_volume_m3", {"1e-15", spray_base, "a key of a spray"}},
       {"drip.drops", {"2", population_base, "drops need mode \"population\""}},
       {"drip.drop_volume_m3", {"3e-12", drip_base, "a key of dripping"}},
       {"drip.start_rotations", {"0.001", drip_base, "a key of dripping"}},

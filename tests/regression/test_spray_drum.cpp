@@ -245,6 +245,42 @@ TEST_F(SprayDrum, SprayedLiquidIsConservedAndWetsTheTopOfTheBandOnly) {
   EXPECT_GT(kinds[0], 0u) << "nucleation";
 }
 
+TEST_F(SprayDrum, ADropletSprayLandsWholeDropletsOnFewParticles) {
+  // Droplets of 2e-15 m^3 (16 um across, under a quarter of a particle's liquid): about two a
+  // sample land at random in the band.
+  const double v_d = 2e-15;
+  Config c = spray_config(0.08, false);
+  c = parse_config(to_toml(c), "spray.toml",
+                   std::vector<std::string>{fmt::format("spray.droplet_volume_m3={}", v_d)});
+  const RunOptions o = options("droplets");
+  ASSERT_TRUE(run_drum(c, bed(), o).completed);
+  const nlohmann::json summary = read_json(o.outdir / "summary.json");
+  const double period = 2.0 * pi / summary["drum"]["omega_rad_s"].get<double>();
+  const Series s = read_series(o.outdir / "timeseries.csv");
+  const std::size_t t_col = s.col("t_s"), total = s.col("liquid_total_m3"),
+                    added = s.col("liquid_added_m3");
+  for (const auto& row : s.rows) {
+    // Whole droplets: what was sprayed, less what is short of one more droplet.
+    const double sprayed = rate * std::min(row[t_col], spray_stop * period);
+    EXPECT_LE(row[added], sprayed * (1.0 + 1e-12)) << "t = " << row[t_col];
+    // (Equal when the sprayed liquid is a whole number of droplets short by round-off.)
+    EXPECT_GE(row[added], sprayed - v_d * (1.0 + 1e-9)) << "t = " << row[t_col];
+    EXPECT_NEAR(row[added] / v_d, std::round(row[added] / v_d), 1e-9);
+    EXPECT_NEAR(row[total], row[added], 1e-12 * row[added] + 1e-30) << "t = " << row[t_col];
+  }
+  const auto droplets = summary["liquid_added"]["droplets"].get<std::uint64_t>();
+  EXPECT_NEAR(static_cast<double>(droplets) * v_d, s.rows.back()[added], 1e-9 * v_d);
+  EXPECT_LT(summary["liquid_added"]["spray_pending_m3"].get<double>(), v_d);
+  EXPECT_EQ(summary["liquid_added"]["missed_m3"].get<double>(), 0.0);
+  // Each droplet wets the one or few particles under it: far fewer than the film's 197.
+  std::size_t wet = 0;
+  for (const auto& p : read_csv_numeric(o.outdir / "snapshots/frame_000001.csv"))
+    wet += p[9] != 0.0 ? 1 : 0;
+  std::cout << "[ droplets ] " << droplets << " droplets wetted " << wet << " particles\n";
+  EXPECT_GT(wet, 0u);
+  EXPECT_LE(wet, 2 * droplets);
+}
+
 TEST_F(SprayDrum, DropsLandAroundTheirPointAndTheirLiquidIsConserved) {
   const Config c = drip_config(0.08);
   const RunOptions o = options("drip");

@@ -218,13 +218,38 @@ TEST(SprayZone, AddsTheRateTimesThePartOfTheIntervalWithinStartAndStop) {
   EXPECT_DOUBLE_EQ(z.volume_between(2.0, 10.0), 2e-9 * 8.0);
 }
 
+TEST(SprayZone, DropletsLandUniformlyOverTheBandFromTheSeedAndTheirIndexAlone) {
+  SprayZone z;
+  z.x_min_m = -1.0;
+  z.x_max_m = 3.0;
+  z.z_min_m = 10.0;
+  z.z_max_m = 11.0;
+  double mean_x = 0.0, mean_z = 0.0;
+  const int n = 20000;
+  for (int k = 0; k < n; ++k) {
+    const auto [x, zz] = z.droplet_landing(7, static_cast<std::uint64_t>(k));
+    ASSERT_GE(x, -1.0);
+    ASSERT_LT(x, 3.0);
+    ASSERT_GE(zz, 10.0);
+    ASSERT_LT(zz, 11.0);
+    mean_x += x / n;
+    mean_z += zz / n;
+  }
+  // Uniform: the means within 4 standard errors (width / sqrt(12 n)).
+  EXPECT_NEAR(mean_x, 1.0, 4.0 * 4.0 / std::sqrt(12.0 * n));
+  EXPECT_NEAR(mean_z, 10.5, 4.0 * 1.0 / std::sqrt(12.0 * n));
+  EXPECT_EQ(z.droplet_landing(7, 123), z.droplet_landing(7, 123));
+  EXPECT_NE(z.droplet_landing(7, 123), z.droplet_landing(7, 124));
+  EXPECT_NE(z.droplet_landing(7, 123), z.droplet_landing(8, 123));
+}
+
 TEST(DripSchedule, CountsTheDropsDueByATime) {
   DripSchedule d;
   d.drops = 3;
   d.start_s = 1.0;
   d.interval_s = 0.5;
   d.drop_volume_m3 = pi / 6.0 * 1e-9; // a drop of 1 mm
-  EXPECT_NEAR(d.drop_diameter_m(), 1e-3, 1e-15);
+  EXPECT_NEAR(drop_diameter_m(d.drop_volume_m3), 1e-3, 1e-15);
   EXPECT_EQ(d.due_by(0.9, 0.0), 0u);
   EXPECT_EQ(d.due_by(1.0, 0.0), 1u);
   EXPECT_EQ(d.due_by(1.49, 0.0), 1u);

@@ -49,9 +49,9 @@ TEST(SprayConfig, DefaultsAreOffAndReadBack) {
            {"granulation.wet_fraction=0", "spray.rate_m3_s=2e-10", "spray.x_over_radius=-0.3",
             "spray.width_over_radius=0.5", "spray.axial_start_fraction=0.25",
             "spray.axial_end_fraction=0.75", "spray.start_rotations=0.5", "spray.stop_rotations=2",
-            "drip.drops=5", "drip.drop_volume_m3=3e-13", "drip.start_rotations=1",
-            "drip.interval_rotations=0.2", "drip.x_over_radius=0.4", "drip.axial_fraction=0.3",
-            "run.rotations=3"}));
+            "spray.droplet_volume_m3=4e-15", "drip.drops=5", "drip.drop_volume_m3=3e-13",
+            "drip.start_rotations=1", "drip.interval_rotations=0.2", "drip.x_over_radius=0.4",
+            "drip.axial_fraction=0.3", "run.rotations=3"}));
   EXPECT_EQ(c.spray.rate_m3_s, 2e-10);
   EXPECT_EQ(c.spray.x_over_radius, -0.3);
   EXPECT_EQ(c.spray.width_over_radius, 0.5);
@@ -59,6 +59,7 @@ TEST(SprayConfig, DefaultsAreOffAndReadBack) {
   EXPECT_EQ(c.spray.axial_end_fraction, 0.75);
   EXPECT_EQ(c.spray.start_rotations, 0.5);
   EXPECT_EQ(c.spray.stop_rotations, 2.0);
+  EXPECT_EQ(c.spray.droplet_volume_m3, 4e-15);
   EXPECT_EQ(c.drip.drops, 5u);
   EXPECT_EQ(c.drip.drop_volume_m3, 3e-13);
   EXPECT_EQ(c.drip.start_rotations, 1.0);
@@ -74,7 +75,8 @@ TEST(SprayConfig, DefaultsAreOffAndReadBack) {
   EXPECT_EQ(j["spray"]["stop_rotations"], 2.0);
   EXPECT_EQ(j["drip"]["drops"], 5);
   EXPECT_EQ(j["drip"]["axial_fraction"], 0.3);
-  EXPECT_EQ(j["spray"].size(), 7u);
+  EXPECT_EQ(j["spray"]["droplet_volume_m3"], 4e-15);
+  EXPECT_EQ(j["spray"].size(), 8u);
   EXPECT_EQ(j["drip"].size(), 6u);
 }
 
@@ -89,6 +91,7 @@ TEST(SprayConfig, ValuesOutOfRangeAreRefusedByName) {
   expect_refused(on({"spray.axial_end_fraction=1.5"}), {"spray.axial_end_fraction", "[0, 1]"});
   expect_refused(on({"spray.start_rotations=-1"}), {"spray.start_rotations"});
   expect_refused(on({"spray.stop_rotations=-1"}), {"spray.stop_rotations"});
+  expect_refused(on({"spray.droplet_volume_m3=-1e-15"}), {"spray.droplet_volume_m3", ">= 0"});
   expect_refused(with(population, {"drip.drops=-1"}), {"drip.drops", "integer"});
   expect_refused(with(population, {"drip.drops=2", "drip.drop_volume_m3=0"}),
                  {"drip.drop_volume_m3", "> 0"});
@@ -138,6 +141,8 @@ TEST(SprayConfig, KeysThatWouldDoNothingAreRefused) {
   expect_refused(with(population, {"spray.x_over_radius=0.3"}),
                  {"spray.x_over_radius acts only with spray.rate_m3_s > 0"});
   expect_refused(with(population, {"spray.stop_rotations=3"}), {"spray.stop_rotations"});
+  expect_refused(with(population, {"spray.droplet_volume_m3=1e-15"}),
+                 {"spray.droplet_volume_m3 acts only with spray.rate_m3_s > 0"});
   expect_refused(with(population, {"drip.drop_volume_m3=1e-13"}),
                  {"drip.drop_volume_m3 acts only with drip.drops > 0"});
   expect_refused(with(population, {"drip.axial_fraction=0.2"}), {"drip.axial_fraction"});

@@ -88,6 +88,7 @@ constexpr auto key_names = std::to_array<std::string_view>({
     "spray.axial_end_fraction",
     "spray.start_rotations",
     "spray.stop_rotations",
+    "spray.droplet_volume_m3",
     "drip.drops",
     "drip.drop_volume_m3",
     "drip.start_rotations",
@@ -738,6 +739,8 @@ Config read(Reader& r, Given& g) {
       r.number("spray.start_rotations", d.spray.start_rotations, non_negative, "rotations");
   sp.stop_rotations =
       r.number("spray.stop_rotations", d.spray.stop_rotations, non_negative, "rotations");
+  sp.droplet_volume_m3 =
+      r.number("spray.droplet_volume_m3", d.spray.droplet_volume_m3, non_negative, "m^3");
 
   auto& dp = c.drip;
   dp.drops = r.count("drip.drops", d.drip.drops, 0, max_count);
@@ -985,6 +988,7 @@ void check_liquid_addition(const Config& c, Reader& r) {
     inert("spray.axial_end_fraction", sp.axial_end_fraction != ds.axial_end_fraction, on);
     inert("spray.start_rotations", sp.start_rotations != ds.start_rotations, on);
     inert("spray.stop_rotations", sp.stop_rotations != ds.stop_rotations, on);
+    inert("spray.droplet_volume_m3", sp.droplet_volume_m3 != ds.droplet_volume_m3, on);
   }
   const DripConfig dd{};
   if (!drip) {
@@ -1400,6 +1404,7 @@ std::string to_toml(const Config& c) {
   w.value("axial_end_fraction", sp.axial_end_fraction);
   w.value("start_rotations", sp.start_rotations);
   w.value("stop_rotations", sp.stop_rotations);
+  w.value("droplet_volume_m3", sp.droplet_volume_m3);
 
   const auto& dp = c.drip;
   w.section("drip");
@@ -1507,6 +1512,7 @@ nlohmann::json to_json(const Config& c) {
       {"axial_end_fraction", sp.axial_end_fraction},
       {"start_rotations", sp.start_rotations},
       {"stop_rotations", sp.stop_rotations},
+      {"droplet_volume_m3", sp.droplet_volume_m3},
   };
   const auto& dp = c.drip;
   j["drip"] = {

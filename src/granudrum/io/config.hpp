@@ -151,6 +151,7 @@ struct SprayConfig {
   double axial_end_fraction = 1.0;   ///< ... to z = this L
   double start_rotations = 0.0;      ///< N_r at which the spray starts
   double stop_rotations = 0.0;       ///< N_r at which it stops; 0: at the end of the run
+  double droplet_volume_m3 = 0.0;    ///< the liquid lands as droplets of this; 0: as a film
 
   bool operator==(const SprayConfig&) const = default;
 };

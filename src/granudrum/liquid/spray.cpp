@@ -2,6 +2,7 @@
 #include "granudrum/liquid/spray.hpp"
 
 #include "granudrum/core/constants.hpp"
+#include "granudrum/core/rng.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -142,6 +143,14 @@ double SprayZone::volume_between(double t0_s, double t1_s) const {
   return hi > lo ? rate_m3_s * (hi - lo) : 0.0;
 }
 
+std::array<double, 2> SprayZone::droplet_landing(std::uint64_t seed, std::uint64_t k) const {
+  // One generator per droplet, seeded from (seed, k) through splitmix64 (Rng::reseed): the
+  // points of different droplets are independent, and none depends on the droplets before it.
+  Rng rng(seed ^ (0x9e3779b97f4a7c15ULL * (k + 1)));
+  const double x = rng.uniform(x_min_m, x_max_m);
+  return {x, rng.uniform(z_min_m, z_max_m)};
+}
+
 std::size_t DripSchedule::due_by(double t_s, double tolerance_s) const {
   const double t = t_s + 0.5 * tolerance_s;
   if (drops == 0 || t < start_s)
@@ -152,8 +161,8 @@ std::size_t DripSchedule::due_by(double t_s, double tolerance_s) const {
   return k >= static_cast<double>(drops) ? drops : static_cast<std::size_t>(k);
 }
 
-double DripSchedule::drop_diameter_m() const {
-  return std::cbrt(6.0 * drop_volume_m3 / pi);
+double drop_diameter_m(double volume_m3) {
+  return std::cbrt(6.0 * volume_m3 / pi);
 }
 
 } // namespace granudrum

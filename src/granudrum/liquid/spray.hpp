@@ -6,6 +6,7 @@
 #include "granudrum/core/vec3.hpp"
 #include "granudrum/particles/particle_store.hpp"
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -60,16 +61,21 @@ LiquidCatch catch_falling_liquid(std::span<const Vec3> positions, std::span<cons
 /// ray met a particle (nothing is added then).
 double deposit_liquid(ParticleStore& particles, const LiquidCatch& c, double volume_m3);
 
-/// A spray zone: a band of the free surface receiving `rate_m3_s` from `start_s` to `stop_s`.
+/// A spray zone: a band of the free surface receiving `rate_m3_s` from `start_s` to `stop_s`,
+/// as a film over the whole band or as droplets of `droplet_volume_m3` landing at random in it.
 struct SprayZone {
   double x_min_m = 0.0, x_max_m = 0.0, z_min_m = 0.0, z_max_m = 0.0;
   double rate_m3_s = 0.0;
   double start_s = 0.0;
-  double stop_s = 0.0; ///< <= start_s: no stop
+  double stop_s = 0.0;            ///< <= start_s: no stop
+  double droplet_volume_m3 = 0.0; ///< 0: a film over the whole band
 
   /// The liquid sprayed in [t0_s, t1_s]: the rate times the part of the interval within
   /// [start, stop].
   double volume_between(double t0_s, double t1_s) const;
+  /// Where the k-th droplet lands, (x, z), uniform over the band: a function of the seed and k
+  /// alone, so that a resumed run draws the same points.
+  std::array<double, 2> droplet_landing(std::uint64_t seed, std::uint64_t k) const;
 };
 
 /// Dripping: `drops` drops of `drop_volume_m3`, the k-th at start_s + k interval_s, landing at
@@ -84,8 +90,10 @@ struct DripSchedule {
   /// The drops due by time t_s (to within half of `tolerance_s`, the time step: a drop due at a
   /// step is due at that step, whatever the round-off of the two times).
   std::size_t due_by(double t_s, double tolerance_s) const;
-  /// The diameter (m) of a spherical drop of drop_volume_m3.
-  double drop_diameter_m() const;
 };
+
+/// The diameter (m) of a spherical drop of the given volume (m^3): (6 V / pi)^(1/3). A drop (or a
+/// droplet of a spray) falls as a disc of this diameter.
+double drop_diameter_m(double volume_m3);
 
 } // namespace granudrum

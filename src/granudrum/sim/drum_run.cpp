@@ -611,22 +611,27 @@ struct RunState {
   // The liquid added during the run ([spray], [drip]), on the writer: what reached the
   // particles, and what found none under it (a zone or a drop over no particle).
   double sprayed_m3 = 0.0, dropped_m3 = 0.0, missed_m3 = 0.0;
-  double sprayed_until_s = 0.0; ///< the spray's liquid is added up to this time
-  std::uint64_t drops_fallen = 0;
+  double sprayed_until_s = 0.0;  ///< the spray's liquid is added up to this time
+  double spray_pending_m3 = 0.0; ///< droplets: sprayed, short of a whole droplet
+  std::uint64_t drops_fallen = 0, droplets_fallen = 0;
 
   void save_liquid_added(BinaryWriter& w) const {
     w.put(sprayed_m3);
     w.put(dropped_m3);
     w.put(missed_m3);
     w.put(sprayed_until_s);
+    w.put(spray_pending_m3);
     w.put(drops_fallen);
+    w.put(droplets_fallen);
   }
   void load_liquid_added(BinaryReader& r) {
     sprayed_m3 = r.get<double>();
     dropped_m3 = r.get<double>();
     missed_m3 = r.get<double>();
     sprayed_until_s = r.get<double>();
+    spray_pending_m3 = r.get<double>();
     drops_fallen = r.get<std::uint64_t>();
+    droplets_fallen = r.get<std::uint64_t>();
   }
 };
 
@@ -1070,7 +1075,8 @@ private:
   // d_min/8 apart: the smallest particle's disc holds about 50 of them.
   void configure_liquid_addition() {
     const double radius = 0.5 * drum_.diameter_m, length = drum_.length_m;
-    const double spacing = 0.25 * bed_.particles.min_radius();
+    ray_spacing_m_ = 0.25 * bed_.particles.min_radius();
+    const double spacing = ray_spacing_m_;
     const SprayConfig& sc = config_.spray;
     if (sc.rate_m3_s > 0.0) {
       SprayZone z;
@@ -1081,6 +1087,7 @@ private:
       z.rate_m3_s = sc.rate_m3_s;
       z.start_s = sc.start_rotations * period_s_;
       z.stop_s = sc.stop_rotations * period_s_;
+      z.droplet_volume_m3 = sc.droplet_volume_m3;
       spray_ = z;
       spray_region_ = FallRegion::band(z.x_min_m, z.x_max_m, z.z_min_m, z.z_max_m, spacing);
     }
@@ -1094,17 +1101,25 @@ private:
       d.start_s = dc.start_rotations * period_s_;
       d.interval_s = dc.interval_rotations * period_s_;
       drip_ = d;
-      drop_region_ = FallRegion::disc(d.x_m, d.z_m, 0.5 * d.drop_diameter_m(), spacing);
+      drop_region_ =
+          FallRegion::disc(d.x_m, d.z_m, 0.5 * drop_diameter_m(d.drop_volume_m3), spacing);
     }
   }
 
   void report_liquid_addition() const {
     if (spray_) {
       const SprayZone& z = *spray_;
+      const double per_sample = z.rate_m3_s * static_cast<double>(sample_every_) * params_.dt;
+      const std::string how =
+          z.droplet_volume_m3 > 0.0
+              ? fmt::format("as droplets of {:.4g} m^3 (diameter {:.4g} m, {:.3g} a sample)",
+                            z.droplet_volume_m3, drop_diameter_m(z.droplet_volume_m3),
+                            per_sample / z.droplet_volume_m3)
+              : fmt::format("as a film ({} x {} rays)", spray_region_.nx(), spray_region_.nz());
       log(fmt::format("spray: {:.4g} m^3/s onto x in [{:.4g}, {:.4g}] m, z in [{:.4g}, {:.4g}] m "
-                      "({} x {} rays), from N_r = {}{}, added at every sample",
-                      z.rate_m3_s, z.x_min_m, z.x_max_m, z.z_min_m, z.z_max_m, spray_region_.nx(),
-                      spray_region_.nz(), config_.spray.start_rotations,
+                      "{}, from N_r = {}{}, added at every sample",
+                      z.rate_m3_s, z.x_min_m, z.x_max_m, z.z_min_m, z.z_max_m, how,
+                      config_.spray.start_rotations,
                       z.stop_s > z.start_s
                           ? fmt::format(" to N_r = {}", config_.spray.stop_rotations)
                           : std::string()));
@@ -1115,8 +1130,8 @@ private:
           "drip: {} drops of {:.4g} m^3 (diameter {:.4g} m, {} rays) at x = {:.4g} m, "
           "z = {:.4g} m, from N_r = {} every {} rotations, each at the first sample at or "
           "after its time",
-          d.drops, d.drop_volume_m3, d.drop_diameter_m(), drop_region_.ray_count(), d.x_m, d.z_m,
-          config_.drip.start_rotations, config_.drip.interval_rotations));
+          d.drops, d.drop_volume_m3, drop_diameter_m(d.drop_volume_m3), drop_region_.ray_count(),
+          d.x_m, d.z_m, config_.drip.start_rotations, config_.drip.interval_rotations));
     }
   }
 
@@ -1127,13 +1142,25 @@ private:
     if (!state_.wetted || (!spray_ && !drip_))
       return;
     const double t = engine_->time();
-    const double spray_volume = spray_ ? spray_->volume_between(state_.sprayed_until_s, t) : 0.0;
+    double film = spray_ ? spray_->volume_between(state_.sprayed_until_s, t) : 0.0;
     state_.sprayed_until_s = t;
+    std::uint64_t droplets = 0;
+    if (spray_ && spray_->droplet_volume_m3 > 0.0) {
+      // The spray's liquid lands as whole droplets; the rest waits for the next sample.
+      const double v = spray_->droplet_volume_m3;
+      state_.spray_pending_m3 += film;
+      film = 0.0;
+      droplets = static_cast<std::uint64_t>(std::floor(state_.spray_pending_m3 / v));
+      state_.spray_pending_m3 =
+          std::max(0.0, state_.spray_pending_m3 - static_cast<double>(droplets) * v);
+    }
     const std::uint64_t due = drip_ ? drip_->due_by(t, params_.dt) : 0;
-    if (!(spray_volume > 0.0) && due == state_.drops_fallen)
-      return;
     const std::uint64_t drops = due - state_.drops_fallen;
     state_.drops_fallen = due;
+    if (!(film > 0.0) && droplets == 0 && drops == 0)
+      return;
+    const std::uint64_t first_droplet = state_.droplets_fallen;
+    state_.droplets_fallen += droplets;
     engine_->modify_particles([&](ParticleStore& p) {
       const auto fall = [&](const FallRegion& region, double volume) {
         const double added = deposit_liquid(
@@ -1142,8 +1169,14 @@ private:
           state_.missed_m3 += volume;
         return added;
       };
-      if (spray_volume > 0.0)
-        state_.sprayed_m3 += fall(spray_region_, spray_volume);
+      if (film > 0.0)
+        state_.sprayed_m3 += fall(spray_region_, film);
+      for (std::uint64_t k = first_droplet; k < first_droplet + droplets; ++k) {
+        const auto [x, z] = spray_->droplet_landing(config_.run.seed, k);
+        const double r = 0.5 * drop_diameter_m(spray_->droplet_volume_m3);
+        state_.sprayed_m3 +=
+            fall(FallRegion::disc(x, z, r, ray_spacing_m_), spray_->droplet_volume_m3);
+      }
       for (std::uint64_t k = 0; k < drops; ++k)
         state_.dropped_m3 += fall(drop_region_, drip_->drop_volume_m3);
     });
@@ -1376,6 +1409,8 @@ private:
       summary["neighbor_builds"] = engine_->neighbor_builds();
       summary["granulation_enabled"] = config_.granulation.enabled;
       summary["liquid_added"] = {{"spray_m3", state_.sprayed_m3},
+                                 {"droplets", state_.droplets_fallen},
+                                 {"spray_pending_m3", state_.spray_pending_m3},
                                  {"drops", state_.drops_fallen},
                                  {"drops_m3", state_.dropped_m3},
                                  {"missed_m3", state_.missed_m3}};
@@ -1522,6 +1557,7 @@ private:
   std::optional<SprayZone> spray_;              ///< [spray], when on
   std::optional<DripSchedule> drip_;            ///< [drip], when on
   FallRegion spray_region_, drop_region_;
+  double ray_spacing_m_ = 0.0; ///< of the falling liquid's rays: d_min / 8
   std::optional<CsvWriter> series_;
   std::optional<CsvWriter> granules_csv_, events_csv_, psd_csv_; ///< mode "population"
   std::vector<PopulationParticle> pop_particles_;
