@@ -335,7 +335,11 @@ TEST_F(SprayDrum, DropsLandAroundTheirPointAndTheirLiquidIsConserved) {
 }
 
 TEST_F(SprayDrum, StoppedAndResumedRunWritesTheSameFiles) {
-  const Config c = spray_config(0.08, false);
+  // A droplet spray and drops: every part of the added liquid's state crosses the stop.
+  const Config c = parse_config(
+      to_toml(spray_config(0.08, false)), "spray.toml",
+      std::vector<std::string>{"spray.droplet_volume_m3=3e-15", "drip.drops=3",
+                               "drip.start_rotations=0.01", "drip.interval_rotations=0.02"});
   const RunOptions whole = options("whole");
   ASSERT_TRUE(run_drum(c, bed(), whole).completed);
   RunOptions parts = options("parts");
@@ -348,8 +352,10 @@ TEST_F(SprayDrum, StoppedAndResumedRunWritesTheSameFiles) {
     EXPECT_EQ(testing::read_text(resume.outdir / name), testing::read_text(whole.outdir / name))
         << name;
   }
-  EXPECT_EQ(read_json(resume.outdir / "summary.json")["liquid_added"],
-            read_json(whole.outdir / "summary.json")["liquid_added"]);
+  const nlohmann::json added = read_json(whole.outdir / "summary.json")["liquid_added"];
+  EXPECT_EQ(read_json(resume.outdir / "summary.json")["liquid_added"], added);
+  EXPECT_GT(added["droplets"].get<int>(), 0);
+  EXPECT_EQ(added["drops"].get<int>(), 3);
 }
 
 } // namespace
