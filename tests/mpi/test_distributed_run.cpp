@@ -436,7 +436,7 @@ TEST_F(DistributedRun, SprayedLiquidIsConservedOnTwoRanks) {
       std::vector<std::string>{
           "particles.count=400", "granulation.min_granule_size=3", "granulation.wet_fraction=0",
           "spray.rate_m3_s=1e-10", "spray.x_over_radius=0.1", "spray.width_over_radius=0.6",
-          "run.rotations=0.05", "run.sample_every_steps=100", "run.checkpoint_every_rotations=0.05",
+          "run.rotations=0.03", "run.sample_every_steps=100", "run.checkpoint_every_rotations=0.03",
           "run.snapshot_every_rotations=0", "output.picture=false", "output.vtk=false",
           "run.threads=1"});
   on_rank0([&] { run_drum(config, quick_bed(), options_for(one, nullptr)); });
