@@ -243,6 +243,27 @@ TEST(SprayZone, DropletsLandUniformlyOverTheBandFromTheSeedAndTheirIndexAlone) {
   EXPECT_NE(z.droplet_landing(7, 123), z.droplet_landing(8, 123));
 }
 
+TEST(SprayZone, CountsWholeDropletsAndKeepsTheRest) {
+  SprayZone z;
+  z.droplet_volume_m3 = 2.0;
+  double pending = 0.0;
+  EXPECT_EQ(z.whole_droplets(pending, 3.0), 1u);
+  EXPECT_DOUBLE_EQ(pending, 1.0);
+  EXPECT_EQ(z.whole_droplets(pending, 0.5), 0u);
+  EXPECT_DOUBLE_EQ(pending, 1.5);
+  EXPECT_EQ(z.whole_droplets(pending, 6.5), 4u);
+  EXPECT_DOUBLE_EQ(pending, 0.0);
+  // Over many additions the droplets hold the liquid to within one droplet.
+  z.droplet_volume_m3 = 3e-15;
+  pending = 0.0;
+  std::uint64_t n = 0;
+  for (int k = 0; k < 10000; ++k)
+    n += z.whole_droplets(pending, 4e-16);
+  EXPECT_GE(pending, 0.0);
+  EXPECT_LT(pending, 3e-15);
+  EXPECT_NEAR(static_cast<double>(n) * 3e-15 + pending, 4e-12, 1e-12 * 4e-12);
+}
+
 TEST(DripSchedule, CountsTheDropsDueByATime) {
   DripSchedule d;
   d.drops = 3;

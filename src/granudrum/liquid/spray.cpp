@@ -151,6 +151,14 @@ std::array<double, 2> SprayZone::droplet_landing(std::uint64_t seed, std::uint64
   return {x, rng.uniform(z_min_m, z_max_m)};
 }
 
+std::uint64_t SprayZone::whole_droplets(double& pending_m3, double volume_m3) const {
+  pending_m3 += volume_m3;
+  const auto n = static_cast<std::uint64_t>(std::floor(pending_m3 / droplet_volume_m3));
+  // floor(p / v) v may exceed p by a rounding: never a negative rest.
+  pending_m3 = std::max(0.0, pending_m3 - static_cast<double>(n) * droplet_volume_m3);
+  return n;
+}
+
 std::size_t DripSchedule::due_by(double t_s, double tolerance_s) const {
   const double t = t_s + 0.5 * tolerance_s;
   if (drops == 0 || t < start_s)

@@ -76,6 +76,9 @@ struct SprayZone {
   /// Where the k-th droplet lands, (x, z), uniform over the band: a function of the seed and k
   /// alone, so that a resumed run draws the same points.
   std::array<double, 2> droplet_landing(std::uint64_t seed, std::uint64_t k) const;
+  /// The whole droplets in `pending_m3` (liquid sprayed and not landed yet) plus `volume_m3`;
+  /// `pending_m3` keeps the rest, less than one droplet.
+  std::uint64_t whole_droplets(double& pending_m3, double volume_m3) const;
 };
 
 /// Dripping: `drops` drops of `drop_volume_m3`, the k-th at start_s + k interval_s, landing at

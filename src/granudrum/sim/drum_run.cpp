@@ -1147,12 +1147,8 @@ private:
     std::uint64_t droplets = 0;
     if (spray_ && spray_->droplet_volume_m3 > 0.0) {
       // The spray's liquid lands as whole droplets; the rest waits for the next sample.
-      const double v = spray_->droplet_volume_m3;
-      state_.spray_pending_m3 += film;
+      droplets = spray_->whole_droplets(state_.spray_pending_m3, film);
       film = 0.0;
-      droplets = static_cast<std::uint64_t>(std::floor(state_.spray_pending_m3 / v));
-      state_.spray_pending_m3 =
-          std::max(0.0, state_.spray_pending_m3 - static_cast<double>(droplets) * v);
     }
     const std::uint64_t due = drip_ ? drip_->due_by(t, params_.dt) : 0;
     const std::uint64_t drops = due - state_.drops_fallen;
@@ -1171,11 +1167,12 @@ private:
       };
       if (film > 0.0)
         state_.sprayed_m3 += fall(spray_region_, film);
+      const double droplet_radius =
+          droplets > 0 ? 0.5 * drop_diameter_m(spray_->droplet_volume_m3) : 0.0;
       for (std::uint64_t k = first_droplet; k < first_droplet + droplets; ++k) {
         const auto [x, z] = spray_->droplet_landing(config_.run.seed, k);
-        const double r = 0.5 * drop_diameter_m(spray_->droplet_volume_m3);
         state_.sprayed_m3 +=
-            fall(FallRegion::disc(x, z, r, ray_spacing_m_), spray_->droplet_volume_m3);
+            fall(FallRegion::disc(x, z, droplet_radius, ray_spacing_m_), spray_->droplet_volume_m3);
       }
       for (std::uint64_t k = 0; k < drops; ++k)
         state_.dropped_m3 += fall(drop_region_, drip_->drop_volume_m3);
