@@ -122,6 +122,15 @@ TEST(FallingLiquid, ASphereAcrossTheBandsEdgeCatchesOnlyTheRaysInside) {
   EXPECT_NEAR(static_cast<double>(c.rays[0]) * h * h, 0.5 * pi, 0.02 * pi);
 }
 
+TEST(FallingLiquid, ARegionNeverMadeHasNoRays) {
+  Spheres s;
+  s.add({0.0, 0.0, 0.0}, 1.0);
+  const LiquidCatch c = s.fall(FallRegion{});
+  EXPECT_EQ(c.region_rays, 0u);
+  EXPECT_EQ(c.hit_rays, 0u);
+  EXPECT_TRUE(c.index.empty());
+}
+
 TEST(FallingLiquid, TiesGoToTheSmallerIdWhateverTheStorageOrder) {
   // Two spheres at the same place (a degenerate tie on every ray).
   for (const bool reversed : {false, true}) {

@@ -67,6 +67,9 @@ std::size_t FallRegion::ray_count() const {
 LiquidCatch catch_falling_liquid(std::span<const Vec3> positions, std::span<const double> radii,
                                  std::span<const ParticleId> ids, const FallRegion& region) {
   const std::size_t nx = region.nx(), nz = region.nz();
+  LiquidCatch out;
+  if (nx == 0 || nz == 0) // a region that was never made: no rays
+    return out;
   const std::size_t none = std::numeric_limits<std::size_t>::max();
   std::vector<double> top(nx * nz, -std::numeric_limits<double>::infinity());
   std::vector<std::size_t> first(nx * nz, none);
@@ -104,7 +107,6 @@ LiquidCatch catch_falling_liquid(std::span<const Vec3> positions, std::span<cons
     }
   }
   std::vector<std::uint64_t> rays(positions.size(), 0);
-  LiquidCatch out;
   out.region_rays = region.ray_count();
   for (const std::size_t p : first) {
     if (p != none) {
