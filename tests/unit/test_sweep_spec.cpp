@@ -184,6 +184,9 @@ particles.count = 400
   EXPECT_TRUE(is_bed_key("fill.max_time_s"));
   EXPECT_FALSE(is_bed_key("drum.froude"));
   EXPECT_FALSE(is_bed_key("contact.friction"));
+  EXPECT_TRUE(is_bed_key("contact.k_n_N_m")); // the bed's overlaps depend on it
+  EXPECT_TRUE(is_bed_key("contact.k_t_N_m"));
+  EXPECT_FALSE(is_bed_key("contact.gamma_n_Ns_m"));
 }
 
 TEST(SweepSpec, BaseTableAndSetOverrideTheBaseFile) {
@@ -255,6 +258,22 @@ TEST(SweepSpec, ManifestDifferenceNamesWhatChanged) {
   EXPECT_NE(manifest_difference(manifest(a), manifest(c)).find("beds = 2 in the folder, 3 now"),
             std::string::npos);
   EXPECT_NE(manifest_difference(manifest(a), manifest(d)).find("run.rotations"), std::string::npos);
+}
+
+TEST(SweepSpec, AKeyAddedSinceTheFolderWasWrittenIsTheSameSweepAtItsDefault) {
+  // A folder written by a granudrum that did not know a key yet: its manifest lacks the key.
+  // At its default now, that is what the folder's runs ran with (as their config.toml, read
+  // with today's defaults, says), so the folder holds the same sweep; set otherwise, it does not.
+  const auto now = expand_text("beds = 2\n[grid]\n\"particles.alpha\" = [1, 2]\n");
+  nlohmann::json older = manifest(now);
+  ASSERT_TRUE(older["base_config"]["output"].contains("vtk"));
+  older["base_config"]["output"].erase("vtk");
+  EXPECT_EQ(manifest_difference(older, manifest(now)), "");
+  const auto changed =
+      expand_text("beds = 2\n[base]\noutput.vtk = false\n[grid]\n\"particles.alpha\" = [1, 2]\n");
+  EXPECT_NE(manifest_difference(older, manifest(changed)).find("'output.vtk' = absent"),
+            std::string::npos)
+      << manifest_difference(older, manifest(changed));
 }
 
 TEST(SweepSpec, ErrorsNameTheKeyAndWhatIsValid) {
