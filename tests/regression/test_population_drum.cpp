@@ -152,6 +152,16 @@ TEST_F(PopulationDrum, FilesAgreeWithEachOtherAndTheEventsBalance) {
   EXPECT_EQ(summary["population"]["samples"], psd.size());
   EXPECT_EQ(summary["population"]["events"]["accretion"], kinds[3]);
   EXPECT_EQ(summary["population"]["fits"].size(), 3u);
+  // The population at the end is the last row of granule_psd.csv; the best fit is one of the
+  // three (there were coalescences).
+  const nlohmann::json& final_population = summary["population"]["final"];
+  EXPECT_EQ(final_population["granules"].get<double>(), psd.back()[3]);
+  EXPECT_EQ(final_population["largest"].get<double>(), psd.back()[5]);
+  EXPECT_EQ(final_population["d50_m"].get<double>(), psd.back()[7]);
+  EXPECT_EQ(final_population["N_r"].get<double>(), psd.back()[2]);
+  const std::string best = summary["population"]["best_fit"].get<std::string>();
+  EXPECT_TRUE(best == "constant" || best == "sum" || best == "equipartition") << best;
+  EXPECT_GE(summary["population_seconds"].get<double>(), 0.0);
   EXPECT_EQ(read_json(o.outdir / "population.json"), summary["population"]);
   EXPECT_FALSE(read_json(o.outdir / "fit.json")["converged"].get<bool>());
   // granudrum fit computes the rates again from the files, to the same bits.
@@ -175,6 +185,25 @@ TEST_F(PopulationDrum, StoppedAndResumedRunWritesTheSameFiles) {
     EXPECT_EQ(testing::read_text(resume.outdir / name), testing::read_text(whole.outdir / name))
         << name;
   }
+}
+
+// RunOptions::follow_population = false (what bench/bench_population.cpp compares with) runs
+// the same physics without the analysis: the same time series, bit for bit, and none of the
+// population's files.
+TEST_F(PopulationDrum, WithoutThePopulationTheRunIsTheSame) {
+  const Config c = population_config(0.02);
+  const RunOptions with = options("with");
+  ASSERT_TRUE(run_drum(c, bed(), with).completed);
+  RunOptions without = options("without");
+  without.follow_population = false;
+  ASSERT_TRUE(run_drum(c, bed(), without).completed);
+  EXPECT_EQ(testing::read_text(without.outdir / "timeseries.csv"),
+            testing::read_text(with.outdir / "timeseries.csv"));
+  for (const char* name : {"granules.csv", "events.csv", "granule_psd.csv", "population.json"}) {
+    EXPECT_TRUE(fs::exists(with.outdir / name)) << name;
+    EXPECT_FALSE(fs::exists(without.outdir / name)) << name;
+  }
+  EXPECT_GT(read_json(with.outdir / "summary.json")["population_seconds"].get<double>(), 0.0);
 }
 
 TEST(PopulationConfig, KeysOfTheOtherModeAreRefused) {

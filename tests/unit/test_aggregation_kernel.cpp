@@ -87,16 +87,45 @@ TEST(KernelEstimator, ExposureIsTheTrapezoidOfThePairCounts) {
   // Granules of class 1: 1 then 2 -> X_1 = 3; one breakage.
   EXPECT_DOUBLE_EQ(e.breakage_exposure_s[1], 3.0);
   EXPECT_DOUBLE_EQ(e.selection_rate[1], 1.0 / 3.0);
+  // Over all classes: X = 4 + 3 + 0 (class 0: 3 then 1 granules), one breakage.
+  EXPECT_DOUBLE_EQ(e.selection_rate_all, 1.0 / 7.0);
+  EXPECT_DOUBLE_EQ(e.selection_rate_all_err, 1.0 / 7.0);
   EXPECT_DOUBLE_EQ(e.observed_s, 2.0);
   // Sum-kernel model exposure: sample 0 pairs {1,1} x3 (f = 2) and {1,2} x3 (f = 3): 15; sample
   // 1: {1,2} x2 (f = 3) and {2,2} (f = 4): 10; trapezoid 25. One event: beta0 = 1/25.
   EXPECT_DOUBLE_EQ(e.fits[1].beta0, 1.0 / 25.0);
+  // Per class pair: (0,0) 6 + 0, (0,1) 9 + 6, (1,1) 0 + 4; mirrored.
+  EXPECT_DOUBLE_EQ(e.fits[1].shape_exposure[0 * 3 + 0], 6.0);
+  EXPECT_DOUBLE_EQ(e.fits[1].shape_exposure[0 * 3 + 1], 15.0);
+  EXPECT_DOUBLE_EQ(e.fits[1].shape_exposure[1 * 3 + 0], 15.0);
+  EXPECT_DOUBLE_EQ(e.fits[1].shape_exposure[1 * 3 + 1], 4.0);
+  // The constant kernel's F is the exposure itself.
+  EXPECT_EQ(e.fits[0].shape_exposure, e.exposure_s);
   // Constant: F = 3 + 5 + 1 = 9 over three class pairs; dof 2.
   EXPECT_DOUBLE_EQ(e.fits[0].beta0, 1.0 / 9.0);
   EXPECT_EQ(e.fits[0].dof, 2u);
   // Deviance by hand: mu = (1/3, 5/9, 1/9), C = (1, 0, 0).
   const double dev = 2.0 * (std::log(3.0) - (1.0 - 1.0 / 3.0) + 5.0 / 9.0 + 1.0 / 9.0);
   EXPECT_NEAR(e.fits[0].deviance, dev, 1e-12);
+  // The best fit is the one of the smallest deviance, named in the JSON.
+  const KernelFit* best = &e.fits[0];
+  for (const KernelFit& f : e.fits)
+    best = f.deviance < best->deviance ? &f : best;
+  ASSERT_TRUE(e.best_fit().has_value());
+  EXPECT_EQ(*e.best_fit(), best->shape);
+  const nlohmann::json j = to_json(e, SizeClasses(1.0, 2.0, 3));
+  EXPECT_EQ(j["best_fit"].get<std::string>(), to_string(best->shape));
+  EXPECT_DOUBLE_EQ(j["selection_rate_all_per_s"].get<double>(), 1.0 / 7.0);
+}
+
+TEST(KernelEstimator, NoCoalescenceHasNoBestFit) {
+  KernelEstimator k(SizeClasses(1.0, 2.0, 3), SizeMeasure::Count);
+  k.add_sample(0.0, std::vector<double>{1, 2});
+  k.add_sample(1.0, std::vector<double>{1, 2});
+  const KernelEstimate e = k.estimate();
+  EXPECT_FALSE(e.best_fit().has_value());
+  EXPECT_EQ(to_json(e, SizeClasses(1.0, 2.0, 3))["best_fit"].get<std::string>(), "");
+  EXPECT_EQ(e.selection_rate_all, 0.0);
 }
 
 TEST(KernelEstimator, MultiwayCoalescenceIsSplitLargestFirst) {

@@ -173,6 +173,61 @@ TEST_F(SweepTablesTest, ResultsHaveOneRowPerRunAndPointsAggregateTheBeds) {
   EXPECT_EQ(points[1].at("grows"), "0");
 }
 
+// Mode "population": the kernel fits, the breakage rate and the population at the end are
+// columns of results.csv (from summary.json -> population), their means over the beds columns
+// of points.csv; a run of mode "seed" leaves them empty.
+TEST_F(SweepTablesTest, PopulationRunsTableTheirKernelFits) {
+  const auto population_summary = [&](std::size_t run, double beta0_constant, double d50) {
+    summary(run, 0, 0, 0, false, false);
+    const fs::path file = dir_ / "runs" / sweep_.runs[run].id / "summary.json";
+    nlohmann::json s = read_json(file);
+    nlohmann::json fits;
+    fits["constant"] = {
+        {"beta0", beta0_constant}, {"beta0_err", 0.1}, {"deviance", 9.5}, {"dof", 5}};
+    fits["sum"] = {{"beta0", 0.01}, {"beta0_err", 0.001}, {"deviance", 40.0}, {"dof", 5}};
+    fits["equipartition"] = {{"beta0", 0.2}, {"beta0_err", 0.02}, {"deviance", 12.0}, {"dof", 5}};
+    s["population"] = {{"fits", fits},
+                       {"best_fit", "constant"},
+                       {"selection_rate_all_per_s", 3.5},
+                       {"selection_rate_all_err_per_s", 0.5},
+                       {"events", {{"coalescence", 42}, {"breakage", 7}}},
+                       {"final", {{"granules", 30}, {"largest", 80}, {"d50_m", d50}}}};
+    write_json_atomic(file, s);
+  };
+  population_summary(0, 1.0, 2e-4);
+  population_summary(1, 3.0, 4e-4);
+  summary(2, 12, 6, 100, true); // mode "seed"
+  const SweepTables t = build_tables(dir_);
+  const auto results = table(t.results_csv);
+  ASSERT_EQ(results.size(), 6u);
+  EXPECT_EQ(results[0].at("beta0_constant"), "1");
+  EXPECT_EQ(results[0].at("beta0_constant_err"), "0.1");
+  EXPECT_EQ(results[0].at("deviance_constant"), "9.5");
+  EXPECT_EQ(results[0].at("beta0_sum"), "0.01");
+  EXPECT_EQ(results[0].at("deviance_equipartition"), "12");
+  EXPECT_EQ(results[0].at("kernel_dof"), "5");
+  EXPECT_EQ(results[0].at("best_kernel"), "constant");
+  EXPECT_EQ(results[0].at("breakage_rate_per_s"), "3.5");
+  EXPECT_EQ(results[0].at("breakage_rate_err_per_s"), "0.5");
+  EXPECT_EQ(results[0].at("coalescences"), "42");
+  EXPECT_EQ(results[0].at("breakages"), "7");
+  EXPECT_EQ(results[0].at("granules_final"), "30");
+  EXPECT_EQ(results[0].at("largest_final"), "80");
+  EXPECT_EQ(results[0].at("d50_final_m"), "0.0002");
+  EXPECT_EQ(results[0].at("message"), "too few points"); // still the last column
+  EXPECT_EQ(results[2].at("beta0_constant"), "");        // mode "seed"
+  EXPECT_EQ(results[2].at("best_kernel"), "");
+  EXPECT_EQ(results[2].at("k_plus"), "12");
+  EXPECT_EQ(results[4].at("beta0_constant"), ""); // not started
+  const auto points = table(t.points_csv);
+  ASSERT_EQ(points.size(), 2u);
+  EXPECT_DOUBLE_EQ(std::stod(points[0].at("beta0_constant_mean")), 2.0); // of 1 and 3
+  EXPECT_DOUBLE_EQ(std::stod(points[0].at("beta0_constant_std")), std::sqrt(2.0));
+  EXPECT_DOUBLE_EQ(std::stod(points[0].at("d50_final_m_mean")), 3e-4);
+  EXPECT_DOUBLE_EQ(std::stod(points[0].at("breakage_rate_per_s_mean")), 3.5);
+  EXPECT_EQ(points[1].at("beta0_constant_mean"), ""); // no population run at that point
+}
+
 TEST_F(SweepTablesTest, CollectWritesTheTablesAtomically) {
   summary(0, 10, 2, 120, true);
   CollectOptions o;

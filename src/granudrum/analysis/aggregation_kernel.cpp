@@ -299,12 +299,28 @@ KernelEstimate KernelEstimator::estimate() const {
           std::sqrt(static_cast<double>(breakages_[u])) / breakage_exposure_[u];
     }
   }
+  double broken = 0.0, exposed = 0.0;
+  for (std::size_t u = 0; u < n; ++u) {
+    broken += static_cast<double>(breakages_[u]);
+    exposed += breakage_exposure_[u];
+  }
+  if (exposed > 0.0) {
+    r.selection_rate_all = broken / exposed;                // S = sum B_u / sum X_u
+    r.selection_rate_all_err = std::sqrt(broken) / exposed; // Poisson: sqrt(B) / X
+  }
   r.multiway = multiway_;
   r.outside = outside_;
 
   for (std::size_t s = 0; s < kernel_shapes.size(); ++s) {
     KernelFit& fit = r.fits[s];
     fit.shape = kernel_shapes[s];
+    fit.shape_exposure.assign(n * n, 0.0);
+    for (std::size_t u = 0; u < n; ++u) {
+      for (std::size_t v = u; v < n; ++v) {
+        fit.shape_exposure[u * n + v] = shape_exposure_[s][u * n + v];
+        fit.shape_exposure[v * n + u] = shape_exposure_[s][u * n + v];
+      }
+    }
     double events = 0.0, model = 0.0;
     std::size_t pairs = 0;
     for (std::size_t u = 0; u < n; ++u) {
@@ -335,6 +351,20 @@ KernelEstimate KernelEstimator::estimate() const {
   return r;
 }
 
+std::optional<KernelShape> KernelEstimate::best_fit() const {
+  std::uint64_t events = 0;
+  for (std::uint64_t c : coalescences)
+    events += c;
+  if (events == 0)
+    return std::nullopt;
+  const KernelFit* best = &fits[0];
+  for (const KernelFit& f : fits) {
+    if (f.deviance < best->deviance)
+      best = &f;
+  }
+  return best->shape;
+}
+
 nlohmann::json to_json(const KernelEstimate& estimate, const SizeClasses& classes) {
   nlohmann::json j;
   std::vector<double> edges;
@@ -359,14 +389,21 @@ nlohmann::json to_json(const KernelEstimate& estimate, const SizeClasses& classe
   j["breakages"] = estimate.breakages;
   j["selection_rate_per_s"] = estimate.selection_rate;
   j["selection_rate_err_per_s"] = estimate.selection_rate_err;
+  j["selection_rate_all_per_s"] = estimate.selection_rate_all;
+  j["selection_rate_all_err_per_s"] = estimate.selection_rate_all_err;
   j["multiway_coalescences"] = estimate.multiway;
   j["events_below_classes"] = estimate.outside;
   nlohmann::json fits = nlohmann::json::object();
   for (const KernelFit& f : estimate.fits) {
-    fits[std::string(to_string(f.shape))] = {
-        {"beta0", f.beta0}, {"beta0_err", f.beta0_err}, {"deviance", f.deviance}, {"dof", f.dof}};
+    fits[std::string(to_string(f.shape))] = {{"beta0", f.beta0},
+                                             {"beta0_err", f.beta0_err},
+                                             {"deviance", f.deviance},
+                                             {"dof", f.dof},
+                                             {"shape_exposure_pair_s", matrix(f.shape_exposure)}};
   }
   j["fits"] = fits;
+  const std::optional<KernelShape> best = estimate.best_fit();
+  j["best_fit"] = best ? std::string(to_string(*best)) : std::string();
   return j;
 }
 

@@ -86,6 +86,9 @@ struct KernelFit {
   /// fitted count; about dof for a kernel of the right shape, much more for a wrong one.
   double deviance = 0.0;
   std::size_t dof = 0; ///< class pairs with exposure, minus one
+  /// F_uv: the integral of the sum of f over the granule pairs of classes u and v (count x count,
+  /// row-major, symmetric); the fitted kernel of the class pair is beta0 F_uv / E_uv.
+  std::vector<double> shape_exposure;
 };
 
 /// What KernelEstimator measured. Matrices are count x count, row-major, symmetric.
@@ -100,9 +103,16 @@ struct KernelEstimate {
   std::vector<std::uint64_t> breakages;    ///< B_u: breakages of a parent in class u
   std::vector<double> selection_rate;      ///< S_u = B_u / X_u, per second
   std::vector<double> selection_rate_err;  ///< sqrt(B_u) / X_u
+  /// Over all classes: S = sum B_u / sum X_u (per second) and its error sqrt(sum B_u) / sum X_u,
+  /// the rate at which a granule of the classes breaks whatever its size.
+  double selection_rate_all = 0.0;
+  double selection_rate_all_err = 0.0;
   std::uint64_t multiway = 0; ///< coalescences of three or more parts (split into binary ones)
   std::uint64_t outside = 0;  ///< binary coalescences or breakages with a size below the classes
   std::array<KernelFit, 3> fits{}; ///< in the order of kernel_shapes
+  /// The fit of the smallest deviance (all three are fitted over the same class pairs, so they
+  /// have the same dof); none without a coalescence in the classes, where every fit is 0.
+  std::optional<KernelShape> best_fit() const;
 };
 
 /// The standard estimator of a population's rates from observed samples (Gantt et al. 2006 for

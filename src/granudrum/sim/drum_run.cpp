@@ -484,6 +484,14 @@ nlohmann::json population_estimate(const std::filesystem::path& outdir,
       psd.empty() ? nlohmann::json::object() : to_json(estimator.estimate(), classes);
   j["size_measure"] = "count";
   j["samples"] = psd.size();
+  // The population at the last sample (psd_columns: step, t_s, N_r, granules, free_wet,
+  // largest, d10_m, d50_m, d90_m), so that a sweep tables where the run ended.
+  if (!psd.empty()) {
+    const auto& last = psd.back();
+    j["final"] = {{"N_r", last[2]},     {"granules", last[3]}, {"free_wet", last[4]},
+                  {"largest", last[5]}, {"d10_m", last[6]},    {"d50_m", last[7]},
+                  {"d90_m", last[8]}};
+  }
   nlohmann::json counts = nlohmann::json::object();
   for (std::size_t k = 0; k < kinds.size(); ++k)
     counts[std::string(to_string(static_cast<PopulationEventKind>(k)))] = kinds[k];
@@ -733,7 +741,7 @@ public:
       if (series)
         write_file_atomic(csv, series->text);
       series_.emplace(csv, series_columns(), true);
-      if (population_mode()) {
+      if (population_mode() && options_.follow_population) {
         for (const std::string_view name : population_files) {
           const std::filesystem::path file = options_.outdir / std::string(name);
           const std::optional<SeriesText> kept = series_up_to(file, engine_->step_count());
@@ -838,8 +846,11 @@ public:
       checkpoint();
       write_summary(true);
       comm_.on_writer([&] {
-        const KineticFit fit = fit_outdir(options_.outdir);
-        (void)fit;
+        // Without the population followed there are no files to estimate its rates from.
+        if (!population_mode() || options_.follow_population) {
+          const KineticFit fit = fit_outdir(options_.outdir);
+          (void)fit;
+        }
         result.picture_written = make_pictures();
       });
     } else {
@@ -1058,7 +1069,8 @@ private:
       return;
     const WettingResult& w = *wetting;
     if (population_mode()) {
-      population_.emplace(gc.min_granule_size);
+      if (options_.follow_population)
+        population_.emplace(gc.min_granule_size);
       log(fmt::format("wetting: {} random wet particles ({} of the bed), {:.4g} m^3 of liquid; "
                       "granules of {} particles or more",
                       w.free_wet.size(), gc.wet_fraction, w.total_liquid_m3, gc.min_granule_size));
@@ -1186,8 +1198,12 @@ private:
     const LiquidBalance liquid = engine_->liquid_balance();
     const std::size_t contacts = engine_->pair_contacts();
     const std::size_t wall_contacts = engine_->wall_contacts();
-    if (state_.wetted)
+    // The population analysis's time: the bridges gathered for it, then the writer's part.
+    const auto analysis_start = std::chrono::steady_clock::now();
+    if (state_.wetted && (!population_mode() || options_.follow_population))
       engine_->gather_bonds(bonds_);
+    if (population_mode())
+      population_seconds_ += seconds_since(analysis_start);
     comm_.on_writer([&] {
       const ParticleStore& p = *all;
       if (check_inside)
@@ -1248,8 +1264,11 @@ private:
                             static_cast<double>(g.clusters)};
       series_->row(row);
       series_->flush();
-      if (population_)
+      if (population_) {
+        const auto start = std::chrono::steady_clock::now();
         sample_population(p, n_r);
+        population_seconds_ += seconds_since(start);
+      }
       if (n_r >= 0.5 * config_.run.rotations) {
         state_.beta_sum += beta * 180.0 / pi;
         state_.speed_sum += speed;
@@ -1379,6 +1398,8 @@ private:
       summary["wall_time_s"] = wall_seconds();
       summary["ns_per_particle_step"] = ns_per_particle_step();
       summary["checkpoint_seconds"] = checkpoint_seconds_;
+      if (population_mode())
+        summary["population_seconds"] = population_seconds_;
       // Run means over the second half of the run: null (not 0) until it has started.
       if (state_.late_samples > 0) {
         summary["beta_deg"] = state_.beta_sum / static_cast<double>(state_.late_samples);
@@ -1458,7 +1479,7 @@ private:
 
   // The writer's population files; append: go on with the files of a resumed run.
   void open_population_files(bool append) {
-    if (!population_mode())
+    if (!population_mode() || !options_.follow_population)
       return;
     const auto& dir = options_.outdir;
     granules_csv_.emplace(dir / std::string(granules_file), granules_columns(), append);
@@ -1540,6 +1561,7 @@ private:
   std::uint64_t start_step_ = 0;
   double start_time_ = 0.0;
   double checkpoint_seconds_ = 0.0;
+  double population_seconds_ = 0.0; ///< this segment's, in the population analysis
   std::optional<std::uint64_t> last_checkpoint_step_; ///< of the checkpoint.bin on disk, if any
   double last_checkpoint_rotations_ = 0.0;
   StabilityReport stability_;

@@ -73,6 +73,11 @@ struct RunOptions {
   std::function<void(const std::string&)> log; ///< start-up report and notices
   /// The processes of the run (an MPI job: parallel/mpi/distributed_drum); null: one process.
   RunComm* comm = nullptr;
+  /// Mode "population": follow the granules (granules.csv, events.csv, granule_psd.csv,
+  /// population.json). false runs the same physics (wetting, spray, drops) without the analysis
+  /// and writes none of them, nor a resumable population: only for measuring the analysis's cost
+  /// (bench/bench_population.cpp); no command-line option sets it.
+  bool follow_population = true;
 };
 
 struct RunResult {

@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <map>
@@ -83,6 +84,53 @@ bool get_bool(const nlohmann::json& j, std::initializer_list<const char*> path) 
   return node->is_boolean() && node->get<bool>();
 }
 
+// The population's columns of results.csv (granulation.mode = "population", docs/sweeps.md),
+// from summary.json -> population (docs/outputs.md, population.json): the population at the end,
+// the events, the three kernel fits and the breakage rate over all classes. Empty for a run of
+// mode "seed" (which has no "population").
+struct PopulationColumn {
+  const char* name;
+  std::vector<std::string> path; ///< under summary.json -> population
+};
+const std::vector<PopulationColumn>& population_columns() {
+  static const std::vector<PopulationColumn> columns = {
+      {"granules_final", {"final", "granules"}},
+      {"largest_final", {"final", "largest"}},
+      {"d50_final_m", {"final", "d50_m"}},
+      {"coalescences", {"events", "coalescence"}},
+      {"breakages", {"events", "breakage"}},
+      {"beta0_constant", {"fits", "constant", "beta0"}},
+      {"beta0_constant_err", {"fits", "constant", "beta0_err"}},
+      {"deviance_constant", {"fits", "constant", "deviance"}},
+      {"beta0_sum", {"fits", "sum", "beta0"}},
+      {"beta0_sum_err", {"fits", "sum", "beta0_err"}},
+      {"deviance_sum", {"fits", "sum", "deviance"}},
+      {"beta0_equipartition", {"fits", "equipartition", "beta0"}},
+      {"beta0_equipartition_err", {"fits", "equipartition", "beta0_err"}},
+      {"deviance_equipartition", {"fits", "equipartition", "deviance"}},
+      {"kernel_dof", {"fits", "constant", "dof"}},
+      {"breakage_rate_per_s", {"selection_rate_all_per_s"}},
+      {"breakage_rate_err_per_s", {"selection_rate_all_err_per_s"}},
+  };
+  return columns;
+}
+// The columns of points.csv with a mean and spread over the beds.
+constexpr std::array<const char*, 6> population_point_columns = {
+    "granules_final", "d50_final_m",         "beta0_constant",
+    "beta0_sum",      "beta0_equipartition", "breakage_rate_per_s"};
+
+// The number at `path` under `node`, if there is one.
+std::optional<double> find_number(const nlohmann::json& node,
+                                  const std::vector<std::string>& path) {
+  const nlohmann::json* at = &node;
+  for (const std::string& key : path) {
+    if (!at->is_object() || !at->contains(key))
+      return std::nullopt;
+    at = &(*at)[key];
+  }
+  return at->is_number() ? std::optional<double>(at->get<double>()) : std::nullopt;
+}
+
 struct Stats {
   std::vector<double> values;
   void add(double v) { values.push_back(v); }
@@ -155,16 +203,22 @@ SweepTables build_tables(const std::filesystem::path& dir) {
        {"seed",        "status",        "k_plus",          "k_plus_err", "k_minus",
         "k_minus_err", "fit_converged", "asymptote",       "N_g_final",  "survived",
         "grows",       "steps",         "rotations",       "dt_s",       "drum_diameter_m",
-        "fill_level",  "d_min_m",       "mean_diameter_m", "alpha",      "wall_time_s",
-        "message"}) {
+        "fill_level",  "d_min_m",       "mean_diameter_m", "alpha",      "wall_time_s"}) {
     header.emplace_back(c);
   }
+  // Columns a done run fills (above, but message); a run not done leaves them empty.
+  const std::size_t run_columns = header.size() - 2 - swept.size() - 2;
+  for (const PopulationColumn& c : population_columns())
+    header.emplace_back(c.name);
+  header.emplace_back("best_kernel");
+  header.emplace_back("message");
   SweepTables tables;
   tables.results_csv = csv_line(header);
 
   struct PointAccumulator {
     std::size_t beds = 0, done = 0, failed = 0;
     Stats k_plus, k_minus, k_plus_err, k_minus_err, n_g_final, survived, grows, drum, wall;
+    std::array<Stats, population_point_columns.size()> population;
     std::string d_min, mean_d, alpha;
   };
   std::vector<PointAccumulator> acc(points.size());
@@ -209,6 +263,17 @@ SweepTables build_tables(const std::filesystem::path& dir) {
             number(get_number(s, {"bed", "fill_level"})), d_min, mean_d, alpha, number(wall)}) {
         row.push_back(v);
       }
+      // Mode "population": the kernel fits and the rest; empty fields for a run without it.
+      const nlohmann::json population =
+          s.contains("population") ? s["population"] : nlohmann::json();
+      for (const PopulationColumn& c : population_columns()) {
+        const std::optional<double> v = find_number(population, c.path);
+        row.push_back(v ? number(*v) : std::string());
+      }
+      row.push_back(population.is_object() && population.contains("best_fit") &&
+                            population["best_fit"].is_string()
+                        ? population["best_fit"].get<std::string>()
+                        : std::string());
       row.emplace_back(converged ? ""
                                  : s.value("fit", nlohmann::json::object()).value("message", ""));
       PointAccumulator& a = acc[p];
@@ -225,6 +290,14 @@ SweepTables build_tables(const std::filesystem::path& dir) {
       a.d_min = d_min;
       a.mean_d = mean_d;
       a.alpha = alpha;
+      for (std::size_t k = 0; k < population_point_columns.size(); ++k) {
+        for (const PopulationColumn& c : population_columns()) {
+          if (std::string_view(c.name) != population_point_columns[k])
+            continue;
+          if (const std::optional<double> v = find_number(population, c.path))
+            a.population[k].add(*v);
+        }
+      }
     } else {
       if (status.state == RunState::failed) {
         ++tables.failed;
@@ -234,7 +307,7 @@ SweepTables build_tables(const std::filesystem::path& dir) {
       } else {
         ++tables.not_started;
       }
-      for (std::size_t k = 0; k < 18; ++k)
+      for (std::size_t k = 0; k < run_columns + population_columns().size() + 1; ++k)
         row.emplace_back();
       row.push_back(status.message);
     }
@@ -249,6 +322,10 @@ SweepTables build_tables(const std::filesystem::path& dir) {
         "survived_fraction", "grows_fraction", "grows", "d_min_m", "mean_diameter_m", "alpha",
         "drum_diameter_m_mean", "wall_time_s_total"}) {
     point_header.emplace_back(c);
+  }
+  for (const char* c : population_point_columns) {
+    point_header.push_back(std::string(c) + "_mean");
+    point_header.push_back(std::string(c) + "_std");
   }
   tables.points_csv = csv_line(point_header);
   for (std::size_t p = 0; p < points.size(); ++p) {
@@ -271,6 +348,10 @@ SweepTables build_tables(const std::filesystem::path& dir) {
           a.mean_d, a.alpha, a.drum.mean_text(),
           a.done == 0 ? std::string() : number(wall_total)}) {
       row.push_back(v);
+    }
+    for (const Stats& st : a.population) {
+      row.push_back(st.mean_text());
+      row.push_back(st.spread());
     }
     tables.points_csv += csv_line(row);
   }
