@@ -18,8 +18,10 @@ OUTDIR/timeseries.csv and OUTDIR/summary.json, and writes into OUTDIR (or DIR):
               each fitted kernel's beta0 F_uv / E_uv, with beta0, its error and the deviance
               over dof in the legend; right: the breakage selection rate S(u) per class
 
-and prints the numbers (fits, breakage rates, the population at the end). Needs matplotlib and
-numpy (Debian: python3-matplotlib, python3-numpy).
+and prints the numbers (fits, breakage rates, the population at the end) and, from
+OUTDIR/events.csv, how much the sample interval may hide: the share of the granules in a
+coalescence or breakage per interval, and how soon the parts of a breakage merge again. Needs
+matplotlib and numpy (Debian: python3-matplotlib, python3-numpy).
 """
 
 import argparse
@@ -125,7 +127,7 @@ def plot_psd(psd, summary, out):
         shown.append(k)
     top.set_yscale("symlog", linthresh=1)
     top.set_ylabel("granules per class")
-    top.legend(title="particles", fontsize=7, ncol=2, loc="upper left")
+    top.legend(title="particles", fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     total = np.zeros_like(n_r)
     vol = []
     for name, _, _ in volumes:
@@ -140,7 +142,8 @@ def plot_psd(psd, summary, out):
     window = spray_window(summary)
     for ax in (top, bottom):
         mark_spray(ax, window)
-    top.set_title("granule size distribution (count classes; dotted: spray on/off)")
+    top.set_title("granule size distribution in count classes"
+                  + ("; dotted: the spray's start and stop" if window else ""))
     fig.savefig(out, dpi=110)
     plt.close(fig)
 
@@ -161,7 +164,8 @@ def plot_d50(psd, series, summary, out):
     bottom.plot(n_r, free, color="#ff7f0e", label="wet particles in no granule")
     bottom.set_ylabel("count")
     bottom.set_xlabel("N_r (rotations)")
-    if series and "liquid_added_m3" in series[0]:
+    if series and "liquid_added_m3" in series[0] and any(
+            float(r["liquid_added_m3"]) > 0 for r in series):
         twin = bottom.twinx()
         twin.plot([float(r["N_r"]) for r in series],
                   [float(r["liquid_added_m3"]) * 1e12 for r in series], color="0.5", ls="--",
@@ -280,6 +284,70 @@ def report(pop, psd, summary):
           f"{float(last['d90_m']) * MICRO:.1f} um")
 
 
+def sampling_report(outdir, psd):
+    """Whether the sample interval hides coalescences and breakages behind each other.
+
+    Two checks from events.csv: the share of the granules in a coalescence or breakage per
+    interval (the validation, docs/population.md, samples at most 1 % changing), and how soon
+    the parts of a breakage merge again (a breakage undone within one interval, or a merger
+    broken within one, is invisible at that interval: the share undone after one interval is
+    what doubling the interval would hide)."""
+    path = os.path.join(outdir, "events.csv")
+    if not os.path.exists(path):
+        return
+    rows = read_csv(path)
+    steps = [int(float(r["step"])) for r in psd]
+    index = {s: k for k, s in enumerate(steps)}
+    granules = {int(float(r["step"])): float(r["granules"]) for r in psd}
+    events = {}
+    for r in rows:
+        key = (int(float(r["step"])), int(float(r["event"])))
+        e = events.setdefault(key, {"kind": int(float(r["kind"])),
+                                    "granule": int(float(r["granule"])), "parts": []})
+        if int(float(r["part_granule"])) >= 0:
+            e["parts"].append(int(float(r["part_granule"])))
+    structural = {}
+    for (step, _), e in events.items():
+        if e["kind"] in (1, 2):
+            structural[step] = structural.get(step, 0) + 1
+    shares = []
+    for k in range(1, len(steps)):
+        before = granules[steps[k - 1]]
+        if before > 0:
+            shares.append(structural.get(steps[k], 0) / before)
+    if shares:
+        shares = np.array(shares)
+        print(f"sampling: {len(shares)} intervals with granules; coalescences + breakages per "
+              f"granule and interval: mean {shares.mean():.3%}, max {shares.max():.3%}; "
+              f"intervals above 1 %: {np.mean(shares > 0.01):.1%}")
+    breakages = [(step, set(e["parts"]), e["granule"]) for (step, _), e in sorted(events.items())
+                 if e["kind"] == 2]
+    mergers = [(step, set(e["parts"]), e["granule"]) for (step, _), e in sorted(events.items())
+               if e["kind"] == 1]
+    gaps = []
+    for step, parts, _ in breakages:
+        later = [index[m] - index[step] for m, merged, _ in mergers
+                 if m > step and len(parts & merged) >= 2]
+        gaps.append(min(later) if later else None)
+    undone = [g for g in gaps if g is not None]
+    if breakages:
+        within = {n: sum(1 for g in undone if g <= n) / len(breakages) for n in (1, 2, 5, 20)}
+        print(f"breakages whose parts merge again: {len(undone)} of {len(breakages)}; within "
+              + ", ".join(f"{n} interval(s) {v:.1%}" for n, v in within.items()))
+    # A merger whose result breaks again (the breakage's parent is the merger's result).
+    broken_again = 0
+    soon = 0
+    for m, merged, result in mergers:
+        for step, _, parent in breakages:
+            if step > m and parent == result:
+                broken_again += 1
+                soon += index[step] - index[m] <= 1
+                break
+    if mergers:
+        print(f"coalescences: {len(mergers)}; broken again later {broken_again}, of them within "
+              f"one interval {soon}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -299,6 +367,7 @@ def main():
     plot_d50(psd, series, summary, os.path.join(out, "d50.png"))
     plot_kernel(pop, os.path.join(out, "kernel.png"))
     report(pop, psd, summary)
+    sampling_report(args.outdir, psd)
     for name in ("psd.png", "d50.png", "kernel.png"):
         print(os.path.join(out, name))
 
