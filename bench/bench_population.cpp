@@ -46,6 +46,7 @@ struct Inputs {
                      fmt::format("granudrum-bench-population-{}", static_cast<long>(getpid()));
 };
 Inputs inputs;
+int runs_done = 0;
 
 void BM_PopulationRun(benchmark::State& state) {
   const bool follow = state.range(0) != 0;
@@ -64,6 +65,12 @@ void BM_PopulationRun(benchmark::State& state) {
     }
     const nlohmann::json s = read_json(options.outdir / "summary.json");
     analysis += s.value("population_seconds", 0.0);
+    // One line per run, in the order they ran (the interleaving), for the results file.
+    std::fprintf(stderr,
+                 "bench_population: run %d follow=%d wall %.2f s, analysis %.4f s, %.1f ns per "
+                 "particle-step, %llu steps\n",
+                 ++runs_done, follow ? 1 : 0, r.wall_seconds, s.value("population_seconds", 0.0),
+                 r.ns_per_particle_step, static_cast<unsigned long long>(r.steps));
     wall += r.wall_seconds;
     if (s.contains("population")) {
       samples = s["population"].value("samples", 0.0);
