@@ -122,6 +122,15 @@ TEST(FallingLiquid, ASphereAcrossTheBandsEdgeCatchesOnlyTheRaysInside) {
   EXPECT_NEAR(static_cast<double>(c.rays[0]) * h * h, 0.5 * pi, 0.02 * pi);
 }
 
+TEST(FallingLiquid, ARegionNeverMadeHasNoRays) {
+  Spheres s;
+  s.add({0.0, 0.0, 0.0}, 1.0);
+  const LiquidCatch c = s.fall(FallRegion{});
+  EXPECT_EQ(c.region_rays, 0u);
+  EXPECT_EQ(c.hit_rays, 0u);
+  EXPECT_TRUE(c.index.empty());
+}
+
 TEST(FallingLiquid, TiesGoToTheSmallerIdWhateverTheStorageOrder) {
   // Two spheres at the same place (a degenerate tie on every ray).
   for (const bool reversed : {false, true}) {
@@ -218,13 +227,59 @@ TEST(SprayZone, AddsTheRateTimesThePartOfTheIntervalWithinStartAndStop) {
   EXPECT_DOUBLE_EQ(z.volume_between(2.0, 10.0), 2e-9 * 8.0);
 }
 
+TEST(SprayZone, DropletsLandUniformlyOverTheBandFromTheSeedAndTheirIndexAlone) {
+  SprayZone z;
+  z.x_min_m = -1.0;
+  z.x_max_m = 3.0;
+  z.z_min_m = 10.0;
+  z.z_max_m = 11.0;
+  double mean_x = 0.0, mean_z = 0.0;
+  const int n = 20000;
+  for (int k = 0; k < n; ++k) {
+    const auto [x, zz] = z.droplet_landing(7, static_cast<std::uint64_t>(k));
+    ASSERT_GE(x, -1.0);
+    ASSERT_LT(x, 3.0);
+    ASSERT_GE(zz, 10.0);
+    ASSERT_LT(zz, 11.0);
+    mean_x += x / n;
+    mean_z += zz / n;
+  }
+  // Uniform: the means within 4 standard errors (width / sqrt(12 n)).
+  EXPECT_NEAR(mean_x, 1.0, 4.0 * 4.0 / std::sqrt(12.0 * n));
+  EXPECT_NEAR(mean_z, 10.5, 4.0 * 1.0 / std::sqrt(12.0 * n));
+  EXPECT_EQ(z.droplet_landing(7, 123), z.droplet_landing(7, 123));
+  EXPECT_NE(z.droplet_landing(7, 123), z.droplet_landing(7, 124));
+  EXPECT_NE(z.droplet_landing(7, 123), z.droplet_landing(8, 123));
+}
+
+TEST(SprayZone, CountsWholeDropletsAndKeepsTheRest) {
+  SprayZone z;
+  z.droplet_volume_m3 = 2.0;
+  double pending = 0.0;
+  EXPECT_EQ(z.whole_droplets(pending, 3.0), 1u);
+  EXPECT_DOUBLE_EQ(pending, 1.0);
+  EXPECT_EQ(z.whole_droplets(pending, 0.5), 0u);
+  EXPECT_DOUBLE_EQ(pending, 1.5);
+  EXPECT_EQ(z.whole_droplets(pending, 6.5), 4u);
+  EXPECT_DOUBLE_EQ(pending, 0.0);
+  // Over many additions the droplets hold the liquid to within one droplet.
+  z.droplet_volume_m3 = 3e-15;
+  pending = 0.0;
+  std::uint64_t n = 0;
+  for (int k = 0; k < 10000; ++k)
+    n += z.whole_droplets(pending, 4e-16);
+  EXPECT_GE(pending, 0.0);
+  EXPECT_LT(pending, 3e-15);
+  EXPECT_NEAR(static_cast<double>(n) * 3e-15 + pending, 4e-12, 1e-12 * 4e-12);
+}
+
 TEST(DripSchedule, CountsTheDropsDueByATime) {
   DripSchedule d;
   d.drops = 3;
   d.start_s = 1.0;
   d.interval_s = 0.5;
   d.drop_volume_m3 = pi / 6.0 * 1e-9; // a drop of 1 mm
-  EXPECT_NEAR(d.drop_diameter_m(), 1e-3, 1e-15);
+  EXPECT_NEAR(drop_diameter_m(d.drop_volume_m3), 1e-3, 1e-15);
   EXPECT_EQ(d.due_by(0.9, 0.0), 0u);
   EXPECT_EQ(d.due_by(1.0, 0.0), 1u);
   EXPECT_EQ(d.due_by(1.49, 0.0), 1u);

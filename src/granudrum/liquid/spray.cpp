@@ -2,6 +2,7 @@
 #include "granudrum/liquid/spray.hpp"
 
 #include "granudrum/core/constants.hpp"
+#include "granudrum/core/rng.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -66,6 +67,9 @@ std::size_t FallRegion::ray_count() const {
 LiquidCatch catch_falling_liquid(std::span<const Vec3> positions, std::span<const double> radii,
                                  std::span<const ParticleId> ids, const FallRegion& region) {
   const std::size_t nx = region.nx(), nz = region.nz();
+  LiquidCatch out;
+  if (nx == 0 || nz == 0) // a region that was never made: no rays
+    return out;
   const std::size_t none = std::numeric_limits<std::size_t>::max();
   std::vector<double> top(nx * nz, -std::numeric_limits<double>::infinity());
   std::vector<std::size_t> first(nx * nz, none);
@@ -103,7 +107,6 @@ LiquidCatch catch_falling_liquid(std::span<const Vec3> positions, std::span<cons
     }
   }
   std::vector<std::uint64_t> rays(positions.size(), 0);
-  LiquidCatch out;
   out.region_rays = region.ray_count();
   for (const std::size_t p : first) {
     if (p != none) {
@@ -142,6 +145,22 @@ double SprayZone::volume_between(double t0_s, double t1_s) const {
   return hi > lo ? rate_m3_s * (hi - lo) : 0.0;
 }
 
+std::array<double, 2> SprayZone::droplet_landing(std::uint64_t seed, std::uint64_t k) const {
+  // One generator per droplet, seeded from (seed, k) through splitmix64 (Rng::reseed): the
+  // points of different droplets are independent, and none depends on the droplets before it.
+  Rng rng(seed ^ (0x9e3779b97f4a7c15ULL * (k + 1)));
+  const double x = rng.uniform(x_min_m, x_max_m);
+  return {x, rng.uniform(z_min_m, z_max_m)};
+}
+
+std::uint64_t SprayZone::whole_droplets(double& pending_m3, double volume_m3) const {
+  pending_m3 += volume_m3;
+  const auto n = static_cast<std::uint64_t>(std::floor(pending_m3 / droplet_volume_m3));
+  // floor(p / v) v may exceed p by a rounding: never a negative rest.
+  pending_m3 = std::max(0.0, pending_m3 - static_cast<double>(n) * droplet_volume_m3);
+  return n;
+}
+
 std::size_t DripSchedule::due_by(double t_s, double tolerance_s) const {
   const double t = t_s + 0.5 * tolerance_s;
   if (drops == 0 || t < start_s)
@@ -152,8 +171,8 @@ std::size_t DripSchedule::due_by(double t_s, double tolerance_s) const {
   return k >= static_cast<double>(drops) ? drops : static_cast<std::size_t>(k);
 }
 
-double DripSchedule::drop_diameter_m() const {
-  return std::cbrt(6.0 * drop_volume_m3 / pi);
+double drop_diameter_m(double volume_m3) {
+  return std::cbrt(6.0 * volume_m3 / pi);
 }
 
 } // namespace granudrum

@@ -485,6 +485,14 @@ nlohmann::json population_estimate(const std::filesystem::path& outdir,
       psd.empty() ? nlohmann::json::object() : to_json(estimator.estimate(), classes);
   j["size_measure"] = "count";
   j["samples"] = psd.size();
+  // The population at the last sample (psd_columns: step, t_s, N_r, granules, free_wet,
+  // largest, d10_m, d50_m, d90_m), so that a sweep tables where the run ended.
+  if (!psd.empty()) {
+    const auto& last = psd.back();
+    j["final"] = {{"N_r", last[2]},     {"granules", last[3]}, {"free_wet", last[4]},
+                  {"largest", last[5]}, {"d10_m", last[6]},    {"d50_m", last[7]},
+                  {"d90_m", last[8]}};
+  }
   nlohmann::json counts = nlohmann::json::object();
   for (std::size_t k = 0; k < kinds.size(); ++k)
     counts[std::string(to_string(static_cast<PopulationEventKind>(k)))] = kinds[k];
@@ -612,22 +620,27 @@ struct RunState {
   // The liquid added during the run ([spray], [drip]), on the writer: what reached the
   // particles, and what found none under it (a zone or a drop over no particle).
   double sprayed_m3 = 0.0, dropped_m3 = 0.0, missed_m3 = 0.0;
-  double sprayed_until_s = 0.0; ///< the spray's liquid is added up to this time
-  std::uint64_t drops_fallen = 0;
+  double sprayed_until_s = 0.0;  ///< the spray's liquid is added up to this time
+  double spray_pending_m3 = 0.0; ///< droplets: sprayed, short of a whole droplet
+  std::uint64_t drops_fallen = 0, droplets_fallen = 0;
 
   void save_liquid_added(BinaryWriter& w) const {
     w.put(sprayed_m3);
     w.put(dropped_m3);
     w.put(missed_m3);
     w.put(sprayed_until_s);
+    w.put(spray_pending_m3);
     w.put(drops_fallen);
+    w.put(droplets_fallen);
   }
   void load_liquid_added(BinaryReader& r) {
     sprayed_m3 = r.get<double>();
     dropped_m3 = r.get<double>();
     missed_m3 = r.get<double>();
     sprayed_until_s = r.get<double>();
+    spray_pending_m3 = r.get<double>();
     drops_fallen = r.get<std::uint64_t>();
+    droplets_fallen = r.get<std::uint64_t>();
   }
 };
 
@@ -734,7 +747,7 @@ public:
       if (series)
         write_file_atomic(csv, series->text);
       series_.emplace(csv, series_columns(), true);
-      if (population_mode()) {
+      if (population_mode() && options_.follow_population) {
         for (const std::string_view name : population_files) {
           const std::filesystem::path file = options_.outdir / std::string(name);
           const std::optional<SeriesText> kept = series_up_to(file, engine_->step_count());
@@ -893,8 +906,11 @@ private:
       checkpoint();
       write_summary(true);
       comm_.on_writer([&] {
-        const KineticFit fit = fit_outdir(options_.outdir);
-        (void)fit;
+        // Without the population followed there are no files to estimate its rates from.
+        if (!population_mode() || options_.follow_population) {
+          const KineticFit fit = fit_outdir(options_.outdir);
+          (void)fit;
+        }
         result.picture_written = make_pictures();
       });
     } else {
@@ -1114,7 +1130,8 @@ private:
       return;
     const WettingResult& w = *wetting;
     if (population_mode()) {
-      population_.emplace(gc.min_granule_size);
+      if (options_.follow_population)
+        population_.emplace(gc.min_granule_size);
       log(fmt::format("wetting: {} random wet particles ({} of the bed), {:.4g} m^3 of liquid; "
                       "granules of {} particles or more",
                       w.free_wet.size(), gc.wet_fraction, w.total_liquid_m3, gc.min_granule_size));
@@ -1131,7 +1148,8 @@ private:
   // d_min/8 apart: the smallest particle's disc holds about 50 of them.
   void configure_liquid_addition() {
     const double radius = 0.5 * drum_.diameter_m, length = drum_.length_m;
-    const double spacing = 0.25 * bed_.particles.min_radius();
+    ray_spacing_m_ = 0.25 * bed_.particles.min_radius();
+    const double spacing = ray_spacing_m_;
     const SprayConfig& sc = config_.spray;
     if (sc.rate_m3_s > 0.0) {
       SprayZone z;
@@ -1142,6 +1160,7 @@ private:
       z.rate_m3_s = sc.rate_m3_s;
       z.start_s = sc.start_rotations * period_s_;
       z.stop_s = sc.stop_rotations * period_s_;
+      z.droplet_volume_m3 = sc.droplet_volume_m3;
       spray_ = z;
       spray_region_ = FallRegion::band(z.x_min_m, z.x_max_m, z.z_min_m, z.z_max_m, spacing);
     }
@@ -1155,17 +1174,25 @@ private:
       d.start_s = dc.start_rotations * period_s_;
       d.interval_s = dc.interval_rotations * period_s_;
       drip_ = d;
-      drop_region_ = FallRegion::disc(d.x_m, d.z_m, 0.5 * d.drop_diameter_m(), spacing);
+      drop_region_ =
+          FallRegion::disc(d.x_m, d.z_m, 0.5 * drop_diameter_m(d.drop_volume_m3), spacing);
     }
   }
 
   void report_liquid_addition() const {
     if (spray_) {
       const SprayZone& z = *spray_;
+      const double per_sample = z.rate_m3_s * static_cast<double>(sample_every_) * params_.dt;
+      const std::string how =
+          z.droplet_volume_m3 > 0.0
+              ? fmt::format("as droplets of {:.4g} m^3 (diameter {:.4g} m, {:.3g} a sample)",
+                            z.droplet_volume_m3, drop_diameter_m(z.droplet_volume_m3),
+                            per_sample / z.droplet_volume_m3)
+              : fmt::format("as a film ({} x {} rays)", spray_region_.nx(), spray_region_.nz());
       log(fmt::format("spray: {:.4g} m^3/s onto x in [{:.4g}, {:.4g}] m, z in [{:.4g}, {:.4g}] m "
-                      "({} x {} rays), from N_r = {}{}, added at every sample",
-                      z.rate_m3_s, z.x_min_m, z.x_max_m, z.z_min_m, z.z_max_m, spray_region_.nx(),
-                      spray_region_.nz(), config_.spray.start_rotations,
+                      "{}, from N_r = {}{}, added at every sample",
+                      z.rate_m3_s, z.x_min_m, z.x_max_m, z.z_min_m, z.z_max_m, how,
+                      config_.spray.start_rotations,
                       z.stop_s > z.start_s
                           ? fmt::format(" to N_r = {}", config_.spray.stop_rotations)
                           : std::string()));
@@ -1176,8 +1203,8 @@ private:
           "drip: {} drops of {:.4g} m^3 (diameter {:.4g} m, {} rays) at x = {:.4g} m, "
           "z = {:.4g} m, from N_r = {} every {} rotations, each at the first sample at or "
           "after its time",
-          d.drops, d.drop_volume_m3, d.drop_diameter_m(), drop_region_.ray_count(), d.x_m, d.z_m,
-          config_.drip.start_rotations, config_.drip.interval_rotations));
+          d.drops, d.drop_volume_m3, drop_diameter_m(d.drop_volume_m3), drop_region_.ray_count(),
+          d.x_m, d.z_m, config_.drip.start_rotations, config_.drip.interval_rotations));
     }
   }
 
@@ -1188,13 +1215,21 @@ private:
     if (!state_.wetted || (!spray_ && !drip_))
       return;
     const double t = engine_->time();
-    const double spray_volume = spray_ ? spray_->volume_between(state_.sprayed_until_s, t) : 0.0;
+    double film = spray_ ? spray_->volume_between(state_.sprayed_until_s, t) : 0.0;
     state_.sprayed_until_s = t;
+    std::uint64_t droplets = 0;
+    if (spray_ && spray_->droplet_volume_m3 > 0.0) {
+      // The spray's liquid lands as whole droplets; the rest waits for the next sample.
+      droplets = spray_->whole_droplets(state_.spray_pending_m3, film);
+      film = 0.0;
+    }
     const std::uint64_t due = drip_ ? drip_->due_by(t, params_.dt) : 0;
-    if (!(spray_volume > 0.0) && due == state_.drops_fallen)
-      return;
     const std::uint64_t drops = due - state_.drops_fallen;
     state_.drops_fallen = due;
+    if (!(film > 0.0) && droplets == 0 && drops == 0)
+      return;
+    const std::uint64_t first_droplet = state_.droplets_fallen;
+    state_.droplets_fallen += droplets;
     engine_->modify_particles([&](ParticleStore& p) {
       const auto fall = [&](const FallRegion& region, double volume) {
         const double added = deposit_liquid(
@@ -1203,8 +1238,15 @@ private:
           state_.missed_m3 += volume;
         return added;
       };
-      if (spray_volume > 0.0)
-        state_.sprayed_m3 += fall(spray_region_, spray_volume);
+      if (film > 0.0)
+        state_.sprayed_m3 += fall(spray_region_, film);
+      const double droplet_radius =
+          droplets > 0 ? 0.5 * drop_diameter_m(spray_->droplet_volume_m3) : 0.0;
+      for (std::uint64_t k = first_droplet; k < first_droplet + droplets; ++k) {
+        const auto [x, z] = spray_->droplet_landing(config_.run.seed, k);
+        state_.sprayed_m3 +=
+            fall(FallRegion::disc(x, z, droplet_radius, ray_spacing_m_), spray_->droplet_volume_m3);
+      }
       for (std::uint64_t k = 0; k < drops; ++k)
         state_.dropped_m3 += fall(drop_region_, drip_->drop_volume_m3);
     });
@@ -1217,8 +1259,12 @@ private:
     const LiquidBalance liquid = engine_->liquid_balance();
     const std::size_t contacts = engine_->pair_contacts();
     const std::size_t wall_contacts = engine_->wall_contacts();
-    if (state_.wetted)
+    // The population analysis's time: the bridges gathered for it, then the writer's part.
+    const auto analysis_start = std::chrono::steady_clock::now();
+    if (state_.wetted && (!population_mode() || options_.follow_population))
       engine_->gather_bonds(bonds_);
+    if (population_mode())
+      population_seconds_ += seconds_since(analysis_start);
     comm_.on_writer([&] {
       const ParticleStore& p = *all;
       if (check_inside)
@@ -1279,8 +1325,11 @@ private:
                             static_cast<double>(g.clusters)};
       series_->row(row);
       series_->flush();
-      if (population_)
+      if (population_) {
+        const auto start = std::chrono::steady_clock::now();
         sample_population(p, n_r);
+        population_seconds_ += seconds_since(start);
+      }
       if (n_r >= 0.5 * config_.run.rotations) {
         state_.beta_sum += beta * 180.0 / pi;
         state_.speed_sum += speed;
@@ -1396,6 +1445,8 @@ private:
       summary["wall_time_s"] = wall_seconds();
       summary["ns_per_particle_step"] = ns_per_particle_step();
       summary["checkpoint_seconds"] = checkpoint_seconds_;
+      if (population_mode())
+        summary["population_seconds"] = population_seconds_;
       // Run means over the second half of the run: null (not 0) until it has started.
       if (state_.late_samples > 0) {
         summary["beta_deg"] = state_.beta_sum / static_cast<double>(state_.late_samples);
@@ -1424,6 +1475,8 @@ private:
       summary["neighbor_builds"] = engine_->neighbor_builds();
       summary["granulation_enabled"] = config_.granulation.enabled;
       summary["liquid_added"] = {{"spray_m3", state_.sprayed_m3},
+                                 {"droplets", state_.droplets_fallen},
+                                 {"spray_pending_m3", state_.spray_pending_m3},
                                  {"drops", state_.drops_fallen},
                                  {"drops_m3", state_.dropped_m3},
                                  {"missed_m3", state_.missed_m3}};
@@ -1473,7 +1526,7 @@ private:
 
   // The writer's population files; append: go on with the files of a resumed run.
   void open_population_files(bool append) {
-    if (!population_mode())
+    if (!population_mode() || !options_.follow_population)
       return;
     const auto& dir = options_.outdir;
     granules_csv_.emplace(dir / std::string(granules_file), granules_columns(), append);
@@ -1555,6 +1608,7 @@ private:
   std::uint64_t start_step_ = 0;
   double start_time_ = 0.0;
   double checkpoint_seconds_ = 0.0;
+  double population_seconds_ = 0.0; ///< this segment's, in the population analysis
   std::optional<std::uint64_t> last_checkpoint_step_; ///< of the checkpoint.bin on disk, if any
   double last_checkpoint_rotations_ = 0.0;
   StabilityReport stability_;
@@ -1573,6 +1627,7 @@ private:
   std::optional<SprayZone> spray_;              ///< [spray], when on
   std::optional<DripSchedule> drip_;            ///< [drip], when on
   FallRegion spray_region_, drop_region_;
+  double ray_spacing_m_ = 0.0; ///< of the falling liquid's rays: d_min / 8
   std::optional<CsvWriter> series_;
   std::optional<CsvWriter> granules_csv_, events_csv_, psd_csv_; ///< mode "population"
   std::vector<PopulationParticle> pop_particles_;
