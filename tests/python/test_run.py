@@ -205,8 +205,10 @@ def test_the_gil_is_released_while_stepping(tmp_path, wet_config_path, bed_path)
     finally:
         done.set()
         ticker.join()
-    during = [t for t in ticks if started <= t <= started + took]
-    assert took > 0.2 and len(during) > 0.5 * took / 0.01
+    # With the GIL held the ticker could not run at all during the step; a rate would depend on
+    # the machine's load (ctest runs other tests beside this one), a handful of ticks does not.
+    during = [t for t in ticks if started < t < started + took]
+    assert took > 0.2 and len(during) >= 5
     # Another thread may not read the state while a step runs.
     errors = []
     stepping = threading.Thread(target=lambda: run.step(3000))
