@@ -5,10 +5,16 @@
 #include "granudrum/parallel/local_domain.hpp"
 #include "support/slab_systems.hpp"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <mpi.h>
+#include <unistd.h>
 
+#include <chrono>
 #include <cstddef>
+#include <filesystem>
+#include <string>
+#include <thread>
 #include <type_traits>
 #include <vector>
 
@@ -24,6 +30,34 @@ inline World world() {
   MPI_Comm_rank(MPI_COMM_WORLD, &w.rank);
   MPI_Comm_size(MPI_COMM_WORLD, &w.size);
   return w;
+}
+
+/// A folder every rank agrees on, `<tmp>/<prefix>-<name>-<rank 0's pid>`, emptied by rank 0.
+inline std::filesystem::path shared_dir(const std::string& prefix, const std::string& name) {
+  int pid = static_cast<int>(getpid());
+  MPI_Bcast(&pid, 1, MPI_INT, 0, MPI_COMM_WORLD);
+  const std::filesystem::path d =
+      std::filesystem::temp_directory_path() / fmt::format("{}-{}-{}", prefix, name, pid);
+  if (world().rank == 0)
+    std::filesystem::remove_all(d);
+  MPI_Barrier(MPI_COMM_WORLD);
+  return d;
+}
+
+/// Runs `work` on rank 0 alone (a one-process reference); the other ranks wait, asleep rather
+/// than spinning in MPI_Barrier, so that rank 0 (and a test beside this one) has the cores.
+template <class F>
+void on_rank0(F&& work) {
+  if (world().rank == 0)
+    work();
+  MPI_Request request;
+  MPI_Ibarrier(MPI_COMM_WORLD, &request);
+  for (int done = 0;;) {
+    MPI_Test(&request, &done, MPI_STATUS_IGNORE);
+    if (done)
+      break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
 }
 
 /// The fixture of the mpi tier: at the end of each test every rank learns which ranks failed

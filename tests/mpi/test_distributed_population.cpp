@@ -204,32 +204,11 @@ TEST_F(DistributedPopulation, GranulesAcrossTheCutAreTheOneProcessGranulesWithTh
   std::cout << "\n";
 }
 
-// A folder name every rank agrees on (rank 0's pid), emptied by rank 0.
 fs::path shared_dir(const std::string& name) {
-  int pid = static_cast<int>(getpid());
-  MPI_Bcast(&pid, 1, MPI_INT, 0, MPI_COMM_WORLD);
-  const fs::path d =
-      fs::temp_directory_path() / fmt::format("granudrum-mpi-population-{}-{}", name, pid);
-  if (world().rank == 0)
-    fs::remove_all(d);
-  MPI_Barrier(MPI_COMM_WORLD);
-  return d;
+  return testing::shared_dir("granudrum-mpi-population", name);
 }
 
-// Runs `work` on rank 0 alone; the other ranks wait asleep, so that rank 0 has the cores.
-template <class F>
-void on_rank0(F&& work) {
-  if (world().rank == 0)
-    work();
-  MPI_Request request;
-  MPI_Ibarrier(MPI_COMM_WORLD, &request);
-  for (int done = 0;;) {
-    MPI_Test(&request, &done, MPI_STATUS_IGNORE);
-    if (done)
-      break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-}
+using testing::on_rank0;
 
 // The drum run in mode "population" on two ranks: its first sample (the same state as one
 // process's) has the one-process granules, and its files agree with each other: at every sample

@@ -52,15 +52,8 @@ const Bed& quick_bed() {
   return bed;
 }
 
-// A folder name every rank agrees on (rank 0's pid), emptied by rank 0.
 fs::path shared_dir(const std::string& name) {
-  int pid = static_cast<int>(getpid());
-  MPI_Bcast(&pid, 1, MPI_INT, 0, MPI_COMM_WORLD);
-  const fs::path d = fs::temp_directory_path() / fmt::format("granudrum-mpi-run-{}-{}", name, pid);
-  if (world().rank == 0)
-    fs::remove_all(d);
-  MPI_Barrier(MPI_COMM_WORLD);
-  return d;
+  return testing::shared_dir("granudrum-mpi-run", name);
 }
 
 RunOptions options_for(const fs::path& dir, RunComm* comm) {
@@ -70,21 +63,7 @@ RunOptions options_for(const fs::path& dir, RunComm* comm) {
   return o;
 }
 
-// Runs `work` on rank 0 alone (a one-process reference); the other ranks wait, asleep rather
-// than spinning in MPI_Barrier, so that rank 0 (and a test beside this one) has the cores.
-template <class F>
-void on_rank0(F&& work) {
-  if (world().rank == 0)
-    work();
-  MPI_Request request;
-  MPI_Ibarrier(MPI_COMM_WORLD, &request);
-  for (int done = 0;;) {
-    MPI_Test(&request, &done, MPI_STATUS_IGNORE);
-    if (done)
-      break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-}
+using testing::on_rank0;
 
 struct Series {
   std::vector<std::string> header;
