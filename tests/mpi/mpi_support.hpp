@@ -2,7 +2,10 @@
 // and the starting split of a reference system over the ranks.
 #pragma once
 
+#include "granudrum/io/bed_file.hpp"
+#include "granudrum/io/config.hpp"
 #include "granudrum/parallel/local_domain.hpp"
+#include "granudrum/sim/drum_setup.hpp"
 #include "support/slab_systems.hpp"
 
 #include <fmt/format.h>
@@ -58,6 +61,16 @@ void on_rank0(F&& work) {
       break;
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
+}
+
+/// The drum of a bed, turning at the configuration's Froude number, as a wall.
+inline Wall bed_drum(const Config& config, const Bed& bed) {
+  DrumGeometry d;
+  d.diameter_m = bed.drum_diameter_m;
+  d.length_m = bed.drum_length_m;
+  d.n_facets = bed.drum_n_facets;
+  d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m, config.drum.gravity_m_s2);
+  return make_drum_wall(d);
 }
 
 /// The fixture of the mpi tier: at the end of each test every rank learns which ranks failed

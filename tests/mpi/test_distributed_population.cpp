@@ -64,15 +64,7 @@ const Bed& quick_bed() {
   return bed;
 }
 
-// The drum of a bed, turning at the configuration's Froude number, as a wall.
-Wall bed_drum(const Config& config, const Bed& bed) {
-  DrumGeometry d;
-  d.diameter_m = bed.drum_diameter_m;
-  d.length_m = bed.drum_length_m;
-  d.n_facets = bed.drum_n_facets;
-  d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m, config.drum.gravity_m_s2);
-  return make_drum_wall(d);
-}
+using testing::bed_drum;
 
 // The wet particles as the drum run gives them to the population (sim/drum_run.cpp).
 std::vector<PopulationParticle> wet_of(const ParticleStore& p) {

@@ -216,15 +216,7 @@ TEST_F(DistributedRun, StoppedAndResumedOnTwoRanksIsBitIdentical) {
   }
 }
 
-// The drum of a bed, turning at the configuration's Froude number, as a wall.
-Wall bed_drum(const Config& config, const Bed& bed) {
-  DrumGeometry d;
-  d.diameter_m = bed.drum_diameter_m;
-  d.length_m = bed.drum_length_m;
-  d.n_facets = bed.drum_n_facets;
-  d.omega_rad_s = omega_from_froude(config.drum.froude, d.diameter_m, config.drum.gravity_m_s2);
-  return make_drum_wall(d);
-}
+using testing::bed_drum;
 
 // The engine-level state of a checkpoint: its PortableState (the distributed runs' kind), or
 // the one-process exact state made portable.
