@@ -117,8 +117,9 @@ def test_pairs_and_labels_match_the_series_at_a_sample(tmp_path, wet_config_path
 
 def test_progress_false_stops_with_a_checkpoint_and_resume_continues_bit_identically(
         tmp_path, wet_config_path, bed_path):
-    # Long enough (about a second) for the progress callback, called every 0.25 s or so.
-    config = gd.load_config(wet_config_path, set=small_wet("run.rotations=0.05"))
+    # Long enough for the progress callback, called every 0.25 s or so: 0.05 rotations ran out
+    # before its first call on an idle machine; 0.2 take about a second there.
+    config = gd.load_config(wet_config_path, set=small_wet("run.rotations=0.2"))
     bed = gd.read_bed(bed_path)
     gd.run(config, tmp_path / "whole", bed, log=False)
     seen = []
@@ -130,9 +131,9 @@ def test_progress_false_stops_with_a_checkpoint_and_resume_continues_bit_identic
     out = tmp_path / "out"
     result = gd.run(config, out, bed, progress=progress, log=False)
     assert not result.completed and seen and seen[0].stage == "run"
-    assert seen[-1].total == pytest.approx(0.05) and seen[-1].done >= 0.01
+    assert seen[-1].total == pytest.approx(0.2) and seen[-1].done >= 0.01
     assert (out / "checkpoint.bin").is_file()
-    assert gd.read_timeseries(out)["N_r"].iloc[-1] < 0.05
+    assert gd.read_timeseries(out)["N_r"].iloc[-1] < 0.2
     # The stepped run resumes it part of the way, the function to the end.
     run = gd.Run.resume(out, log=False)
     assert run.step_count == result.steps
@@ -156,7 +157,10 @@ def test_stop_at_rotations_as_the_program(tmp_path, wet_config_path, bed_path):
 
 
 def test_a_callback_exception_stops_the_run_and_is_raised(tmp_path, wet_config_path, bed_path):
-    config = gd.load_config(wet_config_path, set=small_wet("run.rotations=0.05"))
+    # A whole rotation, so that the first progress call (after about 0.25 s) comes before the end
+    # on a fast machine too; the callback stops the run there. (0.05 rotations ran out before
+    # it on an idle machine, where the exception then comes after the completed run.)
+    config = gd.load_config(wet_config_path, set=small_wet("run.rotations=1"))
 
     def progress(p):
         raise RuntimeError("from the callback")
