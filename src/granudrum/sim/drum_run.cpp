@@ -612,10 +612,6 @@ struct RunState {
   double beta_sum = 0.0, speed_sum = 0.0;
   std::uint64_t late_samples = 0;
   std::vector<double> frame_times;
-  // The granule analysis's restart text, empty before wetting: GranuleTracker::serialize() in
-  // mode "seed", GranulePopulation::serialize() in mode "population" (its first line says which),
-  // so that the checkpoint's layout is the same for both.
-  std::string tracker;
   VelocityProfile profile;
   // The liquid added during the run ([spray], [drip]), on the writer: what reached the
   // particles, and what found none under it (a zone or a drop over no particle).
@@ -721,16 +717,17 @@ public:
     state_.speed_sum = r.get<double>();
     state_.late_samples = r.get<std::uint64_t>();
     state_.frame_times = r.get_vector<double>();
-    state_.tracker = r.get_string();
+    // The granule analysis's restart text (granule_restart_text()).
+    const std::string granule_text = r.get_string();
     state_.profile.load(r);
     state_.load_liquid_added(r);
     if (!r.at_end())
       r.fail("trailing data");
-    if (!state_.tracker.empty()) {
+    if (!granule_text.empty()) {
       if (population_mode())
-        population_ = GranulePopulation::deserialize(state_.tracker);
+        population_ = GranulePopulation::deserialize(granule_text);
       else
-        tracker_ = GranuleTracker::deserialize(state_.tracker);
+        tracker_ = GranuleTracker::deserialize(granule_text);
     }
     last_checkpoint_step_ = engine_->step_count();
     last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, engine_->time());
@@ -747,7 +744,7 @@ public:
       if (series)
         write_file_atomic(csv, series->text);
       series_.emplace(csv, series_columns(), true);
-      if (population_mode() && options_.follow_population) {
+      if (follows_population()) {
         for (const std::string_view name : population_files) {
           const std::filesystem::path file = options_.outdir / std::string(name);
           const std::optional<SeriesText> kept = series_up_to(file, engine_->step_count());
@@ -907,7 +904,7 @@ private:
       write_summary(true);
       comm_.on_writer([&] {
         // Without the population followed there are no files to estimate its rates from.
-        if (!population_mode() || options_.follow_population) {
+        if (follows_granules()) {
           const KineticFit fit = fit_outdir(options_.outdir);
           (void)fit;
         }
@@ -1261,7 +1258,7 @@ private:
     const std::size_t wall_contacts = engine_->wall_contacts();
     // The population analysis's time: the bridges gathered for it, then the writer's part.
     const auto analysis_start = std::chrono::steady_clock::now();
-    if (state_.wetted && (!population_mode() || options_.follow_population))
+    if (state_.wetted && follows_granules())
       engine_->gather_bonds(bonds_);
     if (population_mode())
       population_seconds_ += seconds_since(analysis_start);
@@ -1282,7 +1279,6 @@ private:
             wet_ids_.push_back(p.id()[i]);
         }
         g = tracker_->update(wet_ids_, bonds_);
-        state_.tracker = tracker_->serialize();
         // Volume, centre and radius of gyration of the granule's particles.
         double total = 0.0;
         for (ParticleId id : tracker_->members()) {
@@ -1382,7 +1378,7 @@ private:
       w.put(state_.speed_sum);
       w.put(state_.late_samples);
       w.put_vector(state_.frame_times);
-      w.put_string(state_.tracker);
+      w.put_string(granule_restart_text());
       state_.profile.save(w);
       state_.save_liquid_added(w);
       folder_identity().append_to(w);
@@ -1511,6 +1507,25 @@ private:
     return config_.granulation.enabled && config_.granulation.mode == GranulationMode::population;
   }
 
+  // The population's analysis and files: mode "population", and not switched off by the caller
+  // (RunOptions::follow_population, for a run that only steps the bed).
+  bool follows_population() const { return population_mode() && options_.follow_population; }
+
+  // Granules are analysed at all: the seeded granule always, the population when followed.
+  bool follows_granules() const { return !population_mode() || options_.follow_population; }
+
+  // The granule analysis's restart text for a checkpoint, empty before wetting:
+  // GranuleTracker::serialize() in mode "seed", GranulePopulation::serialize() in mode
+  // "population" (its first line says which). Made only here: the population's
+  // state is about 0.9 MB of text in a 20 000-particle bed, too dear to build every sample.
+  std::string granule_restart_text() const {
+    if (population_)
+      return population_->serialize();
+    if (tracker_)
+      return tracker_->serialize();
+    return {};
+  }
+
   // The wet particles of mode "population": wet_fraction of the bed, rounded, at least one;
   // none at wet_fraction = 0 (a bed that only the spray or the drops wet).
   std::size_t population_wet_count() const {
@@ -1526,7 +1541,7 @@ private:
 
   // The writer's population files; append: go on with the files of a resumed run.
   void open_population_files(bool append) {
-    if (!population_mode() || !options_.follow_population)
+    if (!follows_population())
       return;
     const auto& dir = options_.outdir;
     granules_csv_.emplace(dir / std::string(granules_file), granules_columns(), append);
@@ -1551,7 +1566,6 @@ private:
     const double t = engine_->time();
     const auto step = static_cast<double>(engine_->step_count());
     const auto& events = population_->update(t, pop_particles_, pop_bonds_);
-    state_.tracker = population_->serialize();
     std::size_t in_granules = 0, largest = 0;
     for (const Granule& g : population_->granules()) {
       in_granules += g.count;
