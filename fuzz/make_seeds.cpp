@@ -195,28 +195,13 @@ run.dt_s = "auto"
 // everywhere stand in for run folders), one argument per line.
 const std::vector<std::pair<const char*, const char*>> command_line_seeds = {
     {"version", "--version"},
-    {"help-run", "run
-     --help "},
-     {"resume",
-      "run
-              --resume /
-              --stop -
-          at - rotations 0.5 -
-          q "},
-          {"collect", "sweep
-                              --collect /
-                              --no -
-                          plots "},
-                          {
-                              "bench",
-                              "bench
-                                  --case drum5k -
-                                  dry-- steps 10 --repeat 2 --set run.threads = 1 "},
-                              {"run-missing", "run
-                                                  missing.toml-- bed bed.txt -
-                                                  o out-- set particles.count = 300 "
-                                                                                    "--force"},
-                          };
+    {"help-run", "run\n--help"},
+    {"resume", "run\n--resume\n/\n--stop-at-rotations\n0.5\n-q"},
+    {"collect", "sweep\n--collect\n/\n--no-plots"},
+    {"bench", "bench\n--case\ndrum5k-dry\n--steps\n10\n--repeat\n2\n--set\nrun.threads=1"},
+    {"run-missing",
+     "run\nmissing.toml\n--bed\nbed.txt\n-o\nout\n--set\nparticles.count=300\n--force"},
+};
 
 } // namespace
 
