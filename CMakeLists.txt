@@ -31,6 +31,8 @@ pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
 find_package(CLI11 REQUIRED)
 # zlib (Debian's zlib1g-dev) compresses the .vtu snapshots of output.vtk_format = "binary_zlib".
 find_package(ZLIB REQUIRED)
+# Eigen (Debian's libeigen3-dev, header-only): the Levenberg-Marquardt of analysis/kinetic_fit.cpp.
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 if(GRANUDRUM_OPENMP)
   find_package(OpenMP REQUIRED)
 endif()

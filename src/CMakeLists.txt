@@ -7,6 +7,7 @@ target_include_directories(granudrum_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(granudrum_lib PUBLIC GRANUDRUM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(granudrum_lib PUBLIC fmt::fmt nlohmann_json::nlohmann_json PkgConfig::TOMLPP)
 target_link_libraries(granudrum_lib PRIVATE ZLIB::ZLIB) # io/vtk_writer.cpp only
+target_link_libraries(granudrum_lib PRIVATE Eigen3::Eigen) # analysis/kinetic_fit.cpp only
 if(GRANUDRUM_OPENMP)
   target_link_libraries(granudrum_lib PUBLIC OpenMP::OpenMP_CXX)
 endif()

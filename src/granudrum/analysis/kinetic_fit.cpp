@@ -1,9 +1,13 @@
 // Kinetic model of granule growth (docs/study.md §7) and its fit: least squares on the changes
-// between samples (variable-projection scan for a start, then projected Levenberg-Marquardt on the
-// analytic Jacobian, reweighted once per series) with sandwich standard errors.
+// between samples (variable-projection scan for a start, then Eigen's Levenberg-Marquardt on the
+// analytic Jacobian with k- >= 0 by an active set, reweighted once per series) with sandwich
+// standard errors.
 #include "granudrum/analysis/kinetic_fit.hpp"
 
 #include "granudrum/core/error.hpp"
+
+#include <Eigen/Dense>
+#include <unsupported/Eigen/LevenbergMarquardt>
 
 #include <algorithm>
 #include <array>
@@ -141,60 +145,106 @@ struct LmResult {
   bool converged = false;
 };
 
-// Levenberg-Marquardt in (u = ln k+, k-): the log keeps k+ > 0 and makes steps relative, which
-// matters because k+ spans decades between runs. k- >= 0 and the bounds on u are enforced by
-// projection, with a bound dropped from the step when the gradient pushes against it.
-LmResult levenberg_marquardt(const std::vector<Interval>& iv, const Series& w, double nw, double kp,
-                             double km, const Bounds& b) {
-  constexpr int max_iterations = 500;
+// The weighted residuals sqrt(w_s) (y - f) of the changes and their Jacobian in the free
+// parameters: p = (u = ln k+, k-), or p = (u) with k- held at 0. The log keeps k+ > 0 and makes
+// steps relative, which matters because k+ spans decades between runs. Outside [u_lo, u_hi] the
+// residuals are those at the bound (and the u column of the Jacobian is 0), so the minimiser
+// finds the bound's value there: the projection of the bound onto the problem.
+struct ChangeResiduals : Eigen::DenseFunctor<double> {
+  ChangeResiduals(const std::vector<Interval>& intervals, const Series& w, double n_wet,
+                  const Bounds& u_bounds, bool free_km)
+      : Eigen::DenseFunctor<double>(free_km ? 2 : 1, static_cast<int>(n_series * intervals.size())),
+        iv(&intervals), nw(n_wet), bounds(u_bounds), km_free(free_km) {
+    for (std::size_t s = 0; s < n_series; ++s)
+      root_w[s] = std::sqrt(w[s]);
+  }
+
+  int operator()(const InputType& p, ValueType& r) const {
+    const double kp = std::exp(std::clamp(p[0], bounds.u_lo, bounds.u_hi));
+    const double km = km_free ? p[1] : 0.0;
+    for (std::size_t i = 0; i < iv->size(); ++i) {
+      const Interval& in = (*iv)[i];
+      const ModelPoint m = model_point(in.dr, kp, km, nw, in.size);
+      for (std::size_t s = 0; s < n_series; ++s)
+        r[static_cast<Eigen::Index>(n_series * i + s)] = root_w[s] * (in.change[s] - m.value[s]);
+    }
+    return 0;
+  }
+
+  int df(const InputType& p, JacobianType& jac) const {
+    const bool inside = p[0] > bounds.u_lo && p[0] < bounds.u_hi;
+    const double kp = std::exp(std::clamp(p[0], bounds.u_lo, bounds.u_hi));
+    const double km = km_free ? p[1] : 0.0;
+    for (std::size_t i = 0; i < iv->size(); ++i) {
+      const Interval& in = (*iv)[i];
+      const ModelPoint m = model_point(in.dr, kp, km, nw, in.size);
+      for (std::size_t s = 0; s < n_series; ++s) {
+        const auto row = static_cast<Eigen::Index>(n_series * i + s);
+        jac(row, 0) = inside ? -root_w[s] * m.d_kp[s] * kp : 0.0; // d/du = k+ d/dk+
+        if (km_free)
+          jac(row, 1) = -root_w[s] * m.d_km[s];
+      }
+    }
+    return 0;
+  }
+
+  const std::vector<Interval>* iv;
+  Series root_w{};
+  double nw;
+  Bounds bounds;
+  bool km_free;
+};
+
+// One minimisation by Eigen's Levenberg-Marquardt (MINPACK's lmder) from (u, k-), k- free or
+// held at 0; tolerances near round-off, because the sandwich errors are taken at the minimum.
+LmResult minimise(const std::vector<Interval>& iv, const Series& w, double nw, double u, double km,
+                  const Bounds& b, bool km_free) {
+  ChangeResiduals residuals(iv, w, nw, b, km_free);
+  Eigen::LevenbergMarquardt<ChangeResiduals> lm(residuals);
+  lm.setXtol(1e-14);
+  lm.setFtol(1e-15);
+  lm.setGtol(0.0);
+  lm.setMaxfev(2000);
+  Eigen::VectorXd p(km_free ? 2 : 1);
+  p[0] = u;
+  if (km_free)
+    p[1] = km;
+  const Eigen::LevenbergMarquardtSpace::Status status = lm.minimize(p);
+  using Eigen::LevenbergMarquardtSpace::Status;
+  // Every stop but these is a minimum to the tolerance or to round-off (MINPACK's info 1 to 8).
+  const bool converged = status != Status::ImproperInputParameters &&
+                         status != Status::TooManyFunctionEvaluation &&
+                         status != Status::UserAsked && p.allFinite();
+  const double u_end = std::clamp(p[0], b.u_lo, b.u_hi);
+  return {std::exp(u_end), km_free ? p[1] : 0.0, converged};
+}
+
+// The least-squares rates with k- >= 0 and u in its bounds: a free minimisation, and where it
+// ends at k- < 0, one with k- held at 0 (the model is linear in k-, so the minimum then lies on
+// the bound) unless the cost's slope in k- there points back inside, which frees it again.
+LmResult fit_rates(const std::vector<Interval>& iv, const Series& w, double nw, double kp,
+                   double km, const Bounds& b) {
   double u = std::clamp(std::log(kp), b.u_lo, b.u_hi);
   km = std::max(0.0, km);
-  Normal n = normal_equations(iv, w, nw, std::exp(u), km);
-  double lambda = 1e-3;
-  for (int it = 0; it < max_iterations; ++it) {
-    const double k = std::exp(u);
-    const double a00 = n.a00 * k * k, a01 = n.a01 * k, a11 = n.a11;
-    const double g0 = n.g0 * k, g1 = n.g1;
-    const bool km_pinned = km <= 0.0 && g1 <= 0.0;
-    const bool u_pinned = (u <= b.u_lo && g0 <= 0.0) || (u >= b.u_hi && g0 >= 0.0);
-    if (km_pinned && u_pinned) {
-      return {k, km, true};
+  LmResult r{};
+  bool km_free = true;
+  for (int round = 0; round < 4; ++round) {
+    r = minimise(iv, w, nw, u, km, b, km_free);
+    u = std::log(r.kp);
+    if (km_free && r.km < 0.0) {
+      km_free = false; // held at its bound
+      km = 0.0;
+      continue;
     }
-    const double floor = 1e-12 * (a00 + a11) + std::numeric_limits<double>::min();
-    const double d00 = a00 + lambda * std::max(a00, floor);
-    const double d11 = a11 + lambda * std::max(a11, floor);
-    double du = 0.0, dkm = 0.0;
-    if (km_pinned) {
-      du = g0 / d00;
-    } else if (u_pinned) {
-      dkm = g1 / d11;
-    } else {
-      const double det = d00 * d11 - a01 * a01;
-      du = (d11 * g0 - a01 * g1) / det;
-      dkm = (d00 * g1 - a01 * g0) / det;
+    if (!km_free && normal_equations(iv, w, nw, r.kp, 0.0).g1 > 0.0) {
+      km_free = true; // the cost falls towards k- > 0: free it from the best k- at this k+
+      km = profile_k_minus(iv, w, nw, r.kp);
+      continue;
     }
-    const double u_new = std::clamp(u + du, b.u_lo, b.u_hi);
-    const double km_new = std::max(0.0, km + dkm);
-    const Normal trial = normal_equations(iv, w, nw, std::exp(u_new), km_new);
-    if (std::isfinite(trial.cost) && trial.cost < n.cost) {
-      const bool small = std::abs(u_new - u) <= 1e-12 &&
-                         std::abs(km_new - km) <= 1e-12 * (km_new + std::exp(u_new));
-      u = u_new;
-      km = km_new;
-      n = trial;
-      lambda = std::max(lambda / 3.0, 1e-12);
-      if (small) {
-        return {std::exp(u), km, true};
-      }
-    } else {
-      lambda *= 4.0;
-      // No descent even along a gradient-sized step: a minimum to round-off.
-      if (lambda > 1e12) {
-        return {std::exp(u), km, true};
-      }
-    }
+    return r;
   }
-  return {std::exp(u), km, false};
+  r.km = std::max(0.0, r.km);
+  return r;
 }
 
 // First-pass weights: each series in the unit of its own typical change (root mean square), so
@@ -488,13 +538,13 @@ KineticFit fit_kinetic_model(const KineticData& data) {
     }
   }
 
-  const LmResult first = levenberg_marquardt(iv, w, nw, best_kp, best_km, bounds);
+  const LmResult first = fit_rates(iv, w, nw, best_kp, best_km, bounds);
   const Normal first_normal = normal_equations(iv, w, nw, first.kp, first.km);
   for (std::size_t s = 0; s < n_series; ++s) {
     const double variance = first_normal.rss[s] / static_cast<double>(iv.size());
     w[s] = 1.0 / std::max(variance, 1e-12 * scale[s] * scale[s]);
   }
-  LmResult lm = levenberg_marquardt(iv, w, nw, first.kp, first.km, bounds);
+  LmResult lm = fit_rates(iv, w, nw, first.kp, first.km, bounds);
 
   // k- is held at its bound when the fit ends there or within round-off of it (the small pull of
   // N_g+ on k- can leave it at 1e-16 when no particle left).
