@@ -1,14 +1,14 @@
-// Config parsing: the key schema, the checked readers, the overrides, the derived values and
-// the writers back to TOML and JSON. Every problem of a document is collected and reported at
-// once, each message naming the key by its full dotted path, the value and what is allowed.
+// Config parsing: the checked reader driven by the schema (config_schema.hpp), the overrides,
+// the derived values and the cross-checks. Every problem of a document is collected and reported
+// at once, each message naming the key by its full dotted path, the value and what is allowed.
 #include "granudrum/io/config.hpp"
+#include "granudrum/io/config_schema.hpp"
 #include "granudrum/io/run_folder.hpp"
 
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/error.hpp"
 
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <toml++/toml.h>
 
 #include <algorithm>
@@ -25,149 +25,16 @@
 namespace granudrum {
 namespace {
 
-// ---------------------------------------------------------------------------------------------
-// The schema: every section and every key, as full dotted paths.
-
-constexpr std::array<std::string_view, 11> section_names = {
-    "particles",   "contact", "contact.wall", "liquid", "drum",   "fill",
-    "granulation", "spray",   "drip",         "run",    "output",
-};
-
-constexpr auto key_names = std::to_array<std::string_view>({
-    "particles.count",
-    "particles.density_kg_m3",
-    "particles.d_min_m",
-    "particles.mean_diameter_m",
-    "particles.alpha",
-    "particles.distribution",
-    "particles.seed",
-    "contact.k_n_N_m",
-    "contact.k_t_N_m",
-    "contact.gamma_n_Ns_m",
-    "contact.gamma_t_Ns_m",
-    "contact.friction",
-    "contact.rolling_friction",
-    "contact.wall.k_n_N_m",
-    "contact.wall.k_t_N_m",
-    "contact.wall.gamma_n_Ns_m",
-    "contact.wall.gamma_t_Ns_m",
-    "contact.wall.friction",
-    "contact.wall.rolling_friction",
-    "liquid.surface_tension_N_m",
-    "liquid.contact_angle_deg",
-    "liquid.viscosity_Pa_s",
-    "liquid.liquid_content",
-    "liquid.distribution",
-    "liquid.capillary_law",
-    "liquid.asperity_m",
-    "liquid.coulomb_includes_capillary",
-    "drum.diameter_m",
-    "drum.fill_level",
-    "drum.length_m",
-    "drum.n_facets",
-    "drum.froude",
-    "drum.omega_rad_s",
-    "drum.stl_file",
-    "drum.stl_scale_to_m",
-    "drum.gravity_m_s2",
-    "fill.ke_per_particle_J",
-    "fill.max_time_s",
-    "fill.insertion_height_fraction",
-    "fill.packing_fraction_guess",
-    "granulation.enabled",
-    "granulation.n_granule",
-    "granulation.n_wet",
-    "granulation.disappear_threshold",
-    "granulation.wet_after_rotations",
-    "granulation.mode",
-    "granulation.wet_fraction",
-    "granulation.min_granule_size",
-    "spray.rate_m3_s",
-    "spray.x_over_radius",
-    "spray.width_over_radius",
-    "spray.axial_start_fraction",
-    "spray.axial_end_fraction",
-    "spray.start_rotations",
-    "spray.stop_rotations",
-    "spray.droplet_volume_m3",
-    "drip.drops",
-    "drip.drop_volume_m3",
-    "drip.start_rotations",
-    "drip.interval_rotations",
-    "drip.x_over_radius",
-    "drip.axial_fraction",
-    "run.rotations",
-    "run.dt_s",
-    "run.dt_safety",
-    "run.sample_every_steps",
-    "run.snapshot_every_rotations",
-    "run.checkpoint_every_rotations",
-    "run.seed",
-    "run.threads",
-    "run.skin_fraction",
-    "output.vtk",
-    "output.vtk_format",
-    "output.picture",
-});
-
-std::span<const std::string_view> known_keys() {
-  return key_names;
-}
-
-// Pairs of keys of which at most one may be given.
-constexpr std::array<std::pair<std::string_view, std::string_view>, 3> exclusive_keys = {{
-    {"particles.d_min_m", "particles.mean_diameter_m"},
-    {"drum.diameter_m", "drum.fill_level"},
-    {"drum.froude", "drum.omega_rad_s"},
-}};
+using schema::Range;
 
 bool is_section(std::string_view path) {
-  return std::find(section_names.begin(), section_names.end(), path) != section_names.end();
+  const auto names = schema::section_names();
+  return std::find(names.begin(), names.end(), path) != names.end();
 }
 
 bool is_key(std::string_view path) {
-  const auto keys = known_keys();
+  const auto keys = schema::key_names();
   return std::find(keys.begin(), keys.end(), path) != keys.end();
-}
-
-// The choices of the string-valued keys.
-template <class E>
-using Choices = std::span<const std::pair<std::string_view, E>>;
-
-constexpr std::array<std::pair<std::string_view, SizeDistributionKind>, 2> size_distribution_names =
-    {{
-        {"volume_uniform", SizeDistributionKind::VolumeUniform},
-        {"three_classes", SizeDistributionKind::ThreeClasses},
-    }};
-constexpr std::array<std::pair<std::string_view, LiquidDistribution>, 2> liquid_distribution_names =
-    {{
-        {"global", LiquidDistribution::global},
-        {"local", LiquidDistribution::local},
-    }};
-constexpr std::array<std::pair<std::string_view, CapillaryLaw>, 2> capillary_law_names = {{
-    {"richefeu", CapillaryLaw::richefeu},
-    {"willett", CapillaryLaw::willett},
-}};
-
-constexpr std::array<std::pair<std::string_view, GranulationMode>, 2> granulation_mode_names = {{
-    {"seed", GranulationMode::seed},
-    {"population", GranulationMode::population},
-}};
-
-constexpr std::array<std::pair<std::string_view, VtkFormat>, 3> vtk_format_names = {{
-    {"binary", VtkFormat::binary},
-    {"binary_zlib", VtkFormat::binary_zlib},
-    {"ascii", VtkFormat::ascii},
-}};
-
-template <class E, std::size_t N>
-std::string_view name_of(const std::array<std::pair<std::string_view, E>, N>& names, E value) {
-  for (const auto& [name, e] : names) {
-    if (e == value) {
-      return name;
-    }
-  }
-  return "?";
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -239,43 +106,6 @@ std::string suggestion(std::string_view unknown, std::span<const std::string_vie
 
 // ---------------------------------------------------------------------------------------------
 // Ranges and value descriptions for messages.
-
-constexpr double inf = std::numeric_limits<double>::infinity();
-
-struct Range {
-  double lo = -inf;
-  bool lo_inclusive = true;
-  double hi = inf;
-  bool hi_inclusive = true;
-
-  bool contains(double v) const {
-    const bool above = lo_inclusive ? v >= lo : v > lo;
-    const bool below = hi_inclusive ? v <= hi : v < hi;
-    return above && below;
-  }
-
-  std::string describe() const {
-    if (lo != -inf && hi != inf) {
-      return fmt::format("in {}{}, {}{}", lo_inclusive ? '[' : '(', lo, hi,
-                         hi_inclusive ? ']' : ')');
-    }
-    if (lo != -inf) {
-      return fmt::format("{} {}", lo_inclusive ? ">=" : ">", lo);
-    }
-    if (hi != inf) {
-      return fmt::format("{} {}", hi_inclusive ? "<=" : "<", hi);
-    }
-    return "finite";
-  }
-};
-
-constexpr Range positive{0.0, false};
-constexpr Range non_negative{0.0, true};
-constexpr Range at_least_one{1.0, true};
-constexpr Range open_unit{0.0, false, 1.0, false};
-constexpr Range unit_fraction{0.0, false, 1.0, true};
-constexpr Range closed_unit{0.0, true, 1.0, true};
-
 std::string format_double(double v) {
   return fmt::format("{}", v);
 }
@@ -442,7 +272,7 @@ public:
   }
 
   template <class E>
-  E choice(std::string_view key, E fallback, Choices<E> choices) {
+  E choice(std::string_view key, E fallback, schema::Choices<E> choices) {
     const auto* node = find(key);
     if (node == nullptr) {
       return fallback;
@@ -467,8 +297,9 @@ public:
     return fallback;
   }
 
-  /// run.dt_s: a positive number of seconds, or "auto" (nullopt).
-  std::optional<double> time_step(std::string_view key, std::optional<double> fallback) {
+  /// run.dt_s: a number of seconds in `range`, or "auto" (nullopt).
+  std::optional<double> time_step(std::string_view key, std::optional<double> fallback, Range range,
+                                  std::string_view unit) {
     const auto* node = find(key);
     if (node == nullptr) {
       return fallback;
@@ -477,15 +308,15 @@ public:
       if (s->get() == "auto") {
         return std::nullopt;
       }
-      fail(key, fmt::format("{} = \"{}\" is not valid: it must be a number > 0 s or \"auto\"", key,
-                            s->get()));
+      fail(key, fmt::format("{} = \"{}\" is not valid: it must be a number {}{} or \"auto\"", key,
+                            s->get(), range.describe(), with_unit(unit)));
       return fallback;
     }
     if (!node->is_number()) {
-      wrong_type(key, *node, "a number (s) or the string \"auto\"");
+      wrong_type(key, *node, fmt::format("a number ({}) or the string \"auto\"", unit));
       return fallback;
     }
-    return number(key, fallback.value_or(1e-7), positive, "s");
+    return number(key, fallback.value_or(1e-7), range, unit);
   }
 
 private:
@@ -515,12 +346,11 @@ void check_structure(const toml::table& table, const std::string& prefix, Reader
     } else if (is_key(path)) {
       continue; // its type is checked where it is read
     } else if (node.is_table()) {
-      reader.fail(path,
-                  fmt::format("unknown section '{}'{}", path,
-                              suggestion(path, std::span<const std::string_view>(
-                                                   section_names.data(), section_names.size()))));
+      reader.fail(path, fmt::format("unknown section '{}'{}", path,
+                                    suggestion(path, schema::section_names())));
     } else {
-      reader.fail(path, fmt::format("unknown key '{}'{}", path, suggestion(path, known_keys())));
+      reader.fail(path,
+                  fmt::format("unknown key '{}'{}", path, suggestion(path, schema::key_names())));
     }
   }
 }
@@ -572,7 +402,7 @@ void apply_overrides(toml::table& root, std::span<const std::string> overrides,
             fmt::format("{}: override '{}' names the section '{}', not a key", source, text, key));
       } else {
         errors.push_back(fmt::format("{}: override '{}': unknown key '{}'{}", source, text, key,
-                                     suggestion(key, known_keys())));
+                                     suggestion(key, schema::key_names())));
       }
       continue;
     }
@@ -603,8 +433,10 @@ void apply_overrides(toml::table& root, std::span<const std::string> overrides,
     // An override of one of two exclusive keys replaces the other one given by the document
     // (so a sweep over mean_diameter_m works on a file giving d_min_m); two overrides of both
     // remain an error.
-    for (const auto& [a, b] : exclusive_keys) {
-      const std::string_view other = key == a ? b : key == b ? a : std::string_view{};
+    for (const auto& [a, b] : schema::exclusive_pairs()) {
+      const std::string_view other = key == a   ? std::string_view(b)
+                                     : key == b ? std::string_view(a)
+                                                : std::string_view{};
       if (!other.empty() && !origins.contains(other)) {
         table->erase(leaf_of(other));
       }
@@ -614,39 +446,9 @@ void apply_overrides(toml::table& root, std::span<const std::string> overrides,
 }
 
 // ---------------------------------------------------------------------------------------------
-// Reading the sections. Keys whose defaults follow other keys are kept apart (Given) until
-// derive() resolves them.
-
-struct LawKey {
-  std::string_view name;
-  double ContactLawConfig::*field;
-  Range range;
-  std::string_view unit;
-};
-
-constexpr std::array<LawKey, 6> law_keys = {{
-    {"k_n_N_m", &ContactLawConfig::k_n_N_m, positive, "N/m"},
-    {"k_t_N_m", &ContactLawConfig::k_t_N_m, non_negative, "N/m"},
-    {"gamma_n_Ns_m", &ContactLawConfig::gamma_n_Ns_m, non_negative, "N s/m"},
-    {"gamma_t_Ns_m", &ContactLawConfig::gamma_t_Ns_m, non_negative, "N s/m"},
-    {"friction", &ContactLawConfig::friction, non_negative, ""},
-    {"rolling_friction", &ContactLawConfig::rolling_friction, non_negative, ""},
-}};
-
-struct Given {
-  std::optional<double> mean_diameter_m;
-  std::optional<double> asperity_m;
-  std::optional<double> diameter_m;
-  std::optional<double> fill_level;
-  std::optional<double> length_m;
-  std::optional<double> froude;
-  std::optional<double> omega_rad_s;
-  std::array<std::optional<double>, law_keys.size()> wall;
-};
-
-// Particle ids are 32-bit with one value reserved as invalid.
-constexpr std::int64_t max_particle_count = 4'294'967'294;
-constexpr std::int64_t max_count = std::numeric_limits<std::int64_t>::max();
+// Reading the sections, key by key from the schema. A key whose default follows other keys
+// (particles.mean_diameter_m, drum.length_m, a [contact.wall] key...) is read like the others;
+// derive() asks the reader whether it was given.
 
 void check_exclusive(Reader& r, std::string_view a, std::string_view b, std::string_view hint) {
   if (r.has(a) && r.has(b)) {
@@ -654,130 +456,46 @@ void check_exclusive(Reader& r, std::string_view a, std::string_view b, std::str
   }
 }
 
-Config read(Reader& r, Given& g) {
-  Config c;
-  const Config d;
-
-  auto& p = c.particles;
-  p.count = r.count("particles.count", d.particles.count, 1, max_particle_count);
-  p.density_kg_m3 =
-      r.number("particles.density_kg_m3", d.particles.density_kg_m3, positive, "kg/m^3");
-  check_exclusive(r, "particles.d_min_m", "particles.mean_diameter_m",
-                  "the number-mean <d> sets d_min = <d>(1+alpha)/(2 alpha)");
-  p.d_min_m = r.number("particles.d_min_m", d.particles.d_min_m, positive, "m");
-  g.mean_diameter_m = r.number_opt("particles.mean_diameter_m", positive, "m");
-  p.alpha = r.number("particles.alpha", d.particles.alpha, at_least_one, "");
-  p.distribution = r.choice<SizeDistributionKind>(
-      "particles.distribution", d.particles.distribution, size_distribution_names);
-  p.seed = r.seed("particles.seed", d.particles.seed);
-
-  for (std::size_t k = 0; k < law_keys.size(); ++k) {
-    const auto& lk = law_keys[k];
-    c.contact.particle.*lk.field = r.number(fmt::format("contact.{}", lk.name),
-                                            d.contact.particle.*lk.field, lk.range, lk.unit);
-    g.wall[k] = r.number_opt(fmt::format("contact.wall.{}", lk.name), lk.range, lk.unit);
+// The value of one key by its member's type, `fallback` when it is absent or wrong.
+template <class S, class T>
+T read_value(Reader& r, const std::string& key, const schema::Field<S, T>& f, const T& fallback) {
+  if constexpr (std::is_same_v<T, double>) {
+    return r.number(key, fallback, f.range, f.unit);
+  } else if constexpr (std::is_same_v<T, std::optional<double>>) {
+    return r.time_step(key, fallback, f.range, f.unit);
+  } else if constexpr (std::is_same_v<T, bool>) {
+    return r.boolean(key, fallback);
+  } else if constexpr (std::is_integral_v<T>) {
+    return static_cast<T>(r.integer(key, static_cast<std::int64_t>(fallback), f.lo, f.hi));
+  } else if constexpr (std::is_same_v<T, std::string>) {
+    return r.string(key, fallback);
+  } else {
+    return r.choice<T>(key, fallback, schema::choices_of<T>());
   }
+}
 
-  auto& l = c.liquid;
-  l.surface_tension_N_m =
-      r.number("liquid.surface_tension_N_m", d.liquid.surface_tension_N_m, non_negative, "N/m");
-  l.contact_angle_deg = r.number("liquid.contact_angle_deg", d.liquid.contact_angle_deg,
-                                 Range{0.0, true, 90.0, false}, "deg");
-  l.viscosity_Pa_s =
-      r.number("liquid.viscosity_Pa_s", d.liquid.viscosity_Pa_s, non_negative, "Pa s");
-  l.liquid_content = r.number("liquid.liquid_content", d.liquid.liquid_content, non_negative, "");
-  l.distribution = r.choice<LiquidDistribution>("liquid.distribution", d.liquid.distribution,
-                                                liquid_distribution_names);
-  l.capillary_law =
-      r.choice<CapillaryLaw>("liquid.capillary_law", d.liquid.capillary_law, capillary_law_names);
-  g.asperity_m = r.number_opt("liquid.asperity_m", positive, "m");
-  l.coulomb_includes_capillary =
-      r.boolean("liquid.coulomb_includes_capillary", d.liquid.coulomb_includes_capillary);
+template <class S, class T>
+void read_field(Reader& r, std::string_view section, const schema::Field<S, T>& f, S& into) {
+  const std::string key = fmt::format("{}.{}", section, f.key);
+  if (!f.excludes.empty()) {
+    check_exclusive(r, key, fmt::format("{}.{}", section, f.excludes), f.exclusive_hint);
+  }
+  into.*f.member = read_value(r, key, f, S{}.*f.member);
+}
 
-  auto& dr = c.drum;
-  check_exclusive(r, "drum.diameter_m", "drum.fill_level",
-                  "diameter_m fixes the drum, fill_level sizes it from the particles");
-  g.diameter_m = r.number_opt("drum.diameter_m", positive, "m");
-  g.fill_level = r.number_opt("drum.fill_level", Range{0.0, false, 2.0, false}, "");
-  g.length_m = r.number_opt("drum.length_m", positive, "m");
-  dr.n_facets = r.count("drum.n_facets", d.drum.n_facets, 3, 1'000'000);
-  check_exclusive(r, "drum.froude", "drum.omega_rad_s",
-                  "Fr = omega^2 d_c/(2g) sets one from the other");
-  g.froude = r.number_opt("drum.froude", positive, "");
-  g.omega_rad_s = r.number_opt("drum.omega_rad_s", positive, "rad/s");
-  dr.stl_file = r.string("drum.stl_file", d.drum.stl_file);
-  dr.stl_scale_to_m = r.number("drum.stl_scale_to_m", d.drum.stl_scale_to_m, positive, "m");
-  dr.gravity_m_s2 = r.number("drum.gravity_m_s2", d.drum.gravity_m_s2, positive, "m/s^2");
-
-  auto& f = c.fill;
-  f.ke_per_particle_J = r.number("fill.ke_per_particle_J", d.fill.ke_per_particle_J, positive, "J");
-  f.max_time_s = r.number("fill.max_time_s", d.fill.max_time_s, positive, "s");
-  f.insertion_height_fraction = r.number("fill.insertion_height_fraction",
-                                         d.fill.insertion_height_fraction, unit_fraction, "");
-  f.packing_fraction_guess =
-      r.number("fill.packing_fraction_guess", d.fill.packing_fraction_guess, open_unit, "");
-
-  auto& gr = c.granulation;
-  gr.enabled = r.boolean("granulation.enabled", d.granulation.enabled);
-  gr.n_granule = r.count("granulation.n_granule", d.granulation.n_granule, 1, max_particle_count);
-  gr.n_wet = r.count("granulation.n_wet", d.granulation.n_wet, 1, max_particle_count);
-  gr.disappear_threshold = r.count("granulation.disappear_threshold",
-                                   d.granulation.disappear_threshold, 0, max_particle_count);
-  gr.wet_after_rotations = r.number("granulation.wet_after_rotations",
-                                    d.granulation.wet_after_rotations, non_negative, "rotations");
-  gr.mode =
-      r.choice<GranulationMode>("granulation.mode", d.granulation.mode, granulation_mode_names);
-  // 0 only with liquid added during the run (check_liquid_addition).
-  gr.wet_fraction =
-      r.number("granulation.wet_fraction", d.granulation.wet_fraction, closed_unit, "");
-  gr.min_granule_size = r.count("granulation.min_granule_size", d.granulation.min_granule_size, 2,
-                                max_particle_count);
-
-  auto& sp = c.spray;
-  constexpr Range across{-1.0, false, 1.0, false};
-  sp.rate_m3_s = r.number("spray.rate_m3_s", d.spray.rate_m3_s, non_negative, "m^3/s");
-  sp.x_over_radius = r.number("spray.x_over_radius", d.spray.x_over_radius, across, "");
-  sp.width_over_radius = r.number("spray.width_over_radius", d.spray.width_over_radius,
-                                  Range{0.0, false, 2.0, true}, "");
-  sp.axial_start_fraction =
-      r.number("spray.axial_start_fraction", d.spray.axial_start_fraction, closed_unit, "");
-  sp.axial_end_fraction =
-      r.number("spray.axial_end_fraction", d.spray.axial_end_fraction, closed_unit, "");
-  sp.start_rotations =
-      r.number("spray.start_rotations", d.spray.start_rotations, non_negative, "rotations");
-  sp.stop_rotations =
-      r.number("spray.stop_rotations", d.spray.stop_rotations, non_negative, "rotations");
-  sp.droplet_volume_m3 =
-      r.number("spray.droplet_volume_m3", d.spray.droplet_volume_m3, non_negative, "m^3");
-
-  auto& dp = c.drip;
-  dp.drops = r.count("drip.drops", d.drip.drops, 0, max_count);
-  dp.drop_volume_m3 = r.number("drip.drop_volume_m3", d.drip.drop_volume_m3, positive, "m^3");
-  dp.start_rotations =
-      r.number("drip.start_rotations", d.drip.start_rotations, non_negative, "rotations");
-  dp.interval_rotations =
-      r.number("drip.interval_rotations", d.drip.interval_rotations, positive, "rotations");
-  dp.x_over_radius = r.number("drip.x_over_radius", d.drip.x_over_radius, across, "");
-  dp.axial_fraction = r.number("drip.axial_fraction", d.drip.axial_fraction, closed_unit, "");
-
-  auto& ru = c.run;
-  ru.rotations = r.number("run.rotations", d.run.rotations, positive, "rotations");
-  ru.dt_s = r.time_step("run.dt_s", d.run.dt_s);
-  ru.dt_safety = r.number("run.dt_safety", d.run.dt_safety, open_unit, "");
-  ru.sample_every_steps = r.count("run.sample_every_steps", d.run.sample_every_steps, 1, max_count);
-  ru.snapshot_every_rotations = r.number("run.snapshot_every_rotations",
-                                         d.run.snapshot_every_rotations, non_negative, "rotations");
-  ru.checkpoint_every_rotations =
-      r.number("run.checkpoint_every_rotations", d.run.checkpoint_every_rotations, non_negative,
-               "rotations");
-  ru.seed = r.seed("run.seed", d.run.seed);
-  ru.threads = static_cast<int>(r.integer("run.threads", d.run.threads, 0, 65536));
-  ru.skin_fraction = r.number("run.skin_fraction", d.run.skin_fraction, positive, "");
-
-  c.output.vtk = r.boolean("output.vtk", d.output.vtk);
-  c.output.vtk_format =
-      r.choice<VtkFormat>("output.vtk_format", d.output.vtk_format, vtk_format_names);
-  c.output.picture = r.boolean("output.picture", d.output.picture);
+// Every key in the schema's order; a [contact.wall] key right after its [contact] twin.
+Config read(Reader& r) {
+  Config c;
+  schema::for_each_section(
+      c, [&](std::string_view name, auto& section, const auto& fields, auto wall) {
+        const std::string wall_name = fmt::format("{}.wall", name);
+        schema::for_each_field(fields, [&](const auto& f) {
+          read_field(r, name, f, section);
+          if constexpr (schema::has_wall<decltype(wall)>) {
+            read_field(r, wall_name, f, *wall);
+          }
+        });
+      });
   return c;
 }
 
@@ -838,41 +556,19 @@ double mean_volume_ratio(double alpha, SizeDistributionKind distribution) {
   return pi / 6.0 * cube;
 }
 
-void derive(Config& c, const Given& g, Reader& r) {
-  auto& p = c.particles;
-  const double ratio = mean_diameter_ratio(p.alpha, p.distribution);
-  if (g.mean_diameter_m) {
-    p.size_input = SizeInput::mean_diameter;
-    p.mean_diameter_m = *g.mean_diameter_m;
-    p.d_min_m = p.mean_diameter_m / ratio;
-  } else {
-    p.size_input = SizeInput::d_min;
-    p.mean_diameter_m = p.d_min_m * ratio;
-  }
-  p.d_max_m = p.alpha * p.d_min_m;
-
-  for (std::size_t k = 0; k < law_keys.size(); ++k) {
-    const auto field = law_keys[k].field;
-    c.contact.wall.*field = g.wall[k].value_or(c.contact.particle.*field);
-  }
-
-  // docs/study.md §3: delta_n0 = 5e-4 d_min.
-  c.liquid.asperity_m = g.asperity_m.value_or(5e-4 * p.d_min_m);
-  if (g.asperity_m && *g.asperity_m >= p.d_min_m) {
-    r.fail("liquid.asperity_m",
-           fmt::format("liquid.asperity_m = {} is out of range: it must be below "
-                       "particles.d_min_m = {} m (the default is 5e-4 d_min)",
-                       *g.asperity_m, p.d_min_m));
-  }
-
+// The drum's diameter, length and fill level: one of diameter_m / fill_level sizes it.
+void derive_drum_size(Config& c, Reader& r) {
+  const auto& p = c.particles;
   auto& dr = c.drum;
   const double bed_volume = static_cast<double>(p.count) *
                             mean_volume_ratio(p.alpha, p.distribution) * p.d_min_m * p.d_min_m *
                             p.d_min_m / c.fill.packing_fraction_guess;
-  if (g.diameter_m) {
+  const bool length_given = r.has("drum.length_m");
+  if (r.has("drum.diameter_m")) {
     dr.size_input = DrumSizeInput::diameter;
-    dr.diameter_m = *g.diameter_m;
-    dr.length_m = g.length_m.value_or(dr.diameter_m);
+    if (!length_given) {
+      dr.length_m = dr.diameter_m;
+    }
     const double radius = 0.5 * dr.diameter_m;
     const double area_ratio = bed_volume / (radius * radius * dr.length_m);
     if (area_ratio >= pi && dr.stl_file.empty()) {
@@ -886,34 +582,64 @@ void derive(Config& c, const Given& g, Reader& r) {
     }
     // With an STL drum the cylinder of d_c and L is only an indication: cap at full.
     dr.fill_level = area_ratio >= pi ? 2.0 : fill_level_for(area_ratio);
+    return;
+  }
+  dr.size_input = DrumSizeInput::fill_level; // fill_level is given or its default
+  if (!dr.stl_file.empty()) {
+    r.fail("drum.stl_file",
+           "drum.stl_file is given but drum.diameter_m is not: give drum.diameter_m (the d_c "
+           "of the Froude number); drum.fill_level sizes the built-in cylinder only");
+  }
+  const double area_ratio = segment_area_ratio(dr.fill_level);
+  if (length_given) {
+    // V_bed = R^2 A(s_f) L.
+    dr.diameter_m = 2.0 * std::sqrt(bed_volume / (area_ratio * dr.length_m));
   } else {
-    dr.size_input = DrumSizeInput::fill_level;
-    dr.fill_level = g.fill_level.value_or(DrumConfig{}.fill_level);
-    if (!dr.stl_file.empty()) {
-      r.fail("drum.stl_file",
-             "drum.stl_file is given but drum.diameter_m is not: give drum.diameter_m (the d_c "
-             "of the Froude number); drum.fill_level sizes the built-in cylinder only");
+    // V_bed = R^2 A(s_f) 2R with L = d_c.
+    dr.diameter_m = 2.0 * std::cbrt(bed_volume / (2.0 * area_ratio));
+    dr.length_m = dr.diameter_m;
+  }
+}
+
+// The keys whose values follow others when they are not given; each read value is in its member
+// already (config_schema.hpp), so only the absent ones are computed here.
+void derive(Config& c, Reader& r) {
+  auto& p = c.particles;
+  const double ratio = mean_diameter_ratio(p.alpha, p.distribution);
+  if (r.has("particles.mean_diameter_m")) {
+    p.size_input = SizeInput::mean_diameter;
+    p.d_min_m = p.mean_diameter_m / ratio;
+  } else {
+    p.size_input = SizeInput::d_min;
+    p.mean_diameter_m = p.d_min_m * ratio;
+  }
+  p.d_max_m = p.alpha * p.d_min_m;
+
+  schema::for_each_field(schema::contact_fields, [&](const auto& f) {
+    if (!r.has(fmt::format("contact.wall.{}", f.key))) {
+      c.contact.wall.*f.member = c.contact.particle.*f.member;
     }
-    const double area_ratio = segment_area_ratio(dr.fill_level);
-    if (g.length_m) {
-      // V_bed = R^2 A(s_f) L.
-      dr.length_m = *g.length_m;
-      dr.diameter_m = 2.0 * std::sqrt(bed_volume / (area_ratio * dr.length_m));
-    } else {
-      // V_bed = R^2 A(s_f) 2R with L = d_c.
-      dr.diameter_m = 2.0 * std::cbrt(bed_volume / (2.0 * area_ratio));
-      dr.length_m = dr.diameter_m;
-    }
+  });
+
+  // docs/study.md §3: delta_n0 = 5e-4 d_min.
+  if (!r.has("liquid.asperity_m")) {
+    c.liquid.asperity_m = 5e-4 * p.d_min_m;
+  } else if (c.liquid.asperity_m >= p.d_min_m) {
+    r.fail("liquid.asperity_m",
+           fmt::format("liquid.asperity_m = {} is out of range: it must be below "
+                       "particles.d_min_m = {} m (the default is 5e-4 d_min)",
+                       c.liquid.asperity_m, p.d_min_m));
   }
 
-  // docs/study.md §5: Fr = omega^2 d_c/(2g).
-  if (g.omega_rad_s) {
+  derive_drum_size(c, r);
+
+  // docs/study.md §5: Fr = omega^2 d_c/(2g); froude is given or its default.
+  auto& dr = c.drum;
+  if (r.has("drum.omega_rad_s")) {
     dr.rotation_input = RotationInput::omega;
-    dr.omega_rad_s = *g.omega_rad_s;
     dr.froude = dr.omega_rad_s * dr.omega_rad_s * dr.diameter_m / (2.0 * dr.gravity_m_s2);
   } else {
     dr.rotation_input = RotationInput::froude;
-    dr.froude = g.froude.value_or(DrumConfig{}.froude);
     dr.omega_rad_s = std::sqrt(2.0 * dr.gravity_m_s2 * dr.froude / dr.diameter_m);
   }
 }
@@ -978,12 +704,11 @@ void cross_check(const Config& c, Reader& r) {
   }
 }
 
-// [spray] and [drip]: the liquid added during a run goes to the granule population, so both
-// need mode "population"; their keys act only when the spray or the dripping is on.
-void check_liquid_addition(const Config& c, Reader& r) {
+// The keys of a spray without a rate or of a dripping without drops act not: at a value other
+// than their default they would be silently ignored.
+void check_inert_keys(const Config& c, Reader& r) {
   const SprayConfig& sp = c.spray;
   const DripConfig& dp = c.drip;
-  const GranulationConfig& gr = c.granulation;
   const bool spray = sp.rate_m3_s > 0.0, drip = dp.drops > 0;
   const auto inert = [&](std::string_view key, bool differs, std::string_view what) {
     if (differs)
@@ -1009,6 +734,16 @@ void check_liquid_addition(const Config& c, Reader& r) {
     inert("drip.x_over_radius", dp.x_over_radius != dd.x_over_radius, on);
     inert("drip.axial_fraction", dp.axial_fraction != dd.axial_fraction, on);
   }
+}
+
+// [spray] and [drip]: the liquid added during a run goes to the granule population, so both
+// need mode "population"; their keys act only when the spray or the dripping is on.
+void check_liquid_addition(const Config& c, Reader& r) {
+  check_inert_keys(c, r);
+  const SprayConfig& sp = c.spray;
+  const DripConfig& dp = c.drip;
+  const GranulationConfig& gr = c.granulation;
+  const bool spray = sp.rate_m3_s > 0.0, drip = dp.drops > 0;
   const bool population = gr.enabled && gr.mode == GranulationMode::population;
   if (population && gr.wet_fraction == 0.0 && !spray && !drip) {
     r.fail("granulation.wet_fraction",
@@ -1082,76 +817,35 @@ void check_liquid_addition(const Config& c, Reader& r) {
   throw Error(message);
 }
 
-// ---------------------------------------------------------------------------------------------
-// Writing TOML.
-
-// Shortest text that reads back to the same double, always a TOML float.
-std::string toml_float(double v) {
-  std::string s = fmt::format("{}", v);
-  if (s.find_first_of(".eEn") == std::string::npos) {
-    s += ".0";
+// The non-ASCII byte at text[k] for a message: its code point, or the bytes where they are not
+// valid UTF-8.
+std::string describe_non_ascii(std::string_view text, std::size_t k) {
+  // Decode the code point for the message; a sequence that is not valid UTF-8 (a stray
+  // continuation byte, a cut or overlong sequence, a Latin-1 byte) is named as bytes.
+  const auto b0 = static_cast<unsigned char>(text[k]);
+  const std::size_t extra = b0 >= 0xF8 ? 9 : b0 >= 0xF0 ? 3 : b0 >= 0xE0 ? 2 : b0 >= 0xC2 ? 1 : 9;
+  bool valid = extra <= 3 && k + extra < text.size();
+  std::uint32_t cp = valid ? b0 & (0x3Fu >> extra) : b0;
+  for (std::size_t e = 1; valid && e <= extra; ++e) {
+    const auto b = static_cast<unsigned char>(text[k + e]);
+    valid = (b & 0xC0u) == 0x80u;
+    cp = (cp << 6) | (b & 0x3Fu);
   }
-  return s;
+  const std::uint32_t least[] = {0, 0x80, 0x800, 0x10000};
+  valid = valid && cp >= least[extra] && cp <= 0x10FFFF && (cp < 0xD800 || cp > 0xDFFF);
+  std::string what;
+  if (valid) {
+    what = fmt::format("non-ASCII character U+{:04X}", cp);
+  } else {
+    what = "bytes that are not valid UTF-8 (";
+    for (std::size_t e = 0; e < 4 && k + e < text.size() &&
+                            (e == 0 || static_cast<unsigned char>(text[k + e]) >= 0x80);
+         ++e)
+      what += fmt::format("{}0x{:02X}", e == 0 ? "" : " ", static_cast<unsigned char>(text[k + e]));
+    what += "; is the file in another encoding?)";
+  }
+  return what;
 }
-
-std::string toml_string(std::string_view s) {
-  std::string out = "\"";
-  for (const char ch : s) {
-    switch (ch) {
-    case '"':
-      out += "\\\"";
-      break;
-    case '\\':
-      out += "\\\\";
-      break;
-    case '\n':
-      out += "\\n";
-      break;
-    case '\t':
-      out += "\\t";
-      break;
-    case '\r':
-      out += "\\r";
-      break;
-    default:
-      if (static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f) {
-        out += fmt::format("\\u{:04x}", static_cast<unsigned>(static_cast<unsigned char>(ch)));
-      } else {
-        out += ch;
-      }
-    }
-  }
-  out += '"';
-  return out;
-}
-
-class TomlWriter {
-public:
-  void section(std::string_view name) {
-    if (!out_.empty()) {
-      out_ += '\n';
-    }
-    out_ += fmt::format("[{}]\n", name);
-  }
-  void value(std::string_view key, double v) { line(key, toml_float(v)); }
-  void value(std::string_view key, bool v) { line(key, v ? "true" : "false"); }
-  template <class Int>
-  requires std::is_integral_v<Int>
-  void value(std::string_view key, Int v) { line(key, fmt::format("{}", v)); }
-  void value(std::string_view key, std::string_view v) { line(key, toml_string(v)); }
-  /// A value that follows from the others: a comment, so it is derived again when read back.
-  void derived(std::string_view key, double v, std::string_view why) {
-    out_ += fmt::format("# {} = {}  # {}\n", key, toml_float(v), why);
-  }
-  void comment(std::string_view text) { out_ += fmt::format("# {}\n", text); }
-  std::string take() { return std::move(out_); }
-
-private:
-  void line(std::string_view key, std::string_view text) {
-    out_ += fmt::format("{} = {}\n", key, text);
-  }
-  std::string out_;
-};
 
 } // namespace
 
@@ -1160,26 +854,6 @@ private:
 
 double LiquidConfig::contact_angle_rad() const {
   return contact_angle_deg * pi / 180.0;
-}
-
-std::string_view to_string(SizeDistributionKind value) {
-  return name_of(size_distribution_names, value);
-}
-std::string_view to_string(LiquidDistribution value) {
-  return name_of(liquid_distribution_names, value);
-}
-std::string_view to_string(CapillaryLaw value) {
-  return name_of(capillary_law_names, value);
-}
-std::string_view to_string(GranulationMode value) {
-  return name_of(granulation_mode_names, value);
-}
-std::string_view to_string(VtkFormat value) {
-  return name_of(vtk_format_names, value);
-}
-
-std::span<const std::string_view> config_keys() {
-  return known_keys();
 }
 
 void check_toml_text(std::string_view text, std::string_view source_name) {
@@ -1203,35 +877,7 @@ void check_toml_text(std::string_view text, std::string_view source_name) {
       continue;
     }
     if (static_cast<unsigned char>(c) >= 0x80 && !comment) {
-      // Decode the code point for the message; a sequence that is not valid UTF-8 (a stray
-      // continuation byte, a cut or overlong sequence, a Latin-1 byte) is named as bytes.
-      const auto b0 = static_cast<unsigned char>(c);
-      const std::size_t extra = b0 >= 0xF8   ? 9
-                                : b0 >= 0xF0 ? 3
-                                : b0 >= 0xE0 ? 2
-                                : b0 >= 0xC2 ? 1
-                                             : 9;
-      bool valid = extra <= 3 && k + extra < text.size();
-      std::uint32_t cp = valid ? b0 & (0x3Fu >> extra) : b0;
-      for (std::size_t e = 1; valid && e <= extra; ++e) {
-        const auto b = static_cast<unsigned char>(text[k + e]);
-        valid = (b & 0xC0u) == 0x80u;
-        cp = (cp << 6) | (b & 0x3Fu);
-      }
-      const std::uint32_t least[] = {0, 0x80, 0x800, 0x10000};
-      valid = valid && cp >= least[extra] && cp <= 0x10FFFF && (cp < 0xD800 || cp > 0xDFFF);
-      std::string what;
-      if (valid) {
-        what = fmt::format("non-ASCII character U+{:04X}", cp);
-      } else {
-        what = "bytes that are not valid UTF-8 (";
-        for (std::size_t e = 0; e < 4 && k + e < text.size() &&
-                                (e == 0 || static_cast<unsigned char>(text[k + e]) >= 0x80);
-             ++e)
-          what +=
-              fmt::format("{}0x{:02X}", e == 0 ? "" : " ", static_cast<unsigned char>(text[k + e]));
-        what += "; is the file in another encoding?)";
-      }
+      const std::string what = describe_non_ascii(text, k);
       throw Error(fmt::format(
           "{}:{}:{}: {} outside a comment: keys and values of a granudrum file are ASCII "
           "(write um for a micrometre, or move the text into a # comment)",
@@ -1274,10 +920,9 @@ Config parse_config(std::string_view toml_text, std::string_view source_name,
   apply_overrides(root, overrides, source_name, origins, errors);
   Reader reader(root, source_name, origins, errors);
   check_structure(root, "", reader);
-  Given given;
-  Config config = read(reader, given);
+  Config config = read(reader);
   if (errors.empty()) {
-    derive(config, given, reader);
+    derive(config, reader);
   }
   if (errors.empty()) {
     cross_check(config, reader);
@@ -1311,248 +956,6 @@ Config load_config(const std::filesystem::path& path, std::span<const std::strin
 
 Config default_config() {
   return parse_config("", "<defaults>");
-}
-
-std::string to_toml(const Config& c) {
-  TomlWriter w;
-  w.comment("granudrum configuration, fully resolved. Lines '# key = value  # ...' are derived");
-  w.comment("from the other keys and are derived again when this file is read.");
-
-  const auto& p = c.particles;
-  w.section("particles");
-  w.value("count", p.count);
-  w.value("density_kg_m3", p.density_kg_m3);
-  if (p.size_input == SizeInput::d_min) {
-    w.value("d_min_m", p.d_min_m);
-    w.derived("mean_diameter_m", p.mean_diameter_m, "number-mean <d> of the distribution");
-  } else {
-    w.value("mean_diameter_m", p.mean_diameter_m);
-    w.derived("d_min_m", p.d_min_m, "from mean_diameter_m, alpha and the distribution");
-  }
-  w.value("alpha", p.alpha);
-  w.derived("d_max_m", p.d_max_m, "alpha d_min");
-  w.value("distribution", to_string(p.distribution));
-  w.value("seed", p.seed);
-
-  w.section("contact");
-  for (const auto& lk : law_keys) {
-    w.value(lk.name, c.contact.particle.*lk.field);
-  }
-  w.section("contact.wall");
-  for (const auto& lk : law_keys) {
-    const double v = c.contact.wall.*lk.field;
-    if (v == c.contact.particle.*lk.field) {
-      w.derived(lk.name, v, fmt::format("follows contact.{}", lk.name));
-    } else {
-      w.value(lk.name, v);
-    }
-  }
-
-  const auto& l = c.liquid;
-  w.section("liquid");
-  w.value("surface_tension_N_m", l.surface_tension_N_m);
-  w.value("contact_angle_deg", l.contact_angle_deg);
-  w.value("viscosity_Pa_s", l.viscosity_Pa_s);
-  w.value("liquid_content", l.liquid_content);
-  w.value("distribution", to_string(l.distribution));
-  w.value("capillary_law", to_string(l.capillary_law));
-  if (l.asperity_m == 5e-4 * p.d_min_m) {
-    w.derived("asperity_m", l.asperity_m, "5e-4 d_min");
-  } else {
-    w.value("asperity_m", l.asperity_m);
-  }
-  w.value("coulomb_includes_capillary", l.coulomb_includes_capillary);
-
-  const auto& dr = c.drum;
-  w.section("drum");
-  if (dr.size_input == DrumSizeInput::diameter) {
-    w.value("diameter_m", dr.diameter_m);
-    w.derived("fill_level", dr.fill_level, "expected from fill.packing_fraction_guess");
-  } else {
-    w.value("fill_level", dr.fill_level);
-    w.derived("diameter_m", dr.diameter_m,
-              "sized from the particles, fill_level and fill.packing_fraction_guess");
-  }
-  if (dr.length_m == dr.diameter_m) {
-    w.derived("length_m", dr.length_m, "follows diameter_m");
-  } else {
-    w.value("length_m", dr.length_m);
-  }
-  w.value("n_facets", dr.n_facets);
-  if (dr.rotation_input == RotationInput::froude) {
-    w.value("froude", dr.froude);
-    w.derived("omega_rad_s", dr.omega_rad_s, "sqrt(2 g Fr / d_c)");
-  } else {
-    w.value("omega_rad_s", dr.omega_rad_s);
-    w.derived("froude", dr.froude, "omega^2 d_c / (2 g)");
-  }
-  w.value("stl_file", dr.stl_file);
-  w.value("stl_scale_to_m", dr.stl_scale_to_m);
-  w.value("gravity_m_s2", dr.gravity_m_s2);
-
-  const auto& f = c.fill;
-  w.section("fill");
-  w.value("ke_per_particle_J", f.ke_per_particle_J);
-  w.value("max_time_s", f.max_time_s);
-  w.value("insertion_height_fraction", f.insertion_height_fraction);
-  w.value("packing_fraction_guess", f.packing_fraction_guess);
-
-  const auto& g = c.granulation;
-  w.section("granulation");
-  w.value("enabled", g.enabled);
-  w.value("n_granule", g.n_granule);
-  w.value("n_wet", g.n_wet);
-  w.value("disappear_threshold", g.disappear_threshold);
-  w.value("wet_after_rotations", g.wet_after_rotations);
-  w.value("mode", to_string(g.mode));
-  w.value("wet_fraction", g.wet_fraction);
-  w.value("min_granule_size", g.min_granule_size);
-
-  const auto& sp = c.spray;
-  w.section("spray");
-  w.value("rate_m3_s", sp.rate_m3_s);
-  w.value("x_over_radius", sp.x_over_radius);
-  w.value("width_over_radius", sp.width_over_radius);
-  w.value("axial_start_fraction", sp.axial_start_fraction);
-  w.value("axial_end_fraction", sp.axial_end_fraction);
-  w.value("start_rotations", sp.start_rotations);
-  w.value("stop_rotations", sp.stop_rotations);
-  w.value("droplet_volume_m3", sp.droplet_volume_m3);
-
-  const auto& dp = c.drip;
-  w.section("drip");
-  w.value("drops", dp.drops);
-  w.value("drop_volume_m3", dp.drop_volume_m3);
-  w.value("start_rotations", dp.start_rotations);
-  w.value("interval_rotations", dp.interval_rotations);
-  w.value("x_over_radius", dp.x_over_radius);
-  w.value("axial_fraction", dp.axial_fraction);
-
-  const auto& r = c.run;
-  w.section("run");
-  w.value("rotations", r.rotations);
-  if (r.dt_s) {
-    w.value("dt_s", *r.dt_s);
-  } else {
-    w.value("dt_s", std::string_view("auto"));
-  }
-  w.value("dt_safety", r.dt_safety);
-  w.value("sample_every_steps", r.sample_every_steps);
-  w.value("snapshot_every_rotations", r.snapshot_every_rotations);
-  w.value("checkpoint_every_rotations", r.checkpoint_every_rotations);
-  w.value("seed", r.seed);
-  w.value("threads", r.threads);
-  w.value("skin_fraction", r.skin_fraction);
-
-  w.section("output");
-  w.value("vtk", c.output.vtk);
-  w.value("vtk_format", to_string(c.output.vtk_format));
-  w.value("picture", c.output.picture);
-  return w.take();
-}
-
-nlohmann::json to_json(const Config& c) {
-  nlohmann::json j;
-  const auto& p = c.particles;
-  j["particles"] = {
-      {"count", p.count},
-      {"density_kg_m3", p.density_kg_m3},
-      {"size_input", p.size_input == SizeInput::d_min ? "d_min_m" : "mean_diameter_m"},
-      {"d_min_m", p.d_min_m},
-      {"mean_diameter_m", p.mean_diameter_m},
-      {"d_max_m", p.d_max_m},
-      {"alpha", p.alpha},
-      {"distribution", to_string(p.distribution)},
-      {"seed", p.seed},
-  };
-  auto law = [](const ContactLawConfig& law_config) {
-    nlohmann::json out;
-    for (const auto& lk : law_keys) {
-      out[std::string(lk.name)] = law_config.*lk.field;
-    }
-    return out;
-  };
-  j["contact"] = law(c.contact.particle);
-  j["contact"]["wall"] = law(c.contact.wall);
-  const auto& l = c.liquid;
-  j["liquid"] = {
-      {"surface_tension_N_m", l.surface_tension_N_m},
-      {"contact_angle_deg", l.contact_angle_deg},
-      {"viscosity_Pa_s", l.viscosity_Pa_s},
-      {"liquid_content", l.liquid_content},
-      {"distribution", to_string(l.distribution)},
-      {"capillary_law", to_string(l.capillary_law)},
-      {"asperity_m", l.asperity_m},
-      {"coulomb_includes_capillary", l.coulomb_includes_capillary},
-  };
-  const auto& dr = c.drum;
-  j["drum"] = {
-      {"size_input", dr.size_input == DrumSizeInput::diameter ? "diameter_m" : "fill_level"},
-      {"diameter_m", dr.diameter_m},
-      {"fill_level", dr.fill_level},
-      {"length_m", dr.length_m},
-      {"n_facets", dr.n_facets},
-      {"rotation_input", dr.rotation_input == RotationInput::froude ? "froude" : "omega_rad_s"},
-      {"froude", dr.froude},
-      {"omega_rad_s", dr.omega_rad_s},
-      {"stl_file", dr.stl_file},
-      {"stl_scale_to_m", dr.stl_scale_to_m},
-      {"gravity_m_s2", dr.gravity_m_s2},
-  };
-  const auto& f = c.fill;
-  j["fill"] = {
-      {"ke_per_particle_J", f.ke_per_particle_J},
-      {"max_time_s", f.max_time_s},
-      {"insertion_height_fraction", f.insertion_height_fraction},
-      {"packing_fraction_guess", f.packing_fraction_guess},
-  };
-  const auto& g = c.granulation;
-  j["granulation"] = {
-      {"enabled", g.enabled},
-      {"n_granule", g.n_granule},
-      {"n_wet", g.n_wet},
-      {"disappear_threshold", g.disappear_threshold},
-      {"wet_after_rotations", g.wet_after_rotations},
-      {"mode", to_string(g.mode)},
-      {"wet_fraction", g.wet_fraction},
-      {"min_granule_size", g.min_granule_size},
-  };
-  const auto& sp = c.spray;
-  j["spray"] = {
-      {"rate_m3_s", sp.rate_m3_s},
-      {"x_over_radius", sp.x_over_radius},
-      {"width_over_radius", sp.width_over_radius},
-      {"axial_start_fraction", sp.axial_start_fraction},
-      {"axial_end_fraction", sp.axial_end_fraction},
-      {"start_rotations", sp.start_rotations},
-      {"stop_rotations", sp.stop_rotations},
-      {"droplet_volume_m3", sp.droplet_volume_m3},
-  };
-  const auto& dp = c.drip;
-  j["drip"] = {
-      {"drops", dp.drops},
-      {"drop_volume_m3", dp.drop_volume_m3},
-      {"start_rotations", dp.start_rotations},
-      {"interval_rotations", dp.interval_rotations},
-      {"x_over_radius", dp.x_over_radius},
-      {"axial_fraction", dp.axial_fraction},
-  };
-  const auto& r = c.run;
-  j["run"] = {
-      {"rotations", r.rotations},
-      {"dt_s", r.dt_s ? nlohmann::json(*r.dt_s) : nlohmann::json("auto")},
-      {"dt_safety", r.dt_safety},
-      {"sample_every_steps", r.sample_every_steps},
-      {"snapshot_every_rotations", r.snapshot_every_rotations},
-      {"checkpoint_every_rotations", r.checkpoint_every_rotations},
-      {"seed", r.seed},
-      {"threads", r.threads},
-      {"skin_fraction", r.skin_fraction},
-  };
-  j["output"] = {{"vtk", c.output.vtk},
-                 {"vtk_format", to_string(c.output.vtk_format)},
-                 {"picture", c.output.picture}};
-  return j;
 }
 
 } // namespace granudrum
