@@ -238,15 +238,6 @@ public:
     return v;
   }
 
-  std::size_t count(std::string_view key, std::size_t fallback, std::int64_t lo, std::int64_t hi) {
-    return static_cast<std::size_t>(integer(key, static_cast<std::int64_t>(fallback), lo, hi));
-  }
-
-  std::uint64_t seed(std::string_view key, std::uint64_t fallback) {
-    return static_cast<std::uint64_t>(integer(key, static_cast<std::int64_t>(fallback), 0,
-                                              std::numeric_limits<std::int64_t>::max()));
-  }
-
   bool boolean(std::string_view key, bool fallback) {
     const auto* node = find(key);
     if (node == nullptr) {

@@ -171,6 +171,8 @@ void write_rotation(TomlWriter& w, const Config& c);
 /// The second key of a pair: written with the first.
 inline void written_with_its_pair(TomlWriter&, const Config&) {}
 
+// The tables, one per section in file order; each row's order is the order of reading and of
+// writing. Short aliases of the section structs keep the member pointers on one line.
 using P = ParticlesConfig;
 inline constexpr auto particles_fields = std::tuple{
     integer("count", &P::count, 1, max_particle_count, {"number of particles", "N_p"}),
