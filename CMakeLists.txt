@@ -45,6 +45,8 @@ if(GRANUDRUM_MPI)
 endif()
 
 add_subdirectory(src)
+# The bench harness is built without GRANUDRUM_BUILD_BENCH too: `granudrum bench` needs it.
+add_subdirectory(bench/harness)
 add_subdirectory(apps)
 if(GRANUDRUM_BUILD_PYTHON)
   add_subdirectory(python)

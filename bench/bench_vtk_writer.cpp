@@ -16,7 +16,7 @@
 #include "granudrum/core/rng.hpp"
 #include "granudrum/io/vtk_writer.hpp"
 #include "granudrum/particles/particle_store.hpp"
-#include "granudrum/sim/bench.hpp"
+#include "harness/bench.hpp"
 
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>

@@ -23,6 +23,8 @@ endforeach()
 # The fuzz regressions replay the command-line target too, which needs the program's command
 # line (apps/granudrum/command_line.cpp).
 target_link_libraries(unit_test_fuzz_regressions PRIVATE granudrum_cli)
+# The bench harness (bench/harness/) is not in the library.
+target_link_libraries(unit_test_bench_results PRIVATE granudrum_bench_harness)
 # The binary .vtu test decompresses the binary_zlib blocks itself.
 target_link_libraries(unit_test_vtk_binary PRIVATE ZLIB::ZLIB)
 
@@ -95,6 +97,9 @@ if(GRANUDRUM_MPI)
     get_filename_component(name ${src} NAME_WE)
     add_executable(mpi_${name} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/mpi/mpi_test_main.cpp)
     target_link_libraries(mpi_${name} PRIVATE granudrum_mpi GTest::gtest)
+    if(name STREQUAL "test_distributed_bench")
+      target_link_libraries(mpi_${name} PRIVATE granudrum_bench_harness_mpi)
+    endif()
     target_include_directories(mpi_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
     target_compile_definitions(mpi_${name} PRIVATE GRANUDRUM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                                    GRANUDRUM_BINARY_DIR="${PROJECT_BINARY_DIR}")

@@ -3,7 +3,7 @@
 // (main.cpp) and the command-line fuzz target (fuzz/fuzz_cli.cpp) share it.
 #pragma once
 
-#include "granudrum/sim/bench.hpp"
+#include "harness/bench.hpp"
 
 #include <CLI/CLI.hpp>
 

@@ -5,11 +5,11 @@
 #include "granudrum/io/bed_file.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/io/json_file.hpp"
-#include "granudrum/sim/bench.hpp"
 #include "granudrum/sim/drum_run.hpp"
 #include "granudrum/sweep/sweep_results.hpp"
 #include "granudrum/sweep/sweep_runner.hpp"
 #include "granudrum/sweep/sweep_spec.hpp"
+#include "harness/bench.hpp"
 #include "parallel_launch.hpp"
 
 #include <algorithm>

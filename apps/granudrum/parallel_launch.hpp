@@ -2,8 +2,8 @@
 // srun) and, if so, MPI's set-up for the program; one process otherwise (docs/mpi.md).
 #pragma once
 
-#include "granudrum/sim/bench.hpp"
 #include "granudrum/sim/drum_engine.hpp"
+#include "harness/bench.hpp"
 
 #include <cstdlib>
 #include <functional>

@@ -2,9 +2,9 @@
 // this process; runs on more than one rank use the distributed engine.
 #include "parallel_launch.hpp"
 
-#include "granudrum/parallel/mpi/distributed_bench.hpp"
 #include "granudrum/parallel/mpi/distributed_drum.hpp"
 #include "granudrum/parallel/mpi/mpi_context.hpp"
+#include "harness/distributed_bench.hpp"
 
 namespace granudrum {
 

@@ -72,7 +72,7 @@ echo "   granudrum: $gd ($("$gd" --version))"
 echo "   LIGGGHTS: $(dpkg-query -W -f='${Version}' liggghts 2>/dev/null || echo '?'); LAMMPS: $(dpkg-query -W -f='${Version}' lammps 2>/dev/null || echo '?')"
 
 # ---- the shared inputs: bed (SI and CGS), drum mesh
-# The case (granudrum's bench, src/granudrum/sim/bench.hpp): drum 400 um across and long,
+# The case (granudrum's bench, bench/harness/bench.hpp): drum 400 um across and long,
 # 96 facets, 156.6 rad/s about +z; k_n 100, k_t 80 N/m, mu 0.5, walls the same.
 diameter=400e-6
 length=400e-6

@@ -1,8 +1,8 @@
 // The distributed bench on two ranks: a small wet case from a lattice bed (particles conserved,
 // times that add up, cluster counts of the gathered bridges), and a failure on one rank.
-#include "granudrum/parallel/mpi/distributed_bench.hpp"
 #include "granudrum/parallel/mpi/distributed_simulation.hpp"
 #include "granudrum/sim/drum_run.hpp"
+#include "harness/distributed_bench.hpp"
 #include "mpi/mpi_support.hpp"
 
 #include <gtest/gtest.h>

@@ -1,7 +1,7 @@
 // The bench's bridge clusters (hand-made bridge graphs), the random wetting without a seed
 // granule of drum1m-wet, and the ranks column and MPI lines of the result formats.
 #include "granudrum/liquid/wetting.hpp"
-#include "granudrum/sim/bench.hpp"
+#include "harness/bench.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>

@@ -1,6 +1,6 @@
 // The distributed bench (docs/benchmarks.md, docs/cluster.md): rank 0 prepares and sends the
 // bed, every rank steps its slab, and the ranks' timings are reduced onto rank 0's result.
-#include "granudrum/parallel/mpi/distributed_bench.hpp"
+#include "harness/distributed_bench.hpp"
 
 #include "granudrum/analysis/bed_measures.hpp"
 #include "granudrum/core/error.hpp"
@@ -276,40 +276,35 @@ void set_peak_rss(MPI_Comm comm, BenchResult& r) {
   }
 }
 
-BenchResult run_case_distributed(MPI_Comm comm, const BenchCase& c, const BenchOptions& options) {
-  if (options.steps < 1)
-    throw Error("bench: --steps must be at least 1");
-  if (options.repeats < 1)
-    throw Error("bench: --repeat must be at least 1");
-  const int rank = rank_in(comm), size = size_of(comm);
-  const bool root = rank == 0;
-  const auto log = [&](const std::string& s) {
-    if (root && options.log)
-      options.log(s);
-  };
-  // The same text on every rank, so the same configuration (or the same Error on all).
-  const Config config = case_config(c, options.params, options.threads, options.overrides);
-
-  // Rank 0 alone prepares the bed (fill, cache, peer file), wets it and derives the time step.
+// What rank 0 prepared of a case: its particles (wetted) and the result's set-up fields, and
+// what every rank needs of its bed.
+struct RootBed {
   BenchResult r;
-  r.case_name = std::string(c.name);
-  r.params = std::string(to_string(options.params));
-  r.threads = options.threads;
   ParticleStore all;
-  std::string failure;
-  // {dt, drum diameter, drum length, facets}: what every rank needs of rank 0's bed
+  // {dt, drum diameter, drum length, facets}
   double shared[4] = {0.0, 0.0, 0.0, 0.0};
-  if (root) {
+};
+
+// Rank 0 alone prepares the bed (fill, cache, peer file), wets it and derives the time step; a
+// failure there is thrown on every rank. Collective.
+RootBed prepare_on_root(MPI_Comm comm, const BenchCase& c, const Config& config,
+                        const BenchOptions& options) {
+  RootBed out;
+  out.r.case_name = std::string(c.name);
+  out.r.params = std::string(to_string(options.params));
+  out.r.threads = options.threads;
+  std::string failure;
+  if (rank_in(comm) == 0) {
     try {
       PreparedBed prepared = prepare_bed(c, options);
-      all = std::move(prepared.bed.particles);
-      wet_case(c, config, prepared.marked, all);
-      const SimulationParameters whole = simulation_parameters(config, all);
-      r = result_setup(c, options, prepared, all, whole, case_drum(prepared.bed, config));
-      shared[0] = whole.dt; // an automatic dt depends on the lightest particle of the whole bed
-      shared[1] = prepared.bed.drum_diameter_m;
-      shared[2] = prepared.bed.drum_length_m;
-      shared[3] = static_cast<double>(prepared.bed.drum_n_facets);
+      out.all = std::move(prepared.bed.particles);
+      wet_case(c, config, prepared.marked, out.all);
+      const SimulationParameters whole = simulation_parameters(config, out.all);
+      out.r = result_setup(c, options, prepared, out.all, whole, case_drum(prepared.bed, config));
+      out.shared[0] = whole.dt; // an automatic dt depends on the lightest particle of the whole bed
+      out.shared[1] = prepared.bed.drum_diameter_m;
+      out.shared[2] = prepared.bed.drum_length_m;
+      out.shared[3] = static_cast<double>(prepared.bed.drum_n_facets);
     } catch (const std::exception& e) {
       failure = e.what();
     }
@@ -317,64 +312,15 @@ BenchResult run_case_distributed(MPI_Comm comm, const BenchCase& c, const BenchO
   broadcast_bytes(comm, failure);
   if (!failure.empty())
     throw Error(failure);
-  MPI_Bcast(shared, 4, MPI_DOUBLE, 0, comm);
-  r.ranks = size;
-  r.mpi = true;
-  Bed frame; // the drum of the bed, on every rank
-  frame.drum_diameter_m = shared[1];
-  frame.drum_length_m = shared[2];
-  frame.drum_n_facets = static_cast<int>(shared[3]);
-  const DrumGeometry drum = case_drum(frame, config);
-  ParticleStore mine = scatter_along_axis(comm, all);
-  all = ParticleStore{}; // rank 0 keeps its share only
-  SimulationParameters params = simulation_parameters(config, mine);
-  params.dt = shared[0];
+  MPI_Bcast(out.shared, 4, MPI_DOUBLE, 0, comm);
+  out.r.ranks = size_of(comm);
+  out.r.mpi = true;
+  return out;
+}
 
-  std::vector<RankRun> runs;
-  for (int rep = 0; rep < options.repeats; ++rep) {
-    std::string stopped, broken;
-    try {
-      // The last repeat takes the particles themselves, as run_case does.
-      runs.push_back(rep + 1 < options.repeats
-                         ? run_once(comm, mine, params, drum, options, c.wet)
-                         : run_once(comm, std::move(mine), params, drum, options, c.wet));
-    } catch (const SimulationError& e) {
-      stopped = e.what();
-    } catch (const std::exception& e) {
-      broken = e.what();
-    }
-    // Every rank reaches these two collectives: DistributedSimulation throws on all ranks at
-    // the same step, and the check after the steps is local.
-    const std::string broken_all = agree_messages(comm, broken);
-    if (!broken_all.empty())
-      throw Error(broken_all);
-    const std::string stopped_all = agree_messages(comm, stopped);
-    if (!stopped_all.empty()) {
-      r.error = stopped_all;
-      set_peak_rss(comm, r);
-      log(fmt::format("bench: {} stopped: {}", c.name, r.error));
-      return r;
-    }
-    if (root) {
-      log(fmt::format("bench: {} repeat {}/{} on {} ranks: {:.1f} ns/particle-step", c.name,
-                      rep + 1, options.repeats, size,
-                      runs.back().wall * 1e9 /
-                          (static_cast<double>(options.steps) * static_cast<double>(r.particles))));
-    }
-  }
-  // The median repeat by rank 0's wall times, the same one on every rank.
-  int mid_index = 0;
-  if (root) {
-    for (const RankRun& one : runs)
-      r.wall_seconds_samples.push_back(one.wall);
-    mid_index = static_cast<int>(median_index(r.wall_seconds_samples));
-  }
-  MPI_Bcast(&mid_index, 1, MPI_INT, 0, comm);
-  const RankRun& mid = runs[static_cast<std::size_t>(mid_index)];
-  const std::vector<double> all_figures = gather_figures(comm, rank_figures(mid));
-  if (!root)
-    return r;
-
+// Rank 0's result from the figures of every rank (gather_figures) of the median repeat `mid`.
+void reduce_figures(BenchResult& r, const RankRun& mid, const std::vector<double>& all_figures,
+                    int size) {
   r.wall_seconds = mid.wall;
   r.neighbor_builds = mid.builds; // collective rebuilds: the same on every rank
   r.rebalances = mid.rebalances;
@@ -414,6 +360,87 @@ BenchResult run_case_distributed(MPI_Comm comm, const BenchCase& c, const BenchO
     r.peak_rss_sum_mib += rf.peak_rss_mib;
   }
   set_rates(r);
+}
+
+// The repeats of a case on every rank; false when the engine stopped one (r.error is set then,
+// on every rank). Collective.
+bool run_repeats(MPI_Comm comm, const BenchCase& c, ParticleStore mine,
+                 const SimulationParameters& params, const DrumGeometry& drum,
+                 const BenchOptions& options, BenchResult& r, std::vector<RankRun>& runs) {
+  const bool root = rank_in(comm) == 0;
+  const auto log = [&](const std::string& s) {
+    if (root && options.log)
+      options.log(s);
+  };
+  for (int rep = 0; rep < options.repeats; ++rep) {
+    std::string stopped, broken;
+    try {
+      // The last repeat takes the particles themselves, as run_case does.
+      runs.push_back(rep + 1 < options.repeats
+                         ? run_once(comm, mine, params, drum, options, c.wet)
+                         : run_once(comm, std::move(mine), params, drum, options, c.wet));
+    } catch (const SimulationError& e) {
+      stopped = e.what();
+    } catch (const std::exception& e) {
+      broken = e.what();
+    }
+    // Every rank reaches these two collectives: DistributedSimulation throws on all ranks at
+    // the same step, and the check after the steps is local.
+    const std::string broken_all = agree_messages(comm, broken);
+    if (!broken_all.empty())
+      throw Error(broken_all);
+    const std::string stopped_all = agree_messages(comm, stopped);
+    if (!stopped_all.empty()) {
+      r.error = stopped_all;
+      set_peak_rss(comm, r);
+      log(fmt::format("bench: {} stopped: {}", c.name, r.error));
+      return false;
+    }
+    if (root) {
+      log(fmt::format("bench: {} repeat {}/{} on {} ranks: {:.1f} ns/particle-step", c.name,
+                      rep + 1, options.repeats, size_of(comm),
+                      runs.back().wall * 1e9 /
+                          (static_cast<double>(options.steps) * static_cast<double>(r.particles))));
+    }
+  }
+  return true;
+}
+
+BenchResult run_case_distributed(MPI_Comm comm, const BenchCase& c, const BenchOptions& options) {
+  if (options.steps < 1)
+    throw Error("bench: --steps must be at least 1");
+  if (options.repeats < 1)
+    throw Error("bench: --repeat must be at least 1");
+  const bool root = rank_in(comm) == 0;
+  // The same text on every rank, so the same configuration (or the same Error on all).
+  const Config config = case_config(c, options.params, options.threads, options.overrides);
+  RootBed prepared = prepare_on_root(comm, c, config, options);
+  BenchResult& r = prepared.r;
+  Bed frame; // the drum of the bed, on every rank
+  frame.drum_diameter_m = prepared.shared[1];
+  frame.drum_length_m = prepared.shared[2];
+  frame.drum_n_facets = static_cast<int>(prepared.shared[3]);
+  const DrumGeometry drum = case_drum(frame, config);
+  ParticleStore mine = scatter_along_axis(comm, prepared.all);
+  prepared.all = ParticleStore{}; // rank 0 keeps its share only
+  SimulationParameters params = simulation_parameters(config, mine);
+  params.dt = prepared.shared[0];
+
+  std::vector<RankRun> runs;
+  if (!run_repeats(comm, c, std::move(mine), params, drum, options, r, runs))
+    return r;
+  // The median repeat by rank 0's wall times, the same one on every rank.
+  int mid_index = 0;
+  if (root) {
+    for (const RankRun& one : runs)
+      r.wall_seconds_samples.push_back(one.wall);
+    mid_index = static_cast<int>(median_index(r.wall_seconds_samples));
+  }
+  MPI_Bcast(&mid_index, 1, MPI_INT, 0, comm);
+  const RankRun& mid = runs[static_cast<std::size_t>(mid_index)];
+  const std::vector<double> all_figures = gather_figures(comm, rank_figures(mid));
+  if (root)
+    reduce_figures(r, mid, all_figures, size_of(comm));
   return r;
 }
 

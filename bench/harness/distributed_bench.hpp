@@ -1,10 +1,10 @@
-// The bench cases of sim/bench.hpp over MPI ranks: the same beds, configuration and wetting,
+// The bench cases of bench.hpp over MPI ranks: the same beds, configuration and wetting,
 // stepped by DistributedSimulation, timed on every rank and reduced to one result on rank 0.
 #pragma once
 
 #include "granudrum/parallel/mpi/distributed_simulation.hpp"
-#include "granudrum/sim/bench.hpp"
 #include "granudrum/sim/simulation.hpp"
+#include "harness/bench.hpp"
 
 #include <functional>
 #include <vector>

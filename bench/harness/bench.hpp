@@ -3,13 +3,14 @@
 //
 // The beds are made once (make_bed / fill_drum, or read from a peer's LAMMPS data file) and
 // cached; nothing of the filling is timed. The long drums of the scaling series are the 5k bed
-// tiled along the axis. The same cases over MPI ranks: parallel/mpi/distributed_bench.hpp.
+// tiled along the axis. The same cases over MPI ranks: distributed_bench.hpp.
 #pragma once
 
 #include "granudrum/core/timer.hpp"
 #include "granudrum/io/bed_file.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/sim/drum_setup.hpp"
+#include "harness/lammps_data_bed.hpp"
 
 #include <nlohmann/json_fwd.hpp>
 
@@ -94,15 +95,8 @@ struct BenchOptions {
 Config case_config(const BenchCase& c, ParamSet params, int threads,
                    std::span<const std::string> overrides = {});
 
-/// A bed read from a LAMMPS data file (atom_style granular/sphere: id type diameter density x y z)
-/// of a drum centred on z, shifted by +length/2 into granudrum's drum (z from 0 to length).
-/// `marked` receives the ids (granudrum's, 0-based in file order) of the type-2 particles.
-Bed read_lammps_data_bed(const std::filesystem::path& path, double diameter_m, double length_m,
-                         int n_facets, std::vector<ParticleId>* marked = nullptr);
-
 /// `copies` copies of the bed shifted by k x its length along z, with fresh ids (copy k of id i
-/// gets k x max_id + i), in a drum
-/// `copies` times longer.
+/// gets k x max_id + i), in a drum `copies` times longer.
 Bed tile_bed(const Bed& bed, std::size_t copies);
 
 struct PreparedBed {
