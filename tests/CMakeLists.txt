@@ -23,6 +23,8 @@ endforeach()
 # The fuzz regressions replay the command-line target too, which needs the program's command
 # line (apps/granudrum/command_line.cpp).
 target_link_libraries(unit_test_fuzz_regressions PRIVATE granudrum_cli)
+# The command line's own checks (the resume's among them).
+target_link_libraries(unit_test_command_line PRIVATE granudrum_cli)
 # The bench harness (bench/harness/) is not in the library.
 target_link_libraries(unit_test_bench_results PRIVATE granudrum_bench_harness)
 # The binary .vtu test decompresses the binary_zlib blocks itself.

@@ -17,7 +17,14 @@ CommandLine::CommandLine() {
   // Options of the program (-q) are taken after the command too: granudrum run ... -q.
   app.fallthrough();
   app.add_flag("-q,--quiet", quiet, "print nothing but errors");
+  add_fill_command();
+  add_run_command();
+  add_fit_command();
+  add_bench_command();
+  add_sweep_command();
+}
 
+void CommandLine::add_fill_command() {
   fill =
       app.add_subcommand("fill", "pour the particles into the still drum and save the settled bed");
   fill->add_option("config", config_path, "configuration file (TOML)")
@@ -27,7 +34,9 @@ CommandLine::CommandLine() {
   fill->add_option("--set", overrides,
                    "override a configuration key: section.key=value (repeatable)");
   fill->add_flag("--force", force, "overwrite an existing bed file");
+}
 
+void CommandLine::add_run_command() {
   run =
       app.add_subcommand("run", "turn the drum with a bed (filled first when --bed is not given)");
   run->add_option("config", config_path, "configuration file (TOML)")->check(CLI::ExistingFile);
@@ -44,12 +53,16 @@ CommandLine::CommandLine() {
       "--stop-at-rotations", stop_at_rotations,
       "stop with a checkpoint at the first sample at or after N_r rotations (exit status 3; "
       "continue with --resume)");
+}
 
+void CommandLine::add_fit_command() {
   fit = app.add_subcommand("fit", "fit the kinetic model of granule growth to a run's time series");
   fit->add_option("outdir", fit_dir, "output folder of a granulation run")
       ->required()
       ->check(CLI::ExistingDirectory);
+}
 
+void CommandLine::add_bench_command() {
   bench = app.add_subcommand(
       "bench", "time fixed drum cases from prepared settled beds (docs/benchmarks.md)");
   bench->add_option(
@@ -81,7 +94,9 @@ CommandLine::CommandLine() {
       ->check(CLI::ExistingFile);
   bench->add_option("--set", bench_opts.overrides,
                     "override a key of the case configuration (repeatable)");
+}
 
+void CommandLine::add_sweep_command() {
   sweep = app.add_subcommand(
       "sweep",
       "run a parameter study: a grid of configurations, several beds per point, N runs at once, "

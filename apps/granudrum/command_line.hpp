@@ -54,6 +54,14 @@ struct CommandLine {
   std::size_t sweep_jobs = 1;
   int sweep_threads = -1;
   bool sweep_retry = false, sweep_no_plots = false, sweep_list = false;
+
+private:
+  // The commands' options, one function each (the constructor calls them in this order).
+  void add_fill_command();
+  void add_run_command();
+  void add_fit_command();
+  void add_bench_command();
+  void add_sweep_command();
 };
 
 } // namespace granudrum
