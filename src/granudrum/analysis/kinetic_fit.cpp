@@ -417,6 +417,161 @@ double kinetic_eroded(double n_r, double k_minus) {
   return k_minus * n_r;
 }
 
+namespace {
+
+// The fit's record from its start (the first sample with N_r > 0): the intervals between
+// samples, the shortest of them and the span in rotations.
+struct Record {
+  std::size_t start = 0;
+  std::vector<Interval> iv;
+  double dr_min = std::numeric_limits<double>::infinity();
+  double span = 0.0;
+};
+
+// The first sample with N_r > 0, recorded in `fit`; a message when the record is too short.
+std::string locate_start(const KineticData& data, KineticFit& fit, Record& rec) {
+  const std::size_t n = data.rotations.size();
+  while (rec.start < n && data.rotations[rec.start] <= 0.0) {
+    ++rec.start;
+  }
+  const std::size_t start = rec.start;
+  const std::size_t used = n - start;
+  fit.points = used;
+  if (start < n) {
+    fit.start_rotations = data.rotations[start];
+    fit.start_size = data.granule_size[start];
+    fit.start_accreted = data.accreted[start];
+    fit.start_eroded = data.eroded[start];
+  }
+  if (start == n) {
+    return n == 0 ? "too few points: no samples, need at least 4 after N_r = 0"
+                  : "no sample after the start: every rotation count is 0";
+  }
+  if (used < 4) {
+    return "too few points: " + std::to_string(used) +
+           " samples after N_r = 0, need at least 4 (3 changes for 2 rates and their errors)";
+  }
+  return {};
+}
+
+// The intervals after the start, each with the granule size it starts from and its changes.
+void collect_intervals(const KineticData& data, Record& rec) {
+  const std::size_t n = data.rotations.size();
+  rec.iv.reserve(n - rec.start - 1);
+  for (std::size_t i = rec.start + 1; i < n; ++i) {
+    Interval in;
+    in.dr = data.rotations[i] - data.rotations[i - 1];
+    in.size = data.granule_size[i - 1];
+    in.change = {data.accreted[i] - data.accreted[i - 1], data.eroded[i] - data.eroded[i - 1]};
+    if (in.dr > 0.0) {
+      rec.dr_min = std::min(rec.dr_min, in.dr);
+    }
+    rec.iv.push_back(in);
+  }
+  rec.span = data.rotations[n - 1] - data.rotations[rec.start];
+}
+
+// Start. Over a short interval (x << 1) the change of N_g+ is k+ (1 - N_g/N_w) dN_r and that of
+// N_g- is k- dN_r: linear least squares in closed form, the start for finely sampled records.
+// A log-spaced scan of k+ with the best k- for each covers coarse sampling, where the changes
+// saturate in k+; the lowest cost wins.
+LmResult starting_rates(const Record& rec, const Series& w, double nw, const Bounds& bounds) {
+  double best_kp = std::exp(0.5 * (bounds.u_lo + bounds.u_hi));
+  {
+    double num = 0.0, den = 0.0;
+    for (const Interval& in : rec.iv) {
+      const double u = (1.0 - in.size / nw) * in.dr;
+      num += u * in.change[0];
+      den += u * u;
+    }
+    if (den > 0.0 && num > 0.0) {
+      best_kp = std::clamp(num / den, std::exp(bounds.u_lo), std::exp(bounds.u_hi));
+    }
+  }
+  double best_km = profile_k_minus(rec.iv, w, nw, best_kp);
+  double best_cost = normal_equations(rec.iv, w, nw, best_kp, best_km).cost;
+  const double u_scan_lo = std::log(1e-8 * nw / rec.span);
+  const int scan_points = 1 + static_cast<int>(std::ceil(2.0 * (bounds.u_hi - u_scan_lo)));
+  for (int j = 0; j < scan_points; ++j) {
+    const double kp = std::exp(u_scan_lo + (bounds.u_hi - u_scan_lo) * j / (scan_points - 1));
+    const double km = profile_k_minus(rec.iv, w, nw, kp);
+    const double cost = normal_equations(rec.iv, w, nw, kp, km).cost;
+    if (cost < best_cost) {
+      best_cost = cost;
+      best_kp = kp;
+      best_km = km;
+    }
+  }
+  return {best_kp, best_km, true};
+}
+
+// R^2 of the cumulative series from the start, against the model's curves from its state.
+void fill_r_squared(const KineticData& data, const Record& rec, double nw, KineticFit& fit) {
+  std::vector<double> y_size, y_plus, y_minus, f_size, f_plus, f_minus;
+  for (std::size_t i = rec.start; i < data.rotations.size(); ++i) {
+    const double r = data.rotations[i] - fit.start_rotations;
+    y_size.push_back(data.granule_size[i]);
+    y_plus.push_back(data.accreted[i] - fit.start_accreted);
+    y_minus.push_back(data.eroded[i] - fit.start_eroded);
+    f_size.push_back(kinetic_granule_size(r, fit.k_plus, fit.k_minus, nw, fit.start_size));
+    f_plus.push_back(kinetic_accreted(r, fit.k_plus, fit.k_minus, nw, fit.start_size));
+    f_minus.push_back(kinetic_eroded(r, fit.k_minus));
+  }
+  fit.r2_size = r_squared(y_size, f_size);
+  fit.r2_accreted = r_squared(y_plus, f_plus);
+  fit.r2_eroded = r_squared(y_minus, f_minus);
+}
+
+// What keeps the fit from standing, or "" when nothing does.
+std::string fit_problem(bool converged, const Record& rec, double nw, double kp, bool cov_ok) {
+  const double x_span = kp * rec.span / nw, x_first = kp * rec.dr_min / nw;
+  if (!converged) {
+    return "Levenberg-Marquardt did not converge";
+  }
+  if (x_span < 1e-6) {
+    return "k+ -> 0: the data show no accretion (the fit ran to k+ = " + number(kp) + ")";
+  }
+  if (x_first > 30.0) {
+    return "k+ too large to resolve: the granule reaches its asymptote within a sampling "
+           "interval (" +
+           number(rec.dr_min) + " rotations); the k+ given is a lower limit; sample more finely";
+  }
+  if (!cov_ok) {
+    return "k+ and k- are not both determined by these data (singular normal matrix)";
+  }
+  return {};
+}
+
+bool all_finite(const KineticFit& fit) {
+  return std::isfinite(fit.k_plus) && std::isfinite(fit.k_minus) && std::isfinite(fit.k_plus_err) &&
+         std::isfinite(fit.k_minus_err) && std::isfinite(fit.asymptote) &&
+         std::isfinite(fit.r2_size) && std::isfinite(fit.r2_accreted) &&
+         std::isfinite(fit.r2_eroded);
+}
+
+// The message of a converged fit: what the rates say, and where the model follows the record
+// worse than a constant (the errors hold under the model, and the model does not follow this
+// record; the rates are then a description at best).
+std::string converged_message(const KineticFit& fit, bool km_held) {
+  std::string message = "converged";
+  if (!fit.granule_survives) {
+    message += "; k- >= k+: the granule dies (asymptote <= 0)";
+  }
+  if (km_held) {
+    message += "; k- at its bound 0 (its error is one event over the record)";
+  }
+  for (const auto& [r2, name] : {std::pair{fit.r2_size, "N_g"}, std::pair{fit.r2_accreted, "N_g+"},
+                                 std::pair{fit.r2_eroded, "N_g-"}}) {
+    if (r2 < 0.0) {
+      message += std::string("; R^2 of ") + name + " = " + number(r2) +
+                 " < 0: the model follows it worse than its mean";
+    }
+  }
+  return message;
+}
+
+} // namespace
+
 // Method (docs/outputs.md, fit.json, says the same for users).
 //
 // Start. Samples at N_r = 0 are the moment of wetting: no time has passed, so whatever N_g+ and
@@ -454,97 +609,35 @@ double kinetic_eroded(double n_r, double k_minus) {
 KineticFit fit_kinetic_model(const KineticData& data) {
   check_input(data);
   KineticFit fit;
-  const std::size_t n = data.rotations.size();
-  std::size_t start = 0;
-  while (start < n && data.rotations[start] <= 0.0) {
-    ++start;
-  }
-  const std::size_t used = n - start;
-  fit.points = used;
-  if (start < n) {
-    fit.start_rotations = data.rotations[start];
-    fit.start_size = data.granule_size[start];
-    fit.start_accreted = data.accreted[start];
-    fit.start_eroded = data.eroded[start];
-  }
-  if (start == n) {
-    fit.message = n == 0 ? "too few points: no samples, need at least 4 after N_r = 0"
-                         : "no sample after the start: every rotation count is 0";
-    return fit;
-  }
-  if (used < 4) {
-    fit.message = "too few points: " + std::to_string(used) +
-                  " samples after N_r = 0, need at least 4 (3 changes for 2 rates and their "
-                  "errors)";
+  Record rec;
+  if (std::string short_record = locate_start(data, fit, rec); !short_record.empty()) {
+    fit.message = std::move(short_record);
     return fit;
   }
   const double nw = data.n_wet;
-  std::vector<Interval> iv;
-  iv.reserve(used - 1);
-  double dr_min = std::numeric_limits<double>::infinity();
-  for (std::size_t i = start + 1; i < n; ++i) {
-    Interval in;
-    in.dr = data.rotations[i] - data.rotations[i - 1];
-    in.size = data.granule_size[i - 1];
-    in.change = {data.accreted[i] - data.accreted[i - 1], data.eroded[i] - data.eroded[i - 1]};
-    if (in.dr > 0.0) {
-      dr_min = std::min(dr_min, in.dr);
-    }
-    iv.push_back(in);
-  }
-  const double span = data.rotations[n - 1] - data.rotations[start];
-  if (!(span > 0.0)) {
+  collect_intervals(data, rec);
+  if (!(rec.span > 0.0)) {
     fit.message = "no time after the start: every sample after it repeats its N_r";
     return fit;
   }
 
   // x = k+ dN_r / N_w: below x(span) = 1e-10 no growth shows in the record, and above
   // x(shortest interval) = 60 each interval ends at the asymptote, whatever k+.
-  const Bounds bounds{std::log(1e-10 * nw / span), std::log(60.0 * nw / dr_min)};
-  const Series scale = change_scales(iv);
+  const Bounds bounds{std::log(1e-10 * nw / rec.span), std::log(60.0 * nw / rec.dr_min)};
+  const Series scale = change_scales(rec.iv);
   Series w{};
   for (std::size_t s = 0; s < n_series; ++s) {
     w[s] = 1.0 / (scale[s] * scale[s]);
   }
-
-  // Start. Over a short interval (x << 1) the change of N_g+ is k+ (1 - N_g/N_w) dN_r and that of
-  // N_g- is k- dN_r: linear least squares in closed form, the start for finely sampled records.
-  // A log-spaced scan of k+ with the best k- for each covers coarse sampling, where the changes
-  // saturate in k+; the lowest cost wins.
-  double best_kp = std::exp(0.5 * (bounds.u_lo + bounds.u_hi));
-  {
-    double num = 0.0, den = 0.0;
-    for (const Interval& in : iv) {
-      const double u = (1.0 - in.size / nw) * in.dr;
-      num += u * in.change[0];
-      den += u * u;
-    }
-    if (den > 0.0 && num > 0.0) {
-      best_kp = std::clamp(num / den, std::exp(bounds.u_lo), std::exp(bounds.u_hi));
-    }
-  }
-  double best_km = profile_k_minus(iv, w, nw, best_kp);
-  double best_cost = normal_equations(iv, w, nw, best_kp, best_km).cost;
-  const double u_scan_lo = std::log(1e-8 * nw / span);
-  const int scan_points = 1 + static_cast<int>(std::ceil(2.0 * (bounds.u_hi - u_scan_lo)));
-  for (int j = 0; j < scan_points; ++j) {
-    const double kp = std::exp(u_scan_lo + (bounds.u_hi - u_scan_lo) * j / (scan_points - 1));
-    const double km = profile_k_minus(iv, w, nw, kp);
-    const double cost = normal_equations(iv, w, nw, kp, km).cost;
-    if (cost < best_cost) {
-      best_cost = cost;
-      best_kp = kp;
-      best_km = km;
-    }
-  }
-
-  const LmResult first = fit_rates(iv, w, nw, best_kp, best_km, bounds);
-  const Normal first_normal = normal_equations(iv, w, nw, first.kp, first.km);
+  const LmResult start = starting_rates(rec, w, nw, bounds);
+  const LmResult first = fit_rates(rec.iv, w, nw, start.kp, start.km, bounds);
+  // Second pass: each series weighted by the inverse variance of its first-pass residuals.
+  const Normal first_normal = normal_equations(rec.iv, w, nw, first.kp, first.km);
   for (std::size_t s = 0; s < n_series; ++s) {
-    const double variance = first_normal.rss[s] / static_cast<double>(iv.size());
+    const double variance = first_normal.rss[s] / static_cast<double>(rec.iv.size());
     w[s] = 1.0 / std::max(variance, 1e-12 * scale[s] * scale[s]);
   }
-  LmResult lm = fit_rates(iv, w, nw, first.kp, first.km, bounds);
+  LmResult lm = fit_rates(rec.iv, w, nw, first.kp, first.km, bounds);
 
   // k- is held at its bound when the fit ends there or within round-off of it (the small pull of
   // N_g+ on k- can leave it at 1e-16 when no particle left).
@@ -556,52 +649,20 @@ KineticFit fit_kinetic_model(const KineticData& data) {
   fit.k_minus = lm.km;
   fit.asymptote = nw * (1.0 - lm.km / lm.kp);
   fit.granule_survives = lm.kp > lm.km;
+  fill_r_squared(data, rec, nw, fit);
 
-  // R^2 of the cumulative series from the start, against the model's curves from its state.
-  {
-    std::vector<double> y_size, y_plus, y_minus, f_size, f_plus, f_minus;
-    for (std::size_t i = start; i < n; ++i) {
-      const double r = data.rotations[i] - fit.start_rotations;
-      y_size.push_back(data.granule_size[i]);
-      y_plus.push_back(data.accreted[i] - fit.start_accreted);
-      y_minus.push_back(data.eroded[i] - fit.start_eroded);
-      f_size.push_back(kinetic_granule_size(r, lm.kp, lm.km, nw, fit.start_size));
-      f_plus.push_back(kinetic_accreted(r, lm.kp, lm.km, nw, fit.start_size));
-      f_minus.push_back(kinetic_eroded(r, lm.km));
-    }
-    fit.r2_size = r_squared(y_size, f_size);
-    fit.r2_accreted = r_squared(y_plus, f_plus);
-    fit.r2_eroded = r_squared(y_minus, f_minus);
-  }
-
-  const Covariance cov = sandwich(iv, w, nw, lm.kp, lm.km, km_held);
+  const Covariance cov = sandwich(rec.iv, w, nw, lm.kp, lm.km, km_held);
   if (cov.ok) {
     fit.k_plus_err = std::sqrt(cov.v00);
     fit.k_minus_err = std::sqrt(cov.v11);
   }
-  const double eroded_after_start = data.eroded[n - 1] - fit.start_eroded;
+  const double eroded_after_start = data.eroded.back() - fit.start_eroded;
   if (cov.ok && (km_held || eroded_after_start < 1.0)) {
-    fit.k_minus_err = std::max(fit.k_minus_err, 1.0 / span);
+    fit.k_minus_err = std::max(fit.k_minus_err, 1.0 / rec.span);
   }
 
-  const double x_span = lm.kp * span / nw, x_first = lm.kp * dr_min / nw;
-  std::string problem;
-  if (!lm.converged || !first.converged) {
-    problem = "Levenberg-Marquardt did not converge";
-  } else if (x_span < 1e-6) {
-    problem = "k+ -> 0: the data show no accretion (the fit ran to k+ = " + number(lm.kp) + ")";
-  } else if (x_first > 30.0) {
-    problem = "k+ too large to resolve: the granule reaches its asymptote within a sampling "
-              "interval (" +
-              number(dr_min) + " rotations); the k+ given is a lower limit; sample more finely";
-  } else if (!cov.ok) {
-    problem = "k+ and k- are not both determined by these data (singular normal matrix)";
-  }
-  const bool finite = std::isfinite(fit.k_plus) && std::isfinite(fit.k_minus) &&
-                      std::isfinite(fit.k_plus_err) && std::isfinite(fit.k_minus_err) &&
-                      std::isfinite(fit.asymptote) && std::isfinite(fit.r2_size) &&
-                      std::isfinite(fit.r2_accreted) && std::isfinite(fit.r2_eroded);
-  if (!finite) {
+  std::string problem = fit_problem(lm.converged && first.converged, rec, nw, lm.kp, cov.ok);
+  if (!all_finite(fit)) {
     // Defensive: the model is finite for all admissible parameters, but no NaN may leave here.
     KineticFit empty;
     empty.points = fit.points;
@@ -613,27 +674,7 @@ KineticFit fit_kinetic_model(const KineticData& data) {
     problem = "the fit produced a non-finite value";
   }
   fit.converged = problem.empty();
-  if (fit.converged) {
-    fit.message = "converged";
-    if (!fit.granule_survives) {
-      fit.message += "; k- >= k+: the granule dies (asymptote <= 0)";
-    }
-    if (km_held) {
-      fit.message += "; k- at its bound 0 (its error is one event over the record)";
-    }
-    // Worse than a constant: the errors hold under the model, and the model does not follow
-    // this record; the rates are then a description at best.
-    for (const auto& [r2, name] :
-         {std::pair{fit.r2_size, "N_g"}, std::pair{fit.r2_accreted, "N_g+"},
-          std::pair{fit.r2_eroded, "N_g-"}}) {
-      if (r2 < 0.0) {
-        fit.message += std::string("; R^2 of ") + name + " = " + number(r2) +
-                       " < 0: the model follows it worse than its mean";
-      }
-    }
-  } else {
-    fit.message = problem;
-  }
+  fit.message = fit.converged ? converged_message(fit, km_held) : problem;
   return fit;
 }
 
