@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 # Plots a granudrum sweep folder: growth curves per point, k+ and k- against the swept
-# parameter, and the phase diagram of granule survival in the (<d>, alpha) plane.
+# parameter, the population's kernels, and the phase diagram of granule survival.
 """Plot a granudrum parameter study (granudrum sweep).
 
   plot_sweep.py DIR [-o OUTDIR]
@@ -12,6 +12,10 @@ run's DIR/runs/<id>/timeseries.csv, and writes into DIR/plots (or OUTDIR):
   rates.png          k+ and k- (per rotation) against the first swept key, one line per value
                      of the second key; error bars: the spread across beds (sample standard
                      deviation), or the fits' standard errors where a point has one bed
+  kernels.png        population runs (granulation.mode = "population"): the three aggregation
+                     kernels' fitted beta0 (constant, sum, equipartition), the granules and
+                     their d50 at the end, and the breakage rate, against the first swept key;
+                     error bars as for rates.png
   phase_diagram.png  when <d> and alpha both vary: each point in the (<d>, alpha) plane marked
                      grows (k+ > k-) or disappears, and the frontier between the two drawn at the
                      geometric middle of neighbouring <d> of different class
@@ -99,13 +103,13 @@ def plot_curves(sweep_dir, manifest, results, out):
     plt.close(fig)
 
 
-def plot_rates(manifest, points, out):
-    """k+ and k- against the first swept key, one line per value of the second."""
+def swept_groups(manifest, points):
+    """The first swept key, the second (or None), and the done points grouped by the second."""
     axes_keys = [a["keys"][0] for a in manifest["axes"] if len(a["labels"]) > 1]
     if not axes_keys:
         axes_keys = [a["keys"][0] for a in manifest["axes"]]
     if not axes_keys:
-        return False
+        return None, None, {}
     x_key = axes_keys[0]
     group_key = axes_keys[1] if len(axes_keys) > 1 else None
     groups = {}
@@ -114,14 +118,25 @@ def plot_rates(manifest, points, out):
             continue
         g = p[group_key] if group_key else ""
         groups.setdefault(g, []).append(p)
+    return x_key, group_key, groups
+
+
+def x_of(rows, x_key):
+    x = np.array([number(r[x_key]) for r in rows])
+    if np.all(np.isnan(x)):  # a string-valued key: its position in the grid
+        x = np.arange(len(rows), dtype=float)
+    return x
+
+
+def plot_rates(manifest, points, out):
+    """k+ and k- against the first swept key, one line per value of the second."""
+    x_key, group_key, groups = swept_groups(manifest, points)
     if not groups:
         return False
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
     x_all = []
     for gi, (g, rows) in enumerate(groups.items()):
-        x = np.array([number(r[x_key]) for r in rows])
-        if np.all(np.isnan(x)):  # a string-valued key: its position in the grid
-            x = np.arange(len(rows), dtype=float)
+        x = x_of(rows, x_key)
         x_all.extend(x)
         for ax, name, colour in ((axes[0], "k_plus", C_PLUS), (axes[1], "k_minus", C_MINUS)):
             y = np.array([number(r[f"{name}_mean"]) for r in rows])
@@ -143,6 +158,57 @@ def plot_rates(manifest, points, out):
             ax.legend(fontsize=8)
     fig.suptitle("mean over beds; error bars: spread across beds (or the fit's error for one bed)")
     fig.savefig(os.path.join(out, "rates.png"), dpi=120)
+    plt.close(fig)
+    return True
+
+
+KERNEL_PANELS = (
+    ("aggregation kernels' fitted $\\beta_0$",
+     (("beta0_constant", "constant"), ("beta0_sum", "sum (Golovin)"),
+      ("beta0_equipartition", "equipartition (EKE)")), "beta0 (each kernel's unit, docs/population.md)"),
+    ("granules at the end", (("granules_final", None),), "granules"),
+    ("granules' d50 at the end", (("d50_final_m", None),), "d50 (µm)"),
+    ("breakage selection rate, all classes", (("breakage_rate_per_s", None),), "S (1/s)"),
+)
+
+
+def plot_kernels(manifest, points, out):
+    """The population's kernels and sizes against the first swept key (population runs only)."""
+    if not points or "beta0_constant_mean" not in points[0]:
+        return False
+    x_key, group_key, groups = swept_groups(manifest, points)
+    # The points with a population run among their beds (the columns are empty for the others).
+    rows_with = {}
+    for g, rows in groups.items():
+        kept = [r for r in rows if not math.isnan(number(r["beta0_constant_mean"]))]
+        if kept:
+            rows_with[g] = kept
+    if not rows_with:
+        return False
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    for ax, (title, series, ylabel) in zip(axes.flat, KERNEL_PANELS):
+        for g, rows in rows_with.items():
+            x = x_of(rows, x_key)
+            for column, name in series:
+                scale = MICRO if column.endswith("_m") else 1.0
+                y = np.array([number(r[f"{column}_mean"]) for r in rows]) * scale
+                spread = np.array([number(r[f"{column}_std"]) for r in rows]) * scale
+                parts = [f"{label_of(group_key)} = {g}" if group_key else None, name]
+                label = ", ".join(p for p in parts if p) or None
+                ax.errorbar(x, y, yerr=np.where(np.isnan(spread), 0.0, spread), marker="o",
+                            capsize=3, lw=1.2, label=label)
+        ax.set_xlabel(x_key)
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        ax.grid(alpha=0.3, which="both")
+        if len(series) > 1:  # three kernels, each in its own unit: a log axis shows each trend
+            values = [v for line in ax.get_lines() for v in line.get_ydata() if v > 0]
+            if values:
+                ax.set_yscale("log")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    fig.suptitle("population runs: mean over beds; error bars: spread across beds")
+    fig.savefig(os.path.join(out, "kernels.png"), dpi=120)
     plt.close(fig)
     return True
 
@@ -201,6 +267,7 @@ def main():
     for name, job in (
         ("curves.png", lambda: plot_curves(args.dir, manifest, results, out)),
         ("rates.png", lambda: plot_rates(manifest, points, out)),
+        ("kernels.png", lambda: plot_kernels(manifest, points, out)),
         ("phase_diagram.png", lambda: plot_phase_diagram(points, out)),
     ):
         try:
