@@ -11,6 +11,7 @@
 #include "granudrum/io/bed_file.hpp"
 #include "granudrum/io/binary_io.hpp"
 #include "granudrum/io/config.hpp"
+#include "granudrum/io/simulation_state.hpp"
 #include "granudrum/particles/particle_store.hpp"
 #include "granudrum/sim/drum_setup.hpp"
 #include "granudrum/sim/simulation.hpp"
@@ -69,7 +70,8 @@ inline void read_stl(std::string_view bytes) {
 
 /// The simulation that the state target loads into: four 10 um particles (two wet, with
 /// bridges enabled) in a small 16-facet turning drum, the study's contact law and dt. The seed
-/// fuzz/corpus/state/* is this simulation's own save_state after a few steps (fuzz_make_seeds).
+/// fuzz/corpus/state/* is this simulation's own save_simulation_state after a few steps
+/// (fuzz_make_seeds).
 inline Simulation make_state_simulation() {
   ParticleStore p;
   const double r = 5e-6, rho = 3500.0;
@@ -97,12 +99,12 @@ inline Simulation make_state_simulation() {
 }
 
 /// Loads the bytes as a simulation state (the payload of a checkpoint after its framing) and,
-/// when they are accepted, takes two steps: a state that load_state accepts must be one the
-/// run can continue from (a SimulationError, which is an Error, is an acceptable refusal).
+/// when they are accepted, takes two steps: a state that load_simulation_state accepts must be one
+/// the run can continue from (a SimulationError, which is an Error, is an acceptable refusal).
 inline void read_state(std::string_view bytes) {
   Simulation sim = make_state_simulation();
   BinaryReader in(bytes, "fuzz checkpoint");
-  sim.load_state(in);
+  load_simulation_state(in, sim);
   sim.step();
   sim.step();
 }

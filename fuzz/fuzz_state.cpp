@@ -1,4 +1,4 @@
-// libFuzzer target of Simulation::load_state (a checkpoint payload).
+// libFuzzer target of load_simulation_state (a checkpoint payload).
 // granudrum::Error is the expected refusal of malformed input; any other exception, a crash,
 // a sanitizer report or a hang is a finding (scripts/fuzz.sh, docs/testing.md).
 #include "fuzz_readers.hpp"

@@ -3,9 +3,9 @@
 // valid files made by granudrum's own writers, so the fuzzer starts from inputs the readers
 // accept: the default configuration with every key (to_toml), a three-particle bed
 // (format_bed), ASCII and binary STL meshes, and the state of fuzz_readers.hpp's simulation
-// (save_state, before and after a few steps), a sweep file with an inline base, and command
-// lines of every command (one argument per line). Rerun it when a format changes; the examples/
-// TOML seeds are plain copies (cp examples/quick-*.toml fuzz/corpus/config/).
+// (save_simulation_state, before and after a few steps), a sweep file with an inline base, and
+// command lines of every command (one argument per line). Rerun it when a format changes; the
+// examples/ TOML seeds are plain copies (cp examples/quick-*.toml fuzz/corpus/config/).
 #include "fuzz_readers.hpp"
 
 #include "granudrum/walls/facet_mesh.hpp"
@@ -109,7 +109,7 @@ std::string state(int steps) {
     sim.run(static_cast<std::uint64_t>(steps));
   }
   BinaryWriter out;
-  sim.save_state(out);
+  save_simulation_state(out, sim);
   return out.take();
 }
 

@@ -6,6 +6,7 @@
 #include "granudrum/io/config.hpp"
 #include "granudrum/io/csv_writer.hpp"
 #include "granudrum/io/json_file.hpp"
+#include "granudrum/io/simulation_state.hpp"
 #include "granudrum/liquid/wetting.hpp"
 #include "granudrum/parallel/mpi/distributed_drum.hpp"
 #include "granudrum/sim/drum_run.hpp"
@@ -231,7 +232,7 @@ PortableState state_of_checkpoint(const fs::path& dir, const Config& config, con
   SimulationParameters params = simulation_parameters(config, bed.particles);
   Simulation sim(ParticleStore{}, params, true);
   sim.add_wall(bed_drum(config, bed));
-  sim.load_state(in);
+  load_simulation_state(in, sim);
   return sim.export_state();
 }
 

@@ -6,6 +6,7 @@
 #include "granudrum/io/config.hpp"
 #include "granudrum/io/csv_writer.hpp"
 #include "granudrum/io/json_file.hpp"
+#include "granudrum/io/simulation_state.hpp"
 #include "granudrum/sim/drum_run.hpp"
 
 #include "support/bed_cache.hpp"
@@ -254,7 +255,7 @@ TEST(Threads, TheSameRunWritesTheSameCheckpointBytes) {
     add_bed_drum(sim, bed);
     sim.run(static_cast<std::uint64_t>(steps));
     BinaryWriter out;
-    sim.save_state(out);
+    save_simulation_state(out, sim);
     return out.take();
   };
   const std::string a = state_after(400);

@@ -1,7 +1,7 @@
 // PortableState (the checkpoint of a distributed run): its canonical order, a round trip through
 // its bytes, and the refusal of states that would put history where it cannot belong.
 #include "granudrum/core/error.hpp"
-#include "granudrum/sim/portable_state.hpp"
+#include "granudrum/io/portable_state.hpp"
 
 #include <gtest/gtest.h>
 

@@ -4,6 +4,7 @@
 #include "granudrum/contact/contact_model.hpp"
 #include "granudrum/integrate/dissipative_step.hpp"
 #include "granudrum/integrate/stability.hpp"
+#include "granudrum/io/simulation_state.hpp"
 #include "granudrum/parallel/particle_pack.hpp"
 #include "granudrum/sim/drum_run.hpp"
 #include "granudrum/sim/simulation.hpp"
@@ -254,10 +255,10 @@ TEST(RollingHistory, TheRestingTorqueIsTheFrictionTorqueAndSurvivesCheckpointsAn
 
   // The exact state and the portable state both put it back, and the runs go on identically.
   BinaryWriter exact;
-  sim.save_state(exact);
+  save_simulation_state(exact, sim);
   Simulation loaded = resting_sphere();
   BinaryReader in(exact.bytes(), "state");
-  loaded.load_state(in);
+  load_simulation_state(in, loaded);
   Simulation restored = resting_sphere();
   BinaryWriter portable;
   sim.export_state().save(portable);

@@ -1,6 +1,8 @@
 // The one-process drum engine and the default (one-process) RunComm.
 #include "granudrum/sim/drum_engine.hpp"
 
+#include "granudrum/io/simulation_state.hpp"
+
 namespace granudrum {
 
 std::unique_ptr<DrumEngine> RunComm::make_engine(ParticleStore particles,
@@ -35,11 +37,15 @@ void LocalDrumEngine::load_state(BinaryReader& in) {
   if (PortableState::next_is_portable(in))
     sim_.restore(PortableState::load(in));
   else
-    sim_.load_state(in);
+    load_simulation_state(in, sim_);
+}
+
+void LocalDrumEngine::save_state(BinaryWriter& out) {
+  save_simulation_state(out, sim_);
 }
 
 bool LocalDrumEngine::save_failed_state(BinaryWriter& out) const {
-  sim_.save_state(out);
+  save_simulation_state(out, sim_);
   return true;
 }
 

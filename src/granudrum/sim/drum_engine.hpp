@@ -111,7 +111,7 @@ public:
   std::size_t wall_contacts() override { return sim_.wall_contacts(); }
   StabilityReport stability() override { return sim_.stability(); }
   const Wall& drum_wall() const override { return sim_.walls()[0]; }
-  void save_state(BinaryWriter& out) override { sim_.save_state(out); }
+  void save_state(BinaryWriter& out) override;
   void load_state(BinaryReader& in) override;
   bool save_failed_state(BinaryWriter& out) const override;
   const std::optional<Diagnostic>& diagnostic() const override { return sim_.diagnostic(); }

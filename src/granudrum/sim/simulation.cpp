@@ -18,7 +18,7 @@ namespace granudrum {
 Simulation::Simulation(ParticleStore particles, SimulationParameters params, bool allow_empty)
     : particles_(std::move(particles)), params_(params),
       pair_model_(make_pair_model(params.particle, params.liquid)),
-      wall_model_(make_wall_model(params.wall)) {
+      wall_model_(make_wall_model(params.wall)), liquid_(params.liquid) {
   if (particles_.empty() && !allow_empty)
     throw Error("the simulation has no particles");
   // The rolling spring is integrated by the implicit sweep only (docs/models.md), and its
@@ -45,7 +45,7 @@ std::size_t Simulation::add_wall(Wall wall) {
   if (wall.mesh.size() == 0)
     throw Error(fmt::format("wall '{}' has no facets", wall.name));
   walls_.push_back(std::move(wall));
-  lists_valid_ = false;
+  lists_.invalidate();
   return walls_.size() - 1;
 }
 
@@ -86,11 +86,7 @@ StabilityInputs Simulation::stability_inputs() const {
       if (v_min == 0.0 || particles_.liquid_volume()[i] < v_min)
         v_min = particles_.liquid_volume()[i];
     }
-    double v_b = 0.5 * v_min;
-    for (const WetSlot& w : wet_slots_) {
-      if (pair_history_.state(w.slot).bridged())
-        v_b = std::min(v_b, pair_history_.state(w.slot).bridge_volume);
-    }
+    const double v_b = liquid_.smallest_bridge_volume(lists_.pair_history().states(), 0.5 * v_min);
     if (r_min > 0.0) {
       in.lubrication_gamma_max = liq.lubrication.coefficient(0.0, r_min, r_min);
       in.capillary_stiffness_max = std::visit(
@@ -101,99 +97,30 @@ StabilityInputs Simulation::stability_inputs() const {
 }
 
 double Simulation::wet_range() const {
-  if (!params_.liquid.enabled)
-    return 0.0;
-  if (fixed_wet_range_)
-    return *fixed_wet_range_;
-  // Any bridge holds at most twice the largest particle liquid in both modes: in global mode
-  // the bridged particles number at most twice the bridges, in local mode V_b <= V_li + V_lj.
-  double v_max = 0.0, r_min = 0.0;
-  for (std::size_t i = 0; i < particles_.size(); ++i) {
-    if (!particles_.wet()[i])
-      continue;
-    v_max = std::max(v_max, particles_.liquid_volume()[i]);
-    if (r_min == 0.0 || particles_.radius()[i] < r_min)
-      r_min = particles_.radius()[i];
-  }
-  if (v_max <= 0.0)
-    return 0.0;
-  return rupture_distance(params_.liquid.capillary, 2.0 * v_max, r_min, r_min);
+  return liquid_.wet_range(particles_);
 }
 
 LiquidBalance Simulation::liquid_balance() const {
-  if (!distributed_) {
-    return granudrum::liquid_balance(wet_slots_, pair_history_.states(), particles_.wet(),
-                                     particles_.liquid_volume());
-  }
-  // This rank's share: the bridges it owns (owner row owned), and its owned wet particles
-  // without a bridge (a bridge to a ghost counts).
-  LiquidBalance b;
-  std::vector<std::uint8_t> bridged(particles_.size(), 0);
-  for (const WetSlot& w : wet_slots_) {
-    if (!pair_history_.state(w.slot).bridged())
-      continue;
-    bridged[w.i] = bridged[w.j] = 1;
-    if (w.i < owned_) {
-      b.in_bridges += pair_history_.state(w.slot).bridge_volume;
-      ++b.bridges;
-    }
-  }
-  const auto wet = particles_.wet();
-  for (std::size_t k = 0; k < owned_; ++k) {
-    if (wet[k] && !bridged[k])
-      b.on_particles += particles_.liquid_volume()[k];
-  }
-  return b;
+  // With ghosts, this rank's share: the bridges it owns (owner row owned), and its owned wet
+  // particles without a bridge (a bridge to a ghost counts).
+  return liquid_.balance(lists_.pair_history().states(), particles_.wet(),
+                         particles_.liquid_volume(), owned_count());
 }
 
 LiquidShare Simulation::liquid_share() {
   auto scope = timers_.scope(Phase::Liquid);
-  LiquidShare share;
-  share.bridges = count_bridges(wet_slots_, pair_history_.states(), particles_.size(),
-                                bridge_count_, owned_count());
-  const auto liquid = particles_.liquid_volume();
-  for (std::size_t k = 0; k < owned_count(); ++k) {
-    if (bridge_count_[k] > 0)
-      share.pool_m3 += liquid[k];
-  }
-  return share;
+  return liquid_.share(lists_.pair_history().states(), particles_.liquid_volume(), owned_count());
 }
 
 void Simulation::set_bridge_volume(double v_b_m3) {
   auto scope = timers_.scope(Phase::Liquid);
-  set_global_bridge_volume(wet_slots_, pair_history_.states(), v_b_m3);
-  liquid_dirty_ = false;
+  liquid_.set_bridge_volume(lists_.pair_history().states(), v_b_m3);
 }
 
 void Simulation::set_local_bridge_volumes(std::span<const double> counts) {
-  if (counts.size() != particles_.size())
-    throw Error("set_local_bridge_volumes: one bridge count per particle needed");
   auto scope = timers_.scope(Phase::Liquid);
-  granudrum::set_local_bridge_volumes(wet_slots_, pair_history_.states(),
-                                      particles_.liquid_volume(), counts);
-  liquid_dirty_ = false;
-}
-
-namespace {
-// Largest distance of a wall's vertices from its rotation axis (the line, not the point).
-double reach_from_axis(const Wall& w) {
-  double d2 = 0.0;
-  for (std::size_t f = 0; f < w.mesh.size(); ++f) {
-    for (const Vec3& v : w.mesh.vertices(f)) {
-      const Vec3 rel = v - w.motion.axis_point();
-      d2 = std::max(d2,
-                    norm2(rel - w.motion.axis_direction() * dot(rel, w.motion.axis_direction())));
-    }
-  }
-  return std::sqrt(d2);
-}
-} // namespace
-
-double Simulation::wall_displacement_since_build() const {
-  double d = 0.0;
-  for (const Wall& w : walls_)
-    d = std::max(d, std::abs(w.motion.omega()) * (time_ - wall_build_time_) * w.reach_from_axis);
-  return d;
+  liquid_.set_local_bridge_volumes(lists_.pair_history().states(), particles_.liquid_volume(),
+                                   counts);
 }
 
 void Simulation::prepare() {
@@ -220,7 +147,7 @@ void Simulation::set_owned_count(std::size_t owned) {
     throw Error("a simulation with ghosts needs the implicit dissipative scheme");
   distributed_ = true;
   owned_ = owned;
-  lists_valid_ = false;
+  lists_.invalidate();
 }
 
 Simulation::Kick Simulation::kicker() {
@@ -239,7 +166,7 @@ void Simulation::kick(double half_dt) {
 void Simulation::step() {
   if (distributed_)
     throw Error("a simulation with ghosts is stepped by its DistributedSimulation");
-  if (!prepared_ || !lists_valid_)
+  if (!prepared_ || !lists_.valid())
     prepare();
   const double dt = params_.dt;
   const double max_displacement = kick_and_drift();
@@ -262,7 +189,7 @@ void Simulation::step() {
 double Simulation::kick_and_drift() {
   const double dt = params_.dt;
   double max_d2 = 0.0; // largest squared displacement since the last neighbour build (m^2)
-  const auto reference = list_.positions_at_build();
+  const auto reference = lists_.neighbor_list().positions_at_build();
   const bool have_reference = reference.size() == particles_.size();
   // First half-kick and drift in one pass, with the displacement test of the neighbour list.
   auto scope = timers_.scope(Phase::Integrate);
@@ -286,8 +213,7 @@ double Simulation::kick_and_drift() {
 }
 
 bool Simulation::needs_rebuild(double max_displacement_m) const {
-  return !lists_valid_ || list_.positions_at_build().size() != particles_.size() ||
-         list_.needs_rebuild_for(max_displacement_m, wall_displacement_since_build());
+  return lists_.needs_rebuild(particles_.size(), max_displacement_m, walls_, time_);
 }
 
 void Simulation::second_kick() {
@@ -417,264 +343,60 @@ std::string Diagnostic::to_json_text() const {
   return s;
 }
 
-void Simulation::build_pair_list() {
-  // The periodic spatial sort, then the list of the current positions with an empty history.
-  if (params_.sort_every_rebuilds > 0 && list_.builds() % params_.sort_every_rebuilds == 0)
-    sort_particles();
-  NeighborRange range;
-  range.skin = params_.skin;
-  range.wet_range = wet_range();
-  list_.build(particles_, range, thread_count(), owned_count());
-  pair_history_.assign(list_.size());
+ListSettings Simulation::list_settings() const {
+  ListSettings s;
+  s.skin_m = params_.skin;
+  s.wet_range_m = wet_range();
+  s.sort_every_rebuilds = params_.sort_every_rebuilds;
+  s.threads = thread_count();
+  s.owned = owned_count();
+  s.time_s = time_;
+  return s;
 }
 
 void Simulation::rebuild_lists() {
-  // Keep the old list and its history so that the history can follow the pairs by id.
-  old_offsets_.assign(list_.offsets().begin(), list_.offsets().end());
-  old_neighbors_.assign(list_.neighbors().begin(), list_.neighbors().end());
-  old_ids_.assign(list_.ids_at_build().begin(), list_.ids_at_build().end());
-  old_pair_history_.swap(pair_history_);
-  build_pair_list();
+  lists_.rebuild(particles_, walls_, list_settings());
+  lists_rebuilt();
+}
 
-  // Remap: the owner of a pair never changes, so each active old slot is looked up in the new
-  // row of the same owner. Rows are short (about ten), so a scan beats any hash. Each old row
-  // writes only into its owner's new row: rows are remapped side by side.
-  const auto new_offsets = list_.offsets();
-  const auto new_neighbors = list_.neighbors();
-  const auto ids = particles_.id();
-  const auto old_rows =
-      static_cast<std::ptrdiff_t>(old_offsets_.empty() ? 0 : old_offsets_.size() - 1);
-#pragma omp parallel for num_threads(thread_count()) schedule(static) if (old_rows > 2048)
-  for (std::ptrdiff_t row = 0; row < old_rows; ++row) {
-    const auto o = static_cast<std::size_t>(row);
-    for (std::uint32_t s = old_offsets_[o]; s < old_offsets_[o + 1]; ++s) {
-      if (!old_pair_history_.state(s).active())
-        continue;
-      const std::size_t owner = particles_.index_of(old_ids_[o]);
-      const ParticleId other_id = old_ids_[old_neighbors_[s]];
-      if (owner >= particles_.size())
-        continue; // the owner left the simulation
-      for (std::uint32_t k = new_offsets[owner]; k < new_offsets[owner + 1]; ++k) {
-        if (ids[new_neighbors[k]] == other_id) {
-          pair_history_.copy_from(k, old_pair_history_, s);
-          break;
-        }
-      }
-    }
-  }
-  rebuild_wet_slots();
-  rebuild_wall_list();
+void Simulation::lists_rebuilt() {
+  const VerletList& list = lists_.neighbor_list();
+  liquid_.rebuild_slots(list.offsets(), list.neighbors(), particles_.wet());
+  wall_points_.resize(lists_.wall_slots().size());
   split_rows();
-  lists_valid_ = true;
 }
 
 void Simulation::collect_history(std::vector<PairHistoryRecord>& pairs,
                                  std::vector<WallHistoryRecord>& walls) const {
-  pairs.clear();
-  walls.clear();
-  const auto ids = particles_.id();
-  const std::size_t owned = std::min(owned_count(), list_.rows());
-  const auto offsets = list_.offsets();
-  const auto nbr = list_.neighbors();
-  for (std::size_t i = 0; i < owned; ++i) {
-    for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
-      if (pair_history_.state(s).active())
-        pairs.push_back({ids[i], ids[nbr[s]], pair_history_.state(s), pair_history_.sweep(s)});
-    }
-  }
-  const std::size_t wall_rows = wall_offsets_.empty() ? 0 : wall_offsets_.size() - 1;
-  for (std::size_t i = 0; i < std::min(owned, wall_rows); ++i) {
-    for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
-      if (wall_history_.state(s).active()) {
-        walls.push_back({ids[i], wall_slots_[s].wall, wall_slots_[s].facet, wall_history_.state(s),
-                         wall_history_.sweep(s)});
-      }
-    }
-  }
+  lists_.collect_history(particles_.id(), owned_count(), pairs, walls);
 }
 
 void Simulation::rebuild_lists_from(std::span<const PairHistoryRecord> pairs,
                                     std::span<const PairHistoryRecord> ghost_pairs,
                                     std::span<const WallHistoryRecord> walls) {
   auto scope = timers_.scope(Phase::Neighbor);
-  build_pair_list();
-  // Each record into the row of its owner (rows are short: a scan, as in rebuild_lists).
-  const auto offsets = list_.offsets();
-  const auto nbr = list_.neighbors();
-  const auto ids = particles_.id();
-  const std::size_t n = particles_.size();
-  for (const auto records : {pairs, ghost_pairs}) {
-    for (const PairHistoryRecord& r : records) {
-      const std::size_t owner = particles_.index_of(r.owner);
-      if (owner >= n)
-        continue;
-      for (std::uint32_t k = offsets[owner]; k < offsets[owner + 1]; ++k) {
-        if (ids[nbr[k]] == r.other) {
-          pair_history_.set(k, r.state, r.sweep);
-          break;
-        }
-      }
-    }
-  }
-  rebuild_wet_slots();
-  rebuild_wall_list(false);
-  for (const WallHistoryRecord& r : walls) {
-    const std::size_t i = particles_.index_of(r.particle);
-    if (i >= owned_count())
-      continue;
-    for (std::uint32_t k = wall_offsets_[i]; k < wall_offsets_[i + 1]; ++k) {
-      if (wall_slots_[k].wall == r.wall && wall_slots_[k].facet == r.facet) {
-        wall_history_.set(k, r.state, r.sweep);
-        break;
-      }
-    }
-  }
-  split_rows();
-  lists_valid_ = true;
+  lists_.rebuild_from(particles_, walls_, list_settings(), pairs, ghost_pairs, walls);
+  lists_rebuilt();
 }
 
-void Simulation::rebuild_wet_slots() {
-  // The wet-wet slots, for the liquid bookkeeping.
-  wet_slots_.clear();
-  if (!params_.liquid.enabled)
-    return;
-  const auto offsets = list_.offsets();
-  const auto nbr = list_.neighbors();
-  const auto wet = particles_.wet();
-  for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
-    if (!wet[i])
-      continue;
-    for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
-      if (wet[nbr[k]])
-        wet_slots_.push_back({k, static_cast<std::uint32_t>(i), nbr[k]});
-    }
-  }
-  liquid_dirty_ = true;
+Simulation::Counters Simulation::counters() const {
+  return {time_, step_, bridges_formed_, bridges_ruptured_, pair_contacts_, wall_contacts_};
 }
 
-void Simulation::ensure_wall_grids() {
-  const double reach_max = particles_.max_radius() + params_.skin;
-  for (Wall& w : walls_) {
-    if (w.grid_margin < reach_max) {
-      // Grid cells a few particle sizes wide; the margin covers the largest search radius.
-      w.grid_margin = 2.0 * reach_max;
-      w.grid.build(w.mesh, std::max(4.0 * reach_max, 2.0 * particles_.min_radius()), w.grid_margin);
-      w.reach_from_axis = reach_from_axis(w);
-    }
-  }
-}
-
-namespace {
-constexpr std::uint32_t state_magic = 0x53444e47; // "GNDS"
-// 2: ContactState without cached dashpot factors; 3: with the exact normal step's drift offset
-// and the rolling torque; 4: with the exact tangential step's offset (each slot's ContactState
-// and ContactSweepState one after the other, 152 bytes)
-constexpr std::uint32_t state_version = 4;
-
-// A history table as the count and then each slot's two parts, the layout of the single record
-// that version 4 was written with.
-void put_contact_table(BinaryWriter& out, const ContactTable& table) {
-  out.put<std::uint64_t>(table.size());
-  for (std::size_t s = 0; s < table.size(); ++s) {
-    out.put(table.state(s));
-    out.put(table.sweep(s));
-  }
-}
-
-void get_contact_table(BinaryReader& in, ContactTable& table) {
-  const auto n = in.get<std::uint64_t>();
-  if (n > in.remaining() / (sizeof(ContactState) + sizeof(ContactSweepState)))
-    in.fail("a length runs past the end of the data");
-  table.assign(static_cast<std::size_t>(n));
-  for (std::size_t s = 0; s < table.size(); ++s) {
-    const auto state = in.get<ContactState>(); // in this order (arguments have none)
-    const auto sweep = in.get<ContactSweepState>();
-    table.set(s, state, sweep);
-  }
-}
-} // namespace
-
-void Simulation::save_state(BinaryWriter& out) const {
-  if (distributed_)
-    throw Error("the state of one rank of a distributed run cannot be saved (not supported yet)");
-  out.put(state_magic);
-  out.put(state_version);
-  out.put(params_.dt);
-  out.put(time_);
-  out.put(step_);
-  out.put<std::uint64_t>(walls_.size());
-  for (const Wall& w : walls_) {
-    out.put<std::uint64_t>(w.mesh.size());
-    out.put(w.motion.angle());
-  }
-  particles_.save(out);
-  list_.save(out);
-  put_contact_table(out, pair_history_);
-  out.put_vector(wall_offsets_);
-  out.put_vector(wall_slots_);
-  put_contact_table(out, wall_history_);
-  out.put(wall_build_time_);
-  out.put(bridges_formed_);
-  out.put(bridges_ruptured_);
-  out.put(sorts_);
-  out.put<std::uint64_t>(pair_contacts_);
-  out.put<std::uint64_t>(wall_contacts_);
-  out.put<std::uint8_t>(prepared_ && lists_valid_ ? 1 : 0);
-}
-
-void Simulation::load_state(BinaryReader& in) {
-  if (in.get<std::uint32_t>() != state_magic)
-    in.fail("not a granudrum simulation state");
-  const auto version = in.get<std::uint32_t>();
-  if (version != state_version) {
-    in.fail(fmt::format("simulation state version {} is not supported (this granudrum reads {})",
-                        version, state_version));
-  }
-  const auto dt = in.get<double>();
-  if (dt != params_.dt)
-    in.fail(fmt::format("the state was saved with dt = {} s, the run uses {} s", dt, params_.dt));
-  time_ = in.get<double>();
-  step_ = in.get<std::uint64_t>();
-  const auto n_walls = in.get<std::uint64_t>();
-  if (n_walls != walls_.size())
-    in.fail(fmt::format("the state has {} walls, the run {}", n_walls, walls_.size()));
-  for (Wall& w : walls_) {
-    if (in.get<std::uint64_t>() != w.mesh.size())
-      in.fail(fmt::format("wall '{}' has a different number of facets", w.name));
-    w.motion.set_angle(in.get<double>());
-  }
-  particles_.load(in);
-  list_.load(in, particles_.size());
-  get_contact_table(in, pair_history_);
-  wall_offsets_ = in.get_vector<std::uint32_t>();
-  wall_slots_ = in.get_vector<WallSlot>();
-  get_contact_table(in, wall_history_);
-  if (pair_history_.size() != list_.size())
-    in.fail("pair history does not match the neighbour list");
-  if (wall_offsets_.size() != particles_.size() + 1 || wall_history_.size() != wall_slots_.size() ||
-      wall_offsets_.back() != wall_slots_.size()) {
-    in.fail("wall list does not match the particles");
-  }
-  for (std::size_t i = 0; i < particles_.size(); ++i) {
-    if (wall_offsets_[i] > wall_offsets_[i + 1])
-      in.fail("wall list offsets decrease");
-  }
-  for (const WallSlot& ws : wall_slots_) {
-    if (ws.wall >= walls_.size() || ws.facet >= walls_[ws.wall].mesh.size())
-      in.fail("a wall slot is out of range");
-  }
-  wall_build_time_ = in.get<double>();
-  bridges_formed_ = in.get<std::uint64_t>();
-  bridges_ruptured_ = in.get<std::uint64_t>();
-  sorts_ = in.get<std::uint64_t>();
-  pair_contacts_ = static_cast<std::size_t>(in.get<std::uint64_t>());
-  wall_contacts_ = static_cast<std::size_t>(in.get<std::uint64_t>());
-  const bool ready = in.get<std::uint8_t>() != 0;
-  wall_points_.resize(wall_slots_.size());
-  ensure_wall_grids();
-  rebuild_wet_slots();
-  liquid_dirty_ = false; // the bridge volumes were saved with the history
-  prepared_ = lists_valid_ = ready;
+void Simulation::adopt_exact_state(ContactLists lists, const Counters& counters) {
+  lists_ = std::move(lists);
+  time_ = counters.time_s;
+  step_ = counters.step;
+  bridges_formed_ = counters.bridges_formed;
+  bridges_ruptured_ = counters.bridges_ruptured;
+  pair_contacts_ = counters.pair_contacts;
+  wall_contacts_ = counters.wall_contacts;
+  wall_points_.resize(lists_.wall_slots().size());
+  ensure_wall_grids(walls_, particles_, params_.skin);
+  const VerletList& list = lists_.neighbor_list();
+  liquid_.rebuild_slots(list.offsets(), list.neighbors(), particles_.wet());
+  liquid_.mark_current(); // the bridge volumes were saved with the history
+  prepared_ = lists_.valid();
 }
 
 RunClock Simulation::clock() const {
@@ -727,118 +449,8 @@ void Simulation::restore(PortableState state) {
   set_clock(state.clock);
   particles_ = std::move(state.particles);
   rebuild_lists_from(state.pairs, {}, state.walls);
-  liquid_dirty_ = false; // the bridge volumes came with the history
+  liquid_.mark_current(); // the bridge volumes came with the history
   prepared_ = true;
-}
-
-void Simulation::sort_particles() {
-  // Storage order along the cells of a grid a few particles wide, so that neighbours in space
-  // are neighbours in memory: the pair, wall and dissipative loops then stream through caches.
-  // With ghosts only the owned particles are sorted; the ghosts stay where they are.
-  const auto x = particles_.position().first(owned_count());
-  const std::size_t n = x.size();
-  if (n < 2)
-    return;
-  Vec3 lo = x[0], hi = x[0];
-  for (const Vec3& p : x) {
-    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
-    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
-  }
-  const double cell = std::max(4.0 * particles_.min_radius(), 1e-300);
-  const auto count = [&](double extent) { return static_cast<std::uint64_t>(extent / cell) + 1; };
-  const std::uint64_t nx = count(hi.x - lo.x), ny = count(hi.y - lo.y);
-  std::vector<std::pair<std::uint64_t, std::size_t>> keys(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto ix = static_cast<std::uint64_t>((x[i].x - lo.x) / cell);
-    const auto iy = static_cast<std::uint64_t>((x[i].y - lo.y) / cell);
-    const auto iz = static_cast<std::uint64_t>((x[i].z - lo.z) / cell);
-    keys[i] = {(iz * ny + iy) * nx + ix, i};
-  }
-  std::sort(keys.begin(), keys.end());
-  std::vector<std::size_t> order(particles_.size());
-  for (std::size_t k = 0; k < n; ++k)
-    order[k] = keys[k].second;
-  for (std::size_t k = n; k < order.size(); ++k)
-    order[k] = k;
-  particles_.permute(order);
-  ++sorts_;
-}
-
-void Simulation::rebuild_wall_list(bool remap_old_history) {
-  const std::size_t n = particles_.size();
-  const std::size_t owned = owned_count(); // ghosts have no facet contacts here
-  std::vector<std::uint32_t> old_offsets = std::move(wall_offsets_);
-  std::vector<WallSlot> old_slots = std::move(wall_slots_);
-  ContactTable old_history;
-  old_history.swap(wall_history_);
-  wall_offsets_.assign(n + 1, 0);
-  wall_slots_.clear();
-  const auto pos = particles_.position();
-  const auto rad = particles_.radius();
-  ensure_wall_grids();
-  // The facets within reach of each particle, blocks of particles side by side (each with its
-  // own slots and candidate scratch), joined in order: the same list for any thread count.
-  const std::size_t blocks =
-      std::clamp<std::size_t>(static_cast<std::size_t>(thread_count()), 1, n / 2048 + 1);
-  wall_blocks_.resize(blocks);
-  const auto block_first = [&](std::size_t b) { return n * b / blocks; };
-#pragma omp parallel for num_threads(static_cast <int>(blocks)) schedule(static, 1)
-  for (std::size_t b = 0; b < blocks; ++b) {
-    WallBlock& block = wall_blocks_[b];
-    block.slots.clear();
-    for (std::size_t i = block_first(b); i < block_first(b + 1); ++i) {
-      const double search = rad[i] + params_.skin;
-      for (std::uint32_t wi = 0; i < owned && wi < walls_.size(); ++wi) {
-        const Wall& w = walls_[wi];
-        const Vec3 body = w.motion.to_body(pos[i]);
-        block.candidates.clear();
-        w.grid.candidates(body, search, block.candidates);
-        // A facet whose plane lies beyond the search distance is out at the cost of one dot
-        // product (closest_point_within); `reach` just above `search` keeps the test exact.
-        const double reach = std::nextafter(search, std::numeric_limits<double>::infinity());
-        for (std::uint32_t f : block.candidates) {
-          if (w.mesh.closest_point_within(f, body, reach).distance <= search)
-            block.slots.push_back({wi, f});
-        }
-      }
-      wall_offsets_[i + 1] = static_cast<std::uint32_t>(block.slots.size()); // block-local
-    }
-  }
-  std::vector<std::uint32_t> block_start(blocks + 1, 0);
-  for (std::size_t b = 0; b < blocks; ++b)
-    block_start[b + 1] = block_start[b] + static_cast<std::uint32_t>(wall_blocks_[b].slots.size());
-  wall_slots_.resize(block_start[blocks]);
-  for (std::size_t b = 0; b < blocks; ++b) {
-    for (std::size_t i = block_first(b); i < block_first(b + 1); ++i)
-      wall_offsets_[i + 1] += block_start[b];
-    std::copy(wall_blocks_[b].slots.begin(), wall_blocks_[b].slots.end(),
-              wall_slots_.begin() + block_start[b]);
-  }
-  wall_history_.assign(wall_slots_.size());
-  wall_points_.resize(wall_slots_.size());
-  // Remap the wall history by particle id and (wall, facet); each old row writes only into the
-  // new row of its particle.
-  const auto old_rows = static_cast<std::ptrdiff_t>(
-      old_offsets.empty() || !remap_old_history ? 0 : old_offsets.size() - 1);
-#pragma omp parallel for num_threads(thread_count()) schedule(static) if (old_rows > 2048)
-  for (std::ptrdiff_t row = 0; row < old_rows; ++row) {
-    const auto o = static_cast<std::size_t>(row);
-    const std::size_t i = o < old_ids_.size() ? particles_.index_of(old_ids_[o]) : n;
-    if (i >= n)
-      continue;
-    for (std::uint32_t s = old_offsets[o]; s < old_offsets[o + 1]; ++s) {
-      if (!old_history.state(s).active())
-        continue;
-      for (std::uint32_t k = wall_offsets_[i]; k < wall_offsets_[i + 1]; ++k) {
-        if (wall_slots_[k].wall == old_slots[s].wall &&
-            wall_slots_[k].facet == old_slots[s].facet) {
-          wall_history_.copy_from(k, old_history, s);
-          break;
-        }
-      }
-    }
-  }
-  wall_build_time_ = time_;
 }
 
 int Simulation::thread_count() const {
@@ -855,16 +467,17 @@ void Simulation::split_rows() {
   constexpr double wall_slot_weight = 8.0;
   const auto nt = static_cast<std::size_t>(thread_count());
   work_.resize(nt);
-  const auto offsets = list_.offsets();
+  const auto offsets = lists_.neighbor_list().offsets();
+  const auto wall_offsets = lists_.wall_offsets();
   const std::size_t n = particles_.size();
   const bool have_pairs = offsets.size() == n + 1;
-  const bool have_walls = wall_offsets_.size() == n + 1;
+  const bool have_walls = wall_offsets.size() == n + 1;
   const auto work_before = [&](std::size_t row) { // work of rows [0, row)
     double sum = static_cast<double>(row);
     if (have_pairs)
       sum += static_cast<double>(offsets[row]);
     if (have_walls)
-      sum += wall_slot_weight * static_cast<double>(wall_offsets_[row]);
+      sum += wall_slot_weight * static_cast<double>(wall_offsets[row]);
     return sum;
   };
   const double total = work_before(n);
@@ -967,15 +580,14 @@ void Simulation::compute_forces(double spring_dt) {
       for (ThreadWork& w : work_) {
         bridges_formed_ += w.formed;
         bridges_ruptured_ += w.ruptured;
-        liquid_dirty_ = liquid_dirty_ || w.liquid_dirty;
+        if (w.liquid_dirty)
+          liquid_.mark_pending();
         contacts += w.contacts;
       }
       pair_contacts_ = contacts;
-      if (liquid_dirty_ && !distributed_) { // with ghosts the driver redistributes (collective)
-        auto scope = timers_.scope(Phase::Liquid);
-        redistribute_liquid(params_.liquid.mode, wet_slots_, pair_history_.states(),
-                            particles_.liquid_volume(), bridge_count_);
-        liquid_dirty_ = false;
+      if (liquid_.pending() && !distributed_) {    // with ghosts the driver redistributes
+        auto scope = timers_.scope(Phase::Liquid); // (collective)
+        liquid_.redistribute(lists_.pair_history().states(), particles_.liquid_volume());
       }
     }
     {
@@ -1085,8 +697,9 @@ void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& w
   const auto w = particles_.angular_velocity();
   const auto r = particles_.radius();
   const auto wet = particles_.wet();
-  const auto offsets = list_.offsets();
-  const auto nbr = list_.neighbors();
+  const auto offsets = lists_.neighbor_list().offsets();
+  const auto nbr = lists_.neighbor_list().neighbors();
+  ContactTable& history = lists_.pair_history();
   const DissipationScheme scheme = params_.scheme;
   std::size_t contacts = 0;
   const std::size_t owned = owned_count();
@@ -1095,8 +708,8 @@ void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& w
     const std::uint64_t counted = i < owned ? 1 : 0;
     for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
       const std::uint32_t j = nbr[s];
-      ContactState& h = pair_history_.state(s);
-      ContactSweepState& sweep = pair_history_.sweep(s);
+      ContactState& h = history.state(s);
+      ContactSweepState& sweep = history.sweep(s);
       const Vec3 d = x[i] - x[j];
       const double dist2 = norm2(d);
       const double touch = r[i] + r[j];
@@ -1198,15 +811,15 @@ void Simulation::push_separating(ThreadWork& work, std::size_t i, std::uint32_t 
 }
 
 void Simulation::push_separating_wall(ThreadWork& work, std::size_t i, std::uint32_t slot) {
-  const Wall& wall = walls_[wall_slots_[slot].wall];
+  const Wall& wall = walls_[lists_.wall_slots()[slot].wall];
   const SurfacePoint& sp = wall_points_[slot];
   DissipativePair p;
   p.i = static_cast<std::uint32_t>(i);
   p.normal = wall.motion.direction_to_world(sp.normal);
   p.branch_i = sp.distance;
   p.wall_velocity = wall.motion.velocity_at(particles_.position()[i] - p.normal * sp.distance);
-  p.history = &wall_history_.state(slot);
-  p.sweep = &wall_history_.sweep(slot);
+  p.history = &lists_.wall_history().state(slot);
+  p.sweep = &lists_.wall_history().sweep(slot);
   p.separating = true;
   push_dissipative(work, p);
 }
@@ -1220,12 +833,15 @@ void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& w
   auto f = particles_.force();
   auto t = particles_.torque();
   const DissipationScheme scheme = params_.scheme;
+  const auto wall_offsets = lists_.wall_offsets();
+  const auto wall_slots = lists_.wall_slots();
+  ContactTable& wall_history = lists_.wall_history();
   std::size_t contacts = 0;
   // Per-particle scratch of the de-duplication below (body frame, normal toward the particle).
   std::array<Vec3, 16> taken_points, face_points, face_normals;
   std::array<std::uint32_t, 16> taken_walls, face_walls;
   for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
-    const std::uint32_t begin = wall_offsets_[i], end = wall_offsets_[i + 1];
+    const std::uint32_t begin = wall_offsets[i], end = wall_offsets[i + 1];
     if (begin == end)
       continue;
     // Each physical contact counts once: a face contact at the same point as one already taken
@@ -1241,7 +857,7 @@ void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& w
       std::uint32_t body_wall = ~0u;
       Vec3 body{};
       for (std::uint32_t s = begin; s < end; ++s) {
-        const WallSlot slot = wall_slots_[s];
+        const WallSlot slot = wall_slots[s];
         if (slot.wall != body_wall) {
           body_wall = slot.wall;
           body = walls_[slot.wall].motion.to_body(x[i]);
@@ -1252,9 +868,9 @@ void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& w
     }
     if (!any_touch) {
       for (std::uint32_t s = begin; s < end; ++s) {
-        ContactState& h = wall_history_.state(s);
+        ContactState& h = wall_history.state(s);
         if (h.touching())
-          h.end_contact(wall_history_.sweep(s));
+          h.end_contact(wall_history.sweep(s));
         if (h.separating())
           push_separating_wall(work, i, s);
       }
@@ -1262,10 +878,10 @@ void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& w
     }
     for (std::uint32_t pass = 0; pass < 2; ++pass) {
       for (std::uint32_t s = begin; s < end; ++s) {
-        const WallSlot slot = wall_slots_[s];
+        const WallSlot slot = wall_slots[s];
         const Wall& wall = walls_[slot.wall];
         const SurfacePoint& sp = wall_points_[s];
-        ContactState& h = wall_history_.state(s);
+        ContactState& h = wall_history.state(s);
         const bool face = sp.feature == FacetFeature::Face;
         if ((pass == 0) != face)
           continue;
@@ -1286,7 +902,7 @@ void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& w
         }
         if (!accept) {
           if (h.touching())
-            h.end_contact(wall_history_.sweep(s));
+            h.end_contact(wall_history.sweep(s));
           if (h.separating())
             push_separating_wall(work, i, s);
           continue;
@@ -1316,7 +932,7 @@ void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& w
         p.wall_velocity = wall_v;
         if constexpr (Model::resists_rolling)
           p.wall_angular_velocity = wall.motion.axis_direction() * wall.motion.omega();
-        const auto forces = model.touch(g, h, wall_history_.sweep(s), 0.0, spring_dt, scheme, p);
+        const auto forces = model.touch(g, h, wall_history.sweep(s), 0.0, spring_dt, scheme, p);
         f[i] += g.normal * forces.normal;
         if (scheme == DissipationScheme::Explicit) {
           f[i] += forces.tangential;
@@ -1345,8 +961,12 @@ Energies Simulation::energies() const {
     e.gravitational -= m[i] * dot(params_.gravity, x[i]);
   }
   const auto r = particles_.radius();
-  const auto offsets = list_.offsets();
-  const auto nbr = list_.neighbors();
+  const auto offsets = lists_.neighbor_list().offsets();
+  const auto nbr = lists_.neighbor_list().neighbors();
+  const ContactTable& pair_history = lists_.pair_history();
+  const ContactTable& wall_history = lists_.wall_history();
+  const auto wall_offsets = lists_.wall_offsets();
+  const auto wall_slots = lists_.wall_slots();
   std::visit(
       [&](const auto& pair_law) {
         for (std::size_t i = 0; i + 1 < offsets.size() && i < owned; ++i) {
@@ -1354,26 +974,26 @@ Energies Simulation::energies() const {
             const double overlap = r[i] + r[nbr[s]] - norm(x[i] - x[nbr[s]]);
             if (overlap > 0.0)
               e.elastic += pair_law.normal_energy(overlap);
-            e.elastic += pair_law.tangential_energy(pair_history_.state(s));
+            e.elastic += pair_law.tangential_energy(pair_history.state(s));
             if constexpr (std::decay_t<decltype(pair_law)>::resists_rolling)
-              e.elastic += pair_law.rolling_energy(pair_history_.sweep(s), r[i], r[nbr[s]], false);
+              e.elastic += pair_law.rolling_energy(pair_history.sweep(s), r[i], r[nbr[s]], false);
           }
         }
       },
       pair_model_);
   std::visit(
       [&](const auto& wall_law) {
-        for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
-          for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
-            const Wall& wall = walls_[wall_slots_[s].wall];
+        for (std::size_t i = 0; i + 1 < wall_offsets.size(); ++i) {
+          for (std::uint32_t s = wall_offsets[i]; s < wall_offsets[i + 1]; ++s) {
+            const Wall& wall = walls_[wall_slots[s].wall];
             const double overlap =
                 r[i] -
-                wall.mesh.closest_point(wall_slots_[s].facet, wall.motion.to_body(x[i])).distance;
-            if (overlap > 0.0 && wall_history_.state(s).touching())
+                wall.mesh.closest_point(wall_slots[s].facet, wall.motion.to_body(x[i])).distance;
+            if (overlap > 0.0 && wall_history.state(s).touching())
               e.elastic += wall_law.normal_energy(overlap);
-            e.elastic += wall_law.tangential_energy(wall_history_.state(s));
+            e.elastic += wall_law.tangential_energy(wall_history.state(s));
             if constexpr (std::decay_t<decltype(wall_law)>::resists_rolling)
-              e.elastic += wall_law.rolling_energy(wall_history_.sweep(s), r[i], 0.0, true);
+              e.elastic += wall_law.rolling_energy(wall_history.sweep(s), r[i], 0.0, true);
           }
         }
       },

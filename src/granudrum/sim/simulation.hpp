@@ -8,12 +8,13 @@
 #include "granudrum/core/timer.hpp"
 #include "granudrum/integrate/dissipative_step.hpp"
 #include "granudrum/integrate/stability.hpp"
+#include "granudrum/io/portable_state.hpp"
 #include "granudrum/liquid/bridge_liquid.hpp"
+#include "granudrum/liquid/liquid_bridges.hpp"
 #include "granudrum/liquid/liquid_model.hpp"
-#include "granudrum/neighbor/verlet_list.hpp"
 #include "granudrum/parallel/history_record.hpp"
 #include "granudrum/particles/particle_store.hpp"
-#include "granudrum/sim/portable_state.hpp"
+#include "granudrum/sim/contact_lists.hpp"
 #include "granudrum/walls/wall.hpp"
 
 #include <algorithm>
@@ -71,19 +72,6 @@ struct Energies {
   double total() const { return translational + rotational + gravitational + elastic; }
 };
 
-/// One rank's share of the global liquid distribution (docs/mpi.md): the liquid of its owned wet
-/// particles that hold at least one bridge, and the bridges it owns (VerletList::owns).
-struct LiquidShare {
-  double pool_m3 = 0.0;
-  std::uint64_t bridges = 0;
-};
-
-/// A particle-facet slot of the wall list.
-struct WallSlot {
-  std::uint32_t wall = 0;
-  std::uint32_t facet = 0;
-};
-
 class Simulation {
 public:
   /// allow_empty: particles will be added later (filling); otherwise an empty store is an error.
@@ -113,29 +101,39 @@ public:
   StabilityInputs stability_inputs() const;
   StabilityReport stability() const { return stability_report(stability_inputs()); }
 
-  const VerletList& neighbor_list() const { return list_; }
+  const VerletList& neighbor_list() const { return lists_.neighbor_list(); }
   /// The history of each neighbour slot: what the force loop reads (pair_history) and the rest
   /// (pair_sweep: the exact step's offsets, the rolling torque, the recorded contact force).
-  std::span<const ContactState> pair_history() const { return pair_history_.states(); }
-  std::span<const ContactSweepState> pair_sweep() const { return pair_history_.sweeps(); }
-  std::span<const WallSlot> wall_slots() const { return wall_slots_; }
-  std::span<const ContactState> wall_history() const { return wall_history_.states(); }
-  std::span<const ContactSweepState> wall_sweep() const { return wall_history_.sweeps(); }
-  std::span<const std::uint32_t> wall_offsets() const { return wall_offsets_; }
+  std::span<const ContactState> pair_history() const { return lists_.pair_history().states(); }
+  std::span<const ContactSweepState> pair_sweep() const { return lists_.pair_history().sweeps(); }
+  std::span<const WallSlot> wall_slots() const { return lists_.wall_slots(); }
+  std::span<const ContactState> wall_history() const { return lists_.wall_history().states(); }
+  std::span<const ContactSweepState> wall_sweep() const { return lists_.wall_history().sweeps(); }
+  std::span<const std::uint32_t> wall_offsets() const { return lists_.wall_offsets(); }
+  const ContactLists& contact_lists() const { return lists_; }
   const PhaseTimers& timers() const { return timers_; }
   /// Forces a neighbour rebuild before the next force evaluation (particles added, wetted, moved).
-  void invalidate_lists() { lists_valid_ = false; }
+  void invalidate_lists() { lists_.invalidate(); }
   /// Computes the forces at the current positions without stepping (done before the first step).
   void prepare();
 
   /// The diagnostic of the last SimulationError thrown by step(), if any.
   const std::optional<Diagnostic>& diagnostic() const { return diagnostic_; }
 
-  /// Exact state for checkpoints: particles, lists, histories, wall angles, time and counters.
-  /// A simulation built with the same parameters and walls that loads this state continues
-  /// bit for bit as the one that saved it.
-  void save_state(BinaryWriter& out) const;
-  void load_state(BinaryReader& in);
+  /// The step's counters that an exact checkpoint keeps (io/simulation_state).
+  struct Counters {
+    double time_s = 0.0;
+    std::uint64_t step = 0;
+    std::uint64_t bridges_formed = 0, bridges_ruptured = 0;
+    std::size_t pair_contacts = 0, wall_contacts = 0;
+  };
+  Counters counters() const;
+  /// Whether the lists and forces are ready for the next step.
+  bool ready() const { return prepared_ && lists_.valid(); }
+  /// Continues from the parts of an exact checkpoint, which io/simulation_state reads and checks
+  /// (the particles and the wall angles it puts in place itself): prepared when the lists are
+  /// valid, the bridge volumes as saved.
+  void adopt_exact_state(ContactLists lists, const Counters& counters);
 
   /// The state independent of the storage order and of how the run is split (particles, active
   /// history keyed by ids, clock; in canonical order): a checkpoint another number of ranks can
@@ -153,7 +151,7 @@ public:
 
   /// Liquid held in bridges and on unbridged wet particles (docs/study.md §3 conservation).
   LiquidBalance liquid_balance() const;
-  std::span<const WetSlot> wet_slots() const { return wet_slots_; }
+  std::span<const WetSlot> wet_slots() const { return liquid_.slots(); }
   std::uint64_t bridges_formed() const { return bridges_formed_; }
   std::uint64_t bridges_ruptured() const { return bridges_ruptured_; }
   /// Largest gap at which the neighbour list keeps a wet-wet pair beyond contact (m).
@@ -175,7 +173,7 @@ public:
   bool distributed() const { return distributed_; }
   /// Fixes the wet range of the neighbour list (m) instead of deriving it from the particles
   /// here: every rank must use the same one.
-  void set_wet_range(double wet_range_m) { fixed_wet_range_ = wet_range_m; }
+  void set_wet_range(double wet_range_m) { liquid_.fix_wet_range(wet_range_m); }
 
   /// Phase 1 of a step: first half-kick and drift of the owned particles, wall motion, time.
   /// Returns the largest displacement of an owned particle since the last build (m; infinite
@@ -209,7 +207,7 @@ public:
   void check_state();
 
   /// A bridge formed or broke (or the lists were rebuilt) since the last redistribution.
-  bool liquid_pending() const { return liquid_dirty_; }
+  bool liquid_pending() const { return liquid_.pending(); }
   /// This rank's share of the global distribution; also counts each particle's bridges here.
   LiquidShare liquid_share();
   /// Global mode: every bridge here gets V_b (m^3), the global pool / the global bridge count.
@@ -225,18 +223,14 @@ public:
   /// entries are read).
   void set_ghost_contact_counts(std::span<const double> counts);
   /// Each particle's bridges in this rank's list (of the last liquid_share()).
-  std::span<const std::uint32_t> bridge_counts() const { return bridge_count_; }
+  std::span<const std::uint32_t> bridge_counts() const { return liquid_.bridge_counts(); }
 
 private:
   void rebuild_lists();
-  /// Sort if due, build the pair list, clear its history (the remaps fill it afterwards).
-  void build_pair_list();
-  /// The facet list of the owned particles (ghost rows empty); the history follows by id from
-  /// the old list unless the caller puts it back from records.
-  void rebuild_wall_list(bool remap_old_history = true);
-  void sort_particles();
-  void ensure_wall_grids();
-  void rebuild_wet_slots();
+  /// What a rebuild of the lists needs of the run now.
+  ListSettings list_settings() const;
+  /// After the lists changed: the wet slots, the wall scratch and the threads' rows follow.
+  void lists_rebuilt();
   void compute_forces(double spring_dt);
   /// Per-thread share of the step: a contiguous range of owner rows (spatially sorted storage
   /// makes it a slab of the drum), its own force buffers and dissipative pairs.
@@ -309,44 +303,25 @@ private:
   };
   Kick kicker();
   void kick(double half_dt);
-  double wall_displacement_since_build() const;
 
   ParticleStore particles_;
   SimulationParameters params_;
   PairContactModel pair_model_; ///< chosen once from params_ (STYLE 4)
   WallContactModel wall_model_; ///< chosen once from params_.wall
   std::vector<Wall> walls_;
-  VerletList list_;
-  ContactTable pair_history_, old_pair_history_;
-  std::vector<std::uint32_t> old_offsets_, old_neighbors_;
-  std::vector<ParticleId> old_ids_;
-  std::vector<std::uint32_t> wall_offsets_;
-  std::vector<WallSlot> wall_slots_;
-  ContactTable wall_history_;
+  ContactLists lists_;
   std::vector<SurfacePoint> wall_points_; ///< scratch: closest point of each wall slot this step
-  std::vector<Vec3> wall_body_positions_at_build_;
-  double wall_build_time_ = 0.0;
   std::vector<ThreadWork> work_;
-  struct WallBlock { // scratch of one block of rows in the wall-list build
-    std::vector<WallSlot> slots;
-    std::vector<std::uint32_t> candidates;
-  };
-  std::vector<WallBlock> wall_blocks_;
   std::size_t pair_contacts_ = 0, wall_contacts_ = 0;
-  std::vector<WetSlot> wet_slots_;
-  std::vector<std::uint32_t> bridge_count_;
+  LiquidBridges liquid_;
   std::vector<std::uint32_t> contact_count_; ///< sweep pairs of each particle (count_contacts)
   std::uint64_t bridges_formed_ = 0, bridges_ruptured_ = 0;
-  std::uint64_t sorts_ = 0;
   std::optional<Diagnostic> diagnostic_;
-  bool liquid_dirty_ = false;
   double time_ = 0.0;
   std::uint64_t step_ = 0;
   bool prepared_ = false;
-  bool lists_valid_ = false;
   bool distributed_ = false; ///< set_owned_count was called: particles [owned_, size) are ghosts
   std::size_t owned_ = 0;
-  std::optional<double> fixed_wet_range_;
   std::vector<DissipativePair> cross_pairs_; ///< with ghosts: the cross pairs in id order
   PhaseTimers timers_;
 };

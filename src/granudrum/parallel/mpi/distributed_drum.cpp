@@ -2,6 +2,7 @@
 #include "granudrum/parallel/mpi/distributed_drum.hpp"
 
 #include "granudrum/core/error.hpp"
+#include "granudrum/io/simulation_state.hpp"
 #include "granudrum/parallel/mpi/mpi_context.hpp"
 
 #include <algorithm>
@@ -239,7 +240,7 @@ void DistributedDrumEngine::load_state(BinaryReader& in) {
     // portable.
     Simulation one(ParticleStore{}, params_, true);
     one.add_wall(drum_);
-    one.load_state(in);
+    load_simulation_state(in, one);
     state = one.export_state();
   }
   particle_count_ = state.particles.size();

@@ -2,10 +2,10 @@
 // Simulation of its owned particles and their ghosts, stepped with the messages between ranks.
 #pragma once
 
+#include "granudrum/io/portable_state.hpp"
 #include "granudrum/parallel/local_domain.hpp"
 #include "granudrum/parallel/mpi/slab_exchange.hpp"
 #include "granudrum/parallel/slab_decomposition.hpp"
-#include "granudrum/sim/portable_state.hpp"
 #include "granudrum/sim/simulation.hpp"
 
 #include <cstddef>

@@ -1,5 +1,5 @@
 // The portable state's canonical order, byte layout and checked reading.
-#include "granudrum/sim/portable_state.hpp"
+#include "granudrum/io/portable_state.hpp"
 
 #include "granudrum/neighbor/verlet_list.hpp"
 #include "granudrum/parallel/particle_pack.hpp"
