@@ -17,8 +17,7 @@ namespace granudrum {
 
 Simulation::Simulation(ParticleStore particles, SimulationParameters params, bool allow_empty)
     : particles_(std::move(particles)), params_(params),
-      pair_model_(make_pair_model(params.particle, params.liquid)),
-      wall_model_(make_wall_model(params.wall)), liquid_(params.liquid) {
+      forces_(params.particle, params.liquid, params.wall), liquid_(params.liquid) {
   if (particles_.empty() && !allow_empty)
     throw Error("the simulation has no particles");
   // The rolling spring is integrated by the implicit sweep only (docs/models.md), and its
@@ -150,13 +149,8 @@ void Simulation::set_owned_count(std::size_t owned) {
   lists_.invalidate();
 }
 
-Simulation::Kick Simulation::kicker() {
-  return {particles_.velocity(), particles_.angular_velocity(), particles_.force(),
-          particles_.torque(),   particles_.inv_mass(),         particles_.inv_inertia()};
-}
-
 void Simulation::kick(double half_dt) {
-  const Kick kick_one = kicker();
+  const HalfKick kick_one(particles_);
   const auto n = static_cast<std::ptrdiff_t>(owned_count());
 #pragma omp parallel for num_threads(thread_count()) schedule(static)
   for (std::ptrdiff_t i = 0; i < n; ++i)
@@ -178,7 +172,7 @@ void Simulation::step() {
   compute_forces(dt);
   if (params_.scheme == DissipationScheme::Implicit) {
     auto scope = timers_.scope(Phase::Dissipative);
-    kick_and_dissipate(0.5 * dt); // the second half-kick, then the sweep
+    forces_.kick_and_dissipate(particles_, 0.5 * dt, dt); // the second half-kick, then the sweep
   } else {
     auto scope = timers_.scope(Phase::Integrate);
     kick(0.5 * dt);
@@ -195,7 +189,7 @@ double Simulation::kick_and_drift() {
   auto scope = timers_.scope(Phase::Integrate);
   auto x = particles_.position();
   const auto v = particles_.velocity();
-  const Kick kick_one = kicker();
+  const HalfKick kick_one(particles_);
   const auto n = static_cast<std::ptrdiff_t>(owned_count());
 #pragma omp parallel for num_threads(thread_count()) schedule(static) reduction(max : max_d2)
   for (std::ptrdiff_t i = 0; i < n; ++i) {
@@ -223,18 +217,7 @@ void Simulation::second_kick() {
 
 void Simulation::dissipate() {
   auto scope = timers_.scope(Phase::Dissipative);
-  const DissipativeState state = dissipative_state();
-  // Owned-ghost pairs first, in the order of their ids: both ranks of such a pair sweep the same
-  // pairs in the same order from the same velocities, so each applies the same impulses (and
-  // writes the same history) as the other; then the pairs of owned particles, as in kick_and_
-  // dissipate. The whole is one Gauss-Seidel sweep of all pairs in one order (docs/mpi.md).
-  apply_dissipation(cross_pairs_, state, params_.dt);
-  const int nt = static_cast<int>(work_.size());
-#pragma omp parallel for num_threads(nt) schedule(static, 1)
-  for (int k = 0; k < nt; ++k)
-    apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, params_.dt);
-  for (const ThreadWork& work : work_)
-    apply_dissipation(work.boundary, state, params_.dt);
+  forces_.dissipate(particles_, params_.dt);
 }
 
 void Simulation::check_state() {
@@ -272,15 +255,9 @@ void Simulation::check_state() {
     fail("non-finite",
          "positions or velocities became non-finite (NaN or infinite). " + stability_hint(), bad);
   }
-  double worst = 0.0;
-  std::uint32_t wi = 0, wj = 0;
-  for (const ThreadWork& w : work_) {
-    if (w.worst_overlap > worst) {
-      worst = w.worst_overlap;
-      wi = w.worst_i;
-      wj = w.worst_j;
-    }
-  }
+  const WorstOverlap worst_pair = forces_.worst_overlap();
+  const double worst = worst_pair.ratio;
+  const std::uint32_t wi = worst_pair.i, wj = worst_pair.j;
   if (worst > params_.max_overlap_fraction) {
     fail(
         "overlap",
@@ -362,8 +339,7 @@ void Simulation::rebuild_lists() {
 void Simulation::lists_rebuilt() {
   const VerletList& list = lists_.neighbor_list();
   liquid_.rebuild_slots(list.offsets(), list.neighbors(), particles_.wet());
-  wall_points_.resize(lists_.wall_slots().size());
-  split_rows();
+  forces_.split_rows(lists_, particles_.size(), thread_count());
 }
 
 void Simulation::collect_history(std::vector<PairHistoryRecord>& pairs,
@@ -391,7 +367,6 @@ void Simulation::adopt_exact_state(ContactLists lists, const Counters& counters)
   bridges_ruptured_ = counters.bridges_ruptured;
   pair_contacts_ = counters.pair_contacts;
   wall_contacts_ = counters.wall_contacts;
-  wall_points_.resize(lists_.wall_slots().size());
   ensure_wall_grids(walls_, particles_, params_.skin);
   const VerletList& list = lists_.neighbor_list();
   liquid_.rebuild_slots(list.offsets(), list.neighbors(), particles_.wet());
@@ -461,489 +436,19 @@ int Simulation::thread_count() const {
 #endif
 }
 
-void Simulation::split_rows() {
-  // Contiguous owner rows with about the same work per thread: a particle, its list slots and
-  // its facet slots (a particle-facet slot costs about as much as eight pair slots).
-  constexpr double wall_slot_weight = 8.0;
-  const auto nt = static_cast<std::size_t>(thread_count());
-  work_.resize(nt);
-  const auto offsets = lists_.neighbor_list().offsets();
-  const auto wall_offsets = lists_.wall_offsets();
-  const std::size_t n = particles_.size();
-  const bool have_pairs = offsets.size() == n + 1;
-  const bool have_walls = wall_offsets.size() == n + 1;
-  const auto work_before = [&](std::size_t row) { // work of rows [0, row)
-    double sum = static_cast<double>(row);
-    if (have_pairs)
-      sum += static_cast<double>(offsets[row]);
-    if (have_walls)
-      sum += wall_slot_weight * static_cast<double>(wall_offsets[row]);
-    return sum;
-  };
-  const double total = work_before(n);
-  std::size_t row = 0;
-  for (std::size_t k = 0; k < nt; ++k) {
-    work_[k].row_begin = row;
-    const double target = total * static_cast<double>(k + 1) / static_cast<double>(nt);
-    if (k + 1 == nt) {
-      row = n;
-    } else {
-      while (row < n && work_before(row + 1) < target)
-        ++row;
-    }
-    work_[k].row_end = row;
-  }
-}
-
-void Simulation::push_dissipative(ThreadWork& work, const DissipativePair& p) const {
-  if (distributed_ && (p.i >= owned_ || (p.j != DissipativePair::wall_partner && p.j >= owned_))) {
-    work.cross.push_back(p); // an owned particle and a ghost: swept first, in id order
-    return;
-  }
-  const bool internal =
-      p.j == DissipativePair::wall_partner || (p.j >= work.row_begin && p.j < work.row_end);
-  (internal ? work.internal : work.boundary).push_back(p);
-}
-
 void Simulation::compute_forces(double spring_dt) {
-  auto f = particles_.force();
-  auto t = particles_.torque();
-  const auto m = particles_.mass();
-  const std::size_t n = particles_.size();
-  if (work_.size() != static_cast<std::size_t>(thread_count()) || work_.back().row_end != n)
-    split_rows();
-  [[maybe_unused]] const int nt = static_cast<int>(work_.size()); // unused without OpenMP
-  for (ThreadWork& w : work_) {
-    w.internal.clear();
-    w.boundary.clear();
-    w.cross.clear();
-    w.contacts = w.wall_contacts = 0;
-    w.formed = w.ruptured = 0;
-    w.liquid_dirty = false;
-    w.worst_overlap = 0.0;
-  }
-#pragma omp parallel num_threads(nt)
-  {
-#ifdef _OPENMP
-    const int tid = omp_get_thread_num();
-#else
-    const int tid = 0;
-#endif
-    ThreadWork& work = work_[static_cast<std::size_t>(tid)];
-    if (work.ghost_force.size() != n) {
-      work.ghost_force.assign(n, Vec3{});
-      work.ghost_torque.assign(n, Vec3{});
-    }
-    ForceSink sink{f.data(),
-                   t.data(),
-                   work.ghost_force.data(),
-                   work.ghost_torque.data(),
-                   work.row_begin,
-                   work.row_end,
-                   n,
-                   0};
-    // Every thread adds into the force arrays of its own rows, which start from gravity: each
-    // thread sets its own rows, so no barrier is needed before its pair loop.
-    for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
-      f[i] = params_.gravity * m[i]; // m_i g
-      t[i] = {};
-    }
-    {
-      auto scope = timers_.scope(Phase::PairForces, tid == 0);
-      std::visit([&](const auto& model) { pair_forces(spring_dt, model, work, sink); },
-                 pair_model_);
-    }
-    work.ghost_lo = sink.ghost_lo;
-    work.ghost_hi = std::max(sink.ghost_hi, sink.ghost_lo);
-#pragma omp barrier
-    // Each thread adds the other threads' contributions to its rows, in thread order (the same
-    // sums for a given thread count), and clears what it took.
-    for (std::size_t k = 0; k < work_.size(); ++k) {
-      ThreadWork& other = work_[k];
-      if (k == static_cast<std::size_t>(tid))
-        continue;
-      const std::size_t lo = std::max(other.ghost_lo, work.row_begin);
-      const std::size_t hi = std::min(other.ghost_hi, work.row_end);
-      for (std::size_t i = lo; i < hi; ++i) {
-        f[i] += other.ghost_force[i];
-        t[i] += other.ghost_torque[i];
-        other.ghost_force[i] = {};
-        other.ghost_torque[i] = {};
-      }
-    }
-    // The liquid bookkeeping needs every thread's pair loop done (the barrier above), and the
-    // wall loop does not touch it: thread 0 (which keeps the phase times) redistributes while
-    // the others go on.
-#pragma omp master
-    {
-      std::size_t contacts = 0;
-      for (ThreadWork& w : work_) {
-        bridges_formed_ += w.formed;
-        bridges_ruptured_ += w.ruptured;
-        if (w.liquid_dirty)
-          liquid_.mark_pending();
-        contacts += w.contacts;
-      }
-      pair_contacts_ = contacts;
-      if (liquid_.pending() && !distributed_) {    // with ghosts the driver redistributes
-        auto scope = timers_.scope(Phase::Liquid); // (collective)
-        liquid_.redistribute(lists_.pair_history().states(), particles_.liquid_volume());
-      }
-    }
-    {
-      auto scope = timers_.scope(Phase::WallForces, tid == 0);
-      std::visit([&](const auto& model) { wall_forces(spring_dt, model, work); }, wall_model_);
-    }
-  }
-  std::size_t wall_contacts = 0;
-  for (const ThreadWork& w : work_)
-    wall_contacts += w.wall_contacts;
-  wall_contacts_ = wall_contacts;
-  if (distributed_) {
-    // The owned-ghost pairs in the order of their (owner id, other id): the same on both ranks.
-    cross_pairs_.clear();
-    for (const ThreadWork& w : work_)
-      cross_pairs_.insert(cross_pairs_.end(), w.cross.begin(), w.cross.end());
-    const auto ids = particles_.id();
-    std::sort(cross_pairs_.begin(), cross_pairs_.end(),
-              [ids](const DissipativePair& a, const DissipativePair& b) {
-                return ids[a.i] != ids[b.i] ? ids[a.i] < ids[b.i] : ids[a.j] < ids[b.j];
-              });
-  }
-  if (params_.scheme == DissipationScheme::Implicit)
-    count_contacts();
-  if (params_.scheme == DissipationScheme::Explicit) {
-    for (const ThreadWork& w : work_) {
-      add_explicit_damping(w.internal, particles_.velocity(), particles_.angular_velocity(), f, t);
-      add_explicit_damping(w.boundary, particles_.velocity(), particles_.angular_velocity(), f, t);
-    }
-  }
+  const ForceFrame frame{particles_,    lists_,         walls_,          timers_,
+                         owned_count(), params_.scheme, params_.gravity, thread_count()};
+  // With ghosts the driver redistributes the liquid (collective), after the step.
+  forces_.compute(frame, spring_dt, liquid_, !distributed_);
+  bridges_formed_ += forces_.bridges_formed();
+  bridges_ruptured_ += forces_.bridges_ruptured();
+  pair_contacts_ = forces_.pair_contacts();
+  wall_contacts_ = forces_.wall_contacts();
 }
 
 void Simulation::set_ghost_contact_counts(std::span<const double> counts) {
-  for (std::size_t i = owned_count(); i < contact_count_.size() && i < counts.size(); ++i)
-    contact_count_[i] = static_cast<std::uint32_t>(counts[i]);
-}
-
-DissipativeState Simulation::dissipative_state() {
-  return {particles_.velocity(), particles_.angular_velocity(),
-          particles_.inv_mass(), particles_.inv_inertia(),
-          particles_.force(),    contact_count_};
-}
-
-void Simulation::count_contacts() {
-  contact_count_.resize(particles_.size());
-  std::uint32_t* counts = contact_count_.data();
-  // Every pair the sweep acts on: a contact (touching or separating) or a lubricated bridge
-  // beyond contact. A pair whose bodies have no other is isolated: its exact step then depends on
-  // no other pair's impulse, whatever the order of the sweep (docs/models.md).
-  const auto contact = [](const DissipativePair& p) {
-    return p.history != nullptr || p.gamma_lub > 0.0;
-  };
-  const auto wall = [](const DissipativePair& p) { return p.j == DissipativePair::wall_partner; };
-  // Each thread counts into its own rows (an internal pair has both particles there); the
-  // partners of the pairs that reach into another thread's rows are counted afterwards.
-  const int nt = static_cast<int>(work_.size());
-#pragma omp parallel for num_threads(nt) schedule(static, 1)
-  for (int k = 0; k < nt; ++k) {
-    const ThreadWork& w = work_[static_cast<std::size_t>(k)];
-    std::fill(counts + w.row_begin, counts + w.row_end, 0u);
-    for (const DissipativePair& p : w.internal) {
-      if (!contact(p))
-        continue;
-      ++counts[p.i];
-      if (!wall(p))
-        ++counts[p.j];
-    }
-    for (const DissipativePair& p : w.boundary)
-      counts[p.i] += contact(p) ? 1u : 0u;
-  }
-  for (const ThreadWork& w : work_) {
-    for (const DissipativePair& p : w.boundary)
-      counts[p.j] += contact(p) ? 1u : 0u;
-    for (const DissipativePair& p : w.cross) { // with ghosts: a ghost's own count comes from its
-      if (!contact(p))                         // owner (DistributedSimulation)
-        continue;
-      ++counts[p.i];
-      if (!wall(p))
-        ++counts[p.j];
-    }
-  }
-}
-
-void Simulation::kick_and_dissipate(double half_dt) {
-  const DissipativeState state = dissipative_state();
-  const int nt = static_cast<int>(work_.size());
-  const Kick kick_one = kicker();
-  // Each thread kicks its own rows and sweeps the pairs inside them (disjoint particles, or a
-  // wall), with no barrier between; then the pairs that straddle two ranges are swept in thread
-  // order: a Gauss-Seidel sweep in a fixed order, the same for a given thread count.
-#pragma omp parallel for num_threads(nt) schedule(static, 1)
-  for (int k = 0; k < nt; ++k) {
-    const ThreadWork& work = work_[static_cast<std::size_t>(k)];
-    for (std::size_t i = work.row_begin; i < work.row_end; ++i)
-      kick_one(i, half_dt);
-    apply_dissipation(work.internal, state, params_.dt);
-  }
-  for (const ThreadWork& work : work_)
-    apply_dissipation(work.boundary, state, params_.dt);
-}
-
-template <class Model>
-void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& work,
-                             ForceSink& sink) {
-  const auto x = particles_.position();
-  const auto v = particles_.velocity();
-  const auto w = particles_.angular_velocity();
-  const auto r = particles_.radius();
-  const auto wet = particles_.wet();
-  const auto offsets = lists_.neighbor_list().offsets();
-  const auto nbr = lists_.neighbor_list().neighbors();
-  ContactTable& history = lists_.pair_history();
-  const DissipationScheme scheme = params_.scheme;
-  std::size_t contacts = 0;
-  const std::size_t owned = owned_count();
-  for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
-    // Counters count a pair once over the ranks: on the rank that owns its owner particle.
-    const std::uint64_t counted = i < owned ? 1 : 0;
-    for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
-      const std::uint32_t j = nbr[s];
-      ContactState& h = history.state(s);
-      ContactSweepState& sweep = history.sweep(s);
-      const Vec3 d = x[i] - x[j];
-      const double dist2 = norm2(d);
-      const double touch = r[i] + r[j];
-      const bool touching = dist2 < touch * touch;
-      if (!touching && h.touching())
-        h.end_contact(sweep);
-      const bool wet_pair = Model::forms_bridges && wet[i] != 0 && wet[j] != 0;
-      if (!touching && !(wet_pair && h.bridged())) {
-        if (h.separating())
-          push_separating(work, i, j, d, r[i] + r[j], h, sweep);
-        continue;
-      }
-
-      const double dist = std::sqrt(dist2);
-      PairGeometry g;
-      g.normal = dist > 0.0 ? d / dist : Vec3{0.0, 0.0, 1.0};
-      g.gap = dist - touch; // delta_n = |r_i - r_j| - (R_i + R_j)
-      g.radius_i = r[i];
-      g.radius_j = r[j];
-      DissipativePair p;
-      p.i = static_cast<std::uint32_t>(i);
-      p.j = j;
-      p.normal = g.normal;
-
-      double capillary_force = 0.0; // f_c (N, negative = attraction)
-      if constexpr (Model::forms_bridges) {
-        if (wet_pair) {
-          switch (model.bridge(g, touching, h, spring_dt, capillary_force, p.gamma_lub)) {
-          case BridgeEvent::formed:
-            work.formed += counted;
-            work.liquid_dirty = true;
-            break;
-          case BridgeEvent::ruptured:
-            work.ruptured += counted;
-            work.liquid_dirty = true;
-            continue;
-          case BridgeEvent::none:
-            break;
-          }
-        }
-      }
-      p.capillary_normal = capillary_force;
-      if (!touching) {        // bridge beyond contact: capillary and lubrication only
-        if (h.separating()) { // the bridge's own decay takes over from the exact contact
-          h.flags &= static_cast<std::uint8_t>(~ContactState::offset_valid);
-          sweep.drift_offset = 0.0;
-          h.drop_tangential_offset(sweep);
-        }
-        sink.force[i] += g.normal * capillary_force;
-        sink.add(j, g.normal * -capillary_force);
-        p.branch_i = r[i] + 0.5 * g.gap;
-        p.branch_j = r[j] + 0.5 * g.gap;
-        push_dissipative(work, p);
-        continue;
-      }
-      const double overlap = -g.gap;
-      const double overlap_ratio = overlap / std::min(r[i], r[j]);
-      if (overlap_ratio > work.worst_overlap) {
-        work.worst_overlap = overlap_ratio;
-        work.worst_i = static_cast<std::uint32_t>(i);
-        work.worst_j = j;
-      }
-      // The contact point at the middle of the overlap (docs/models.md, pair geometry).
-      g.branch_i = r[i] - 0.5 * overlap;
-      g.branch_j = r[j] - 0.5 * overlap;
-      const Vec3 ci = g.normal * (-g.branch_i);
-      const Vec3 cj = g.normal * g.branch_j;
-      g.contact_velocity = v[i] + cross(w[i], ci) - v[j] - cross(w[j], cj);
-      const auto forces = model.touch(g, h, sweep, capillary_force, spring_dt, scheme, p);
-      sink.force[i] += g.normal * forces.normal;
-      sink.add(j, g.normal * -forces.normal);
-      if (scheme == DissipationScheme::Explicit) {
-        const Vec3& ft = forces.tangential;
-        sink.force[i] += ft;
-        sink.add(j, -ft);
-        sink.torque[i] += cross(ci, ft); // c_ij x (f_t t_ij)
-        sink.add_torque(j, -cross(cj, ft));
-      }
-      push_dissipative(work, p);
-      contacts += counted;
-    }
-  }
-  work.contacts = contacts;
-}
-
-void Simulation::push_separating(ThreadWork& work, std::size_t i, std::uint32_t j, const Vec3& d,
-                                 double touch, ContactState& h, ContactSweepState& sweep) {
-  const double dist = norm(d);
-  DissipativePair p;
-  p.i = static_cast<std::uint32_t>(i);
-  p.j = j;
-  p.normal = dist > 0.0 ? d / dist : Vec3{0.0, 0.0, 1.0};
-  p.branch_i = particles_.radius()[i] + 0.5 * (dist - touch);
-  p.branch_j = particles_.radius()[j] + 0.5 * (dist - touch);
-  p.history = &h;
-  p.sweep = &sweep;
-  p.separating = true;
-  push_dissipative(work, p);
-}
-
-void Simulation::push_separating_wall(ThreadWork& work, std::size_t i, std::uint32_t slot) {
-  const Wall& wall = walls_[lists_.wall_slots()[slot].wall];
-  const SurfacePoint& sp = wall_points_[slot];
-  DissipativePair p;
-  p.i = static_cast<std::uint32_t>(i);
-  p.normal = wall.motion.direction_to_world(sp.normal);
-  p.branch_i = sp.distance;
-  p.wall_velocity = wall.motion.velocity_at(particles_.position()[i] - p.normal * sp.distance);
-  p.history = &lists_.wall_history().state(slot);
-  p.sweep = &lists_.wall_history().sweep(slot);
-  p.separating = true;
-  push_dissipative(work, p);
-}
-
-template <class Model>
-void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& work) {
-  const auto x = particles_.position();
-  const auto v = particles_.velocity();
-  const auto w = particles_.angular_velocity();
-  const auto r = particles_.radius();
-  auto f = particles_.force();
-  auto t = particles_.torque();
-  const DissipationScheme scheme = params_.scheme;
-  const auto wall_offsets = lists_.wall_offsets();
-  const auto wall_slots = lists_.wall_slots();
-  ContactTable& wall_history = lists_.wall_history();
-  std::size_t contacts = 0;
-  // Per-particle scratch of the de-duplication below (body frame, normal toward the particle).
-  std::array<Vec3, 16> taken_points, face_points, face_normals;
-  std::array<std::uint32_t, 16> taken_walls, face_walls;
-  for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
-    const std::uint32_t begin = wall_offsets[i], end = wall_offsets[i + 1];
-    if (begin == end)
-      continue;
-    // Each physical contact counts once: a face contact at the same point as one already taken
-    // (a sphere over the seam or the diagonal of coplanar facets) is dropped, and an edge or
-    // vertex contact is dropped when its point lies in the plane of a face contact of the same
-    // wall (the surface already touched there) or repeats a point already taken.
-    std::size_t n_taken = 0, n_faces = 0;
-    const double tol2 = 1e-12 * r[i] * r[i];
-    // One closest-point query per slot (rows are grouped by wall, so the body-frame position is
-    // computed once per wall); then faces first, edges and vertices second.
-    bool any_touch = false;
-    {
-      std::uint32_t body_wall = ~0u;
-      Vec3 body{};
-      for (std::uint32_t s = begin; s < end; ++s) {
-        const WallSlot slot = wall_slots[s];
-        if (slot.wall != body_wall) {
-          body_wall = slot.wall;
-          body = walls_[slot.wall].motion.to_body(x[i]);
-        }
-        wall_points_[s] = walls_[slot.wall].mesh.closest_point_within(slot.facet, body, r[i]);
-        any_touch = any_touch || wall_points_[s].distance < r[i];
-      }
-    }
-    if (!any_touch) {
-      for (std::uint32_t s = begin; s < end; ++s) {
-        ContactState& h = wall_history.state(s);
-        if (h.touching())
-          h.end_contact(wall_history.sweep(s));
-        if (h.separating())
-          push_separating_wall(work, i, s);
-      }
-      continue;
-    }
-    for (std::uint32_t pass = 0; pass < 2; ++pass) {
-      for (std::uint32_t s = begin; s < end; ++s) {
-        const WallSlot slot = wall_slots[s];
-        const Wall& wall = walls_[slot.wall];
-        const SurfacePoint& sp = wall_points_[s];
-        ContactState& h = wall_history.state(s);
-        const bool face = sp.feature == FacetFeature::Face;
-        if ((pass == 0) != face)
-          continue;
-        bool accept = sp.distance < r[i];
-        for (std::size_t q = 0; q < n_taken && accept; ++q) {
-          if (taken_walls[q] == slot.wall && norm2(taken_points[q] - sp.point) <= tol2)
-            accept = false;
-        }
-        if (accept && !face) {
-          // An edge or vertex that lies in (or behind) the plane of a face contact of the same
-          // wall is part of that surface: coplanar neighbours, fans, ridges next to the face.
-          for (std::size_t q = 0; q < n_faces && accept; ++q) {
-            if (face_walls[q] != slot.wall)
-              continue;
-            if (dot(sp.point - face_points[q], face_normals[q]) <= 1e-6 * r[i])
-              accept = false;
-          }
-        }
-        if (!accept) {
-          if (h.touching())
-            h.end_contact(wall_history.sweep(s));
-          if (h.separating())
-            push_separating_wall(work, i, s);
-          continue;
-        }
-        if (n_taken < taken_points.size()) {
-          taken_walls[n_taken] = slot.wall;
-          taken_points[n_taken++] = sp.point;
-        }
-        if (face && n_faces < face_walls.size()) {
-          face_walls[n_faces] = slot.wall;
-          face_points[n_faces] = sp.point;
-          face_normals[n_faces++] = sp.normal;
-        }
-        PairGeometry g;
-        g.is_wall = true;
-        g.normal = wall.motion.direction_to_world(sp.normal);
-        g.gap = sp.distance - r[i];
-        g.radius_i = r[i];
-        g.branch_i = sp.distance; // the contact point lies on the wall surface
-        const Vec3 ci = g.normal * (-g.branch_i);
-        const Vec3 point = x[i] + ci;
-        const Vec3 wall_v = wall.motion.velocity_at(point);
-        g.contact_velocity = v[i] + cross(w[i], ci) - wall_v;
-        DissipativePair p;
-        p.i = static_cast<std::uint32_t>(i);
-        p.normal = g.normal;
-        p.wall_velocity = wall_v;
-        if constexpr (Model::resists_rolling)
-          p.wall_angular_velocity = wall.motion.axis_direction() * wall.motion.omega();
-        const auto forces = model.touch(g, h, wall_history.sweep(s), 0.0, spring_dt, scheme, p);
-        f[i] += g.normal * forces.normal;
-        if (scheme == DissipationScheme::Explicit) {
-          f[i] += forces.tangential;
-          t[i] += cross(ci, forces.tangential);
-        }
-        push_dissipative(work, p);
-        ++contacts;
-      }
-    }
-  }
-  work.wall_contacts = contacts;
+  forces_.set_ghost_contact_counts(owned_count(), counts);
 }
 
 Energies Simulation::energies() const {
@@ -960,44 +465,7 @@ Energies Simulation::energies() const {
       e.rotational += 0.5 * norm2(w[i]) / ii[i];
     e.gravitational -= m[i] * dot(params_.gravity, x[i]);
   }
-  const auto r = particles_.radius();
-  const auto offsets = lists_.neighbor_list().offsets();
-  const auto nbr = lists_.neighbor_list().neighbors();
-  const ContactTable& pair_history = lists_.pair_history();
-  const ContactTable& wall_history = lists_.wall_history();
-  const auto wall_offsets = lists_.wall_offsets();
-  const auto wall_slots = lists_.wall_slots();
-  std::visit(
-      [&](const auto& pair_law) {
-        for (std::size_t i = 0; i + 1 < offsets.size() && i < owned; ++i) {
-          for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
-            const double overlap = r[i] + r[nbr[s]] - norm(x[i] - x[nbr[s]]);
-            if (overlap > 0.0)
-              e.elastic += pair_law.normal_energy(overlap);
-            e.elastic += pair_law.tangential_energy(pair_history.state(s));
-            if constexpr (std::decay_t<decltype(pair_law)>::resists_rolling)
-              e.elastic += pair_law.rolling_energy(pair_history.sweep(s), r[i], r[nbr[s]], false);
-          }
-        }
-      },
-      pair_model_);
-  std::visit(
-      [&](const auto& wall_law) {
-        for (std::size_t i = 0; i + 1 < wall_offsets.size(); ++i) {
-          for (std::uint32_t s = wall_offsets[i]; s < wall_offsets[i + 1]; ++s) {
-            const Wall& wall = walls_[wall_slots[s].wall];
-            const double overlap =
-                r[i] -
-                wall.mesh.closest_point(wall_slots[s].facet, wall.motion.to_body(x[i])).distance;
-            if (overlap > 0.0 && wall_history.state(s).touching())
-              e.elastic += wall_law.normal_energy(overlap);
-            e.elastic += wall_law.tangential_energy(wall_history.state(s));
-            if constexpr (std::decay_t<decltype(wall_law)>::resists_rolling)
-              e.elastic += wall_law.rolling_energy(wall_history.sweep(s), r[i], 0.0, true);
-          }
-        }
-      },
-      wall_model_);
+  e.elastic = forces_.elastic_energy(particles_, lists_, walls_, owned);
   return e;
 }
 

@@ -14,6 +14,7 @@
 #include "granudrum/liquid/liquid_model.hpp"
 #include "granudrum/parallel/history_record.hpp"
 #include "granudrum/particles/particle_store.hpp"
+#include "granudrum/sim/contact_forces.hpp"
 #include "granudrum/sim/contact_lists.hpp"
 #include "granudrum/walls/wall.hpp"
 
@@ -218,7 +219,7 @@ public:
   /// Each particle's pairs in the sweep at the last force evaluation (contacts touching or
   /// separating, lubricated bridges beyond contact; ghosts' entries as counted here until
   /// set_ghost_contact_counts).
-  std::span<const std::uint32_t> contact_counts() const { return contact_count_; }
+  std::span<const std::uint32_t> contact_counts() const { return forces_.contact_counts(); }
   /// The ghosts' contact counts from their owners (`counts` by storage index; only the ghost
   /// entries are read).
   void set_ghost_contact_counts(std::span<const double> counts);
@@ -232,89 +233,17 @@ private:
   /// After the lists changed: the wet slots, the wall scratch and the threads' rows follow.
   void lists_rebuilt();
   void compute_forces(double spring_dt);
-  /// Per-thread share of the step: a contiguous range of owner rows (spatially sorted storage
-  /// makes it a slab of the drum), its own force buffers and dissipative pairs.
-  struct ThreadWork {
-    std::size_t row_begin = 0, row_end = 0;
-    /// Pair forces on particles outside this thread's rows (zero outside [ghost_lo, ghost_hi];
-    /// the owning thread adds and clears them after the pair loop).
-    std::vector<Vec3> ghost_force, ghost_torque;
-    std::size_t ghost_lo = 0, ghost_hi = 0; ///< touched entries of the ghost buffers, [lo, hi)
-    std::vector<DissipativePair>
-        internal; ///< pairs whose particles are all in this range (or a wall)
-    std::vector<DissipativePair> boundary; ///< pairs reaching into another thread's range
-    std::vector<DissipativePair> cross;    ///< with ghosts: pairs of an owned particle and a ghost
-    std::size_t contacts = 0, wall_contacts = 0;
-    std::uint64_t formed = 0, ruptured = 0;
-    double worst_overlap = 0.0; ///< largest overlap / smaller radius of the pair contacts
-    std::uint32_t worst_i = 0, worst_j = 0;
-    bool liquid_dirty = false;
-  };
-  /// Where one thread's pair loop adds forces: its own rows straight into the force arrays,
-  /// partners in other threads' rows into its ghost buffers (no atomics, no full-size reduction).
-  struct ForceSink {
-    Vec3* force;
-    Vec3* torque;
-    Vec3* ghost_force;
-    Vec3* ghost_torque;
-    std::size_t row_begin, row_end;
-    std::size_t ghost_lo, ghost_hi;
-    void add(std::size_t k, const Vec3& f) { add_to(force, ghost_force, k, f); }
-    void add_torque(std::size_t k, const Vec3& t) { add_to(torque, ghost_torque, k, t); }
-    void add_to(Vec3* own, Vec3* ghost, std::size_t k, const Vec3& value) {
-      if (k >= row_begin && k < row_end) {
-        own[k] += value;
-        return;
-      }
-      ghost_lo = std::min(ghost_lo, k);
-      ghost_hi = std::max(ghost_hi, k + 1);
-      ghost[k] += value;
-    }
-  };
-  /// The one loop over particle pairs: geometry and accumulation; the physics is the model's.
-  template <class Model>
-  void pair_forces(double spring_dt, const Model& model, ThreadWork& work, ForceSink& sink);
-  /// The loop over particle-facet contacts, with the wall's contact model (no bridges).
-  template <class Model>
-  void wall_forces(double spring_dt, const Model& model, ThreadWork& work);
-  void push_dissipative(ThreadWork& work, const DissipativePair& p) const;
-  /// A contact that opened inside the last step, for the sweep to give its exit velocity
-  /// (`d` = x_i - x_j, `touch` = R_i + R_j).
-  void push_separating(ThreadWork& work, std::size_t i, std::uint32_t j, const Vec3& d,
-                       double touch, ContactState& h, ContactSweepState& sweep);
-  void push_separating_wall(ThreadWork& work, std::size_t i, std::uint32_t slot);
-  /// Counts each particle's contacts in the sweep (contact_count_), among which its load is
-  /// shared (docs/models.md).
-  void count_contacts();
-  DissipativeState dissipative_state();
   int thread_count() const;
-  void split_rows();
-  void kick_and_dissipate(double half_dt);
   [[noreturn]] void fail(std::string kind, std::string detail, std::vector<std::size_t> indices);
-  /// The half-kick of one particle: v += f dt/2 / m, omega += tau dt/2 / I.
-  struct Kick {
-    std::span<Vec3> velocity, angular_velocity;
-    std::span<const Vec3> force, torque;
-    std::span<const double> inv_mass, inv_inertia;
-    void operator()(std::size_t i, double half_dt) const {
-      velocity[i] += force[i] * (half_dt * inv_mass[i]);
-      angular_velocity[i] += torque[i] * (half_dt * inv_inertia[i]);
-    }
-  };
-  Kick kicker();
   void kick(double half_dt);
 
   ParticleStore particles_;
   SimulationParameters params_;
-  PairContactModel pair_model_; ///< chosen once from params_ (STYLE 4)
-  WallContactModel wall_model_; ///< chosen once from params_.wall
   std::vector<Wall> walls_;
   ContactLists lists_;
-  std::vector<SurfacePoint> wall_points_; ///< scratch: closest point of each wall slot this step
-  std::vector<ThreadWork> work_;
+  ContactForces forces_;
   std::size_t pair_contacts_ = 0, wall_contacts_ = 0;
   LiquidBridges liquid_;
-  std::vector<std::uint32_t> contact_count_; ///< sweep pairs of each particle (count_contacts)
   std::uint64_t bridges_formed_ = 0, bridges_ruptured_ = 0;
   std::optional<Diagnostic> diagnostic_;
   double time_ = 0.0;
@@ -322,7 +251,6 @@ private:
   bool prepared_ = false;
   bool distributed_ = false; ///< set_owned_count was called: particles [owned_, size) are ghosts
   std::size_t owned_ = 0;
-  std::vector<DissipativePair> cross_pairs_; ///< with ghosts: the cross pairs in id order
   PhaseTimers timers_;
 };
 
