@@ -335,8 +335,9 @@ void ContactForces::pair_forces(const Loop& loop, const Model& model, ThreadWork
       const std::uint32_t j = loop.nbr[s];
       ContactState& h = loop.pair_history.state(s);
       const Vec3 d = loop.x[i] - loop.x[j];
+      const double dist2 = norm2(d);
       const double touch = loop.r[i] + loop.r[j];
-      const bool touching = norm2(d) < touch * touch;
+      const bool touching = dist2 < touch * touch;
       if (!touching && h.touching())
         h.end_contact(loop.pair_history.sweep(s));
       const bool wet_pair = Model::forms_bridges && loop.wet[i] != 0 && loop.wet[j] != 0;
@@ -345,7 +346,7 @@ void ContactForces::pair_forces(const Loop& loop, const Model& model, ThreadWork
           push_separating(loop, work, i, j, d, touch, h, loop.pair_history.sweep(s));
         continue;
       }
-      if (pair_interaction(loop, model, work, sink, i, s, touching, wet_pair, counted))
+      if (pair_interaction(loop, model, work, sink, {i, s, d, dist2, touching, wet_pair, counted}))
         contacts += counted;
     }
   }
@@ -354,16 +355,17 @@ void ContactForces::pair_forces(const Loop& loop, const Model& model, ThreadWork
 
 template <class Model>
 bool ContactForces::pair_interaction(const Loop& loop, const Model& model, ThreadWork& work,
-                                     ForceSink& sink, std::size_t i, std::uint32_t s, bool touching,
-                                     bool wet_pair, std::uint64_t counted) {
-  const std::uint32_t j = loop.nbr[s];
+                                     ForceSink& sink, const PairSlot& slot) {
+  const std::size_t i = slot.i;
+  const std::uint32_t j = loop.nbr[slot.s];
+  const bool touching = slot.touching;
+  const std::uint64_t counted = slot.counted;
   const auto r = loop.r;
-  ContactState& h = loop.pair_history.state(s);
-  ContactSweepState& sweep = loop.pair_history.sweep(s);
-  const Vec3 d = loop.x[i] - loop.x[j];
-  const double dist = std::sqrt(norm2(d));
+  ContactState& h = loop.pair_history.state(slot.s);
+  ContactSweepState& sweep = loop.pair_history.sweep(slot.s);
+  const double dist = std::sqrt(slot.dist2);
   PairGeometry g;
-  g.normal = dist > 0.0 ? d / dist : Vec3{0.0, 0.0, 1.0};
+  g.normal = dist > 0.0 ? slot.d / dist : Vec3{0.0, 0.0, 1.0};
   g.gap = dist - (r[i] + r[j]); // delta_n = |r_i - r_j| - (R_i + R_j)
   g.radius_i = r[i];
   g.radius_j = r[j];
@@ -373,7 +375,7 @@ bool ContactForces::pair_interaction(const Loop& loop, const Model& model, Threa
   p.normal = g.normal;
   double capillary_force = 0.0; // f_c (N, negative = attraction)
   if constexpr (Model::forms_bridges) {
-    if (wet_pair) {
+    if (slot.wet_pair) {
       const BridgeEvent event =
           model.bridge(g, touching, h, loop.spring_dt, capillary_force, p.gamma_lub);
       work.formed += event == BridgeEvent::formed ? counted : 0;

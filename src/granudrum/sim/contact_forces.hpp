@@ -140,11 +140,19 @@ private:
   /// The one loop over particle pairs: geometry and accumulation; the physics is the model's.
   template <class Model>
   void pair_forces(const Loop& loop, const Model& model, ThreadWork& work, ForceSink& sink);
+  /// A neighbour slot of row i as the pair loop found it (`d` = x_i - x_j, its squared norm).
+  struct PairSlot {
+    std::size_t i;
+    std::uint32_t s;
+    Vec3 d;
+    double dist2;
+    bool touching, wet_pair;
+    std::uint64_t counted; ///< 1 where this rank counts the pair (owner particle owned)
+  };
   /// One pair that touches or holds a bridge; returns whether it is a contact.
   template <class Model>
   bool pair_interaction(const Loop& loop, const Model& model, ThreadWork& work, ForceSink& sink,
-                        std::size_t i, std::uint32_t s, bool touching, bool wet_pair,
-                        std::uint64_t counted);
+                        const PairSlot& slot);
   /// The loop over particle-facet contacts, with the wall's contact model (no bridges).
   template <class Model>
   void wall_forces(const Loop& loop, const Model& model, ThreadWork& work);
