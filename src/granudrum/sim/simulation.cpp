@@ -17,8 +17,7 @@ namespace granudrum {
 
 Simulation::Simulation(ParticleStore particles, SimulationParameters params, bool allow_empty)
     : particles_(std::move(particles)), params_(params),
-      pair_model_(make_pair_model(params.particle, params.liquid)),
-      wall_model_(make_wall_model(params.wall)) {
+      forces_(params.particle, params.liquid, params.wall), liquid_(params.liquid) {
   if (particles_.empty() && !allow_empty)
     throw Error("the simulation has no particles");
   // The rolling spring is integrated by the implicit sweep only (docs/models.md), and its
@@ -45,7 +44,7 @@ std::size_t Simulation::add_wall(Wall wall) {
   if (wall.mesh.size() == 0)
     throw Error(fmt::format("wall '{}' has no facets", wall.name));
   walls_.push_back(std::move(wall));
-  lists_valid_ = false;
+  lists_.invalidate();
   return walls_.size() - 1;
 }
 
@@ -86,11 +85,7 @@ StabilityInputs Simulation::stability_inputs() const {
       if (v_min == 0.0 || particles_.liquid_volume()[i] < v_min)
         v_min = particles_.liquid_volume()[i];
     }
-    double v_b = 0.5 * v_min;
-    for (const WetSlot& w : wet_slots_) {
-      if (pair_history_.state(w.slot).bridged())
-        v_b = std::min(v_b, pair_history_.state(w.slot).bridge_volume);
-    }
+    const double v_b = liquid_.smallest_bridge_volume(lists_.pair_history().states(), 0.5 * v_min);
     if (r_min > 0.0) {
       in.lubrication_gamma_max = liq.lubrication.coefficient(0.0, r_min, r_min);
       in.capillary_stiffness_max = std::visit(
@@ -101,99 +96,30 @@ StabilityInputs Simulation::stability_inputs() const {
 }
 
 double Simulation::wet_range() const {
-  if (!params_.liquid.enabled)
-    return 0.0;
-  if (fixed_wet_range_)
-    return *fixed_wet_range_;
-  // Any bridge holds at most twice the largest particle liquid in both modes: in global mode
-  // the bridged particles number at most twice the bridges, in local mode V_b <= V_li + V_lj.
-  double v_max = 0.0, r_min = 0.0;
-  for (std::size_t i = 0; i < particles_.size(); ++i) {
-    if (!particles_.wet()[i])
-      continue;
-    v_max = std::max(v_max, particles_.liquid_volume()[i]);
-    if (r_min == 0.0 || particles_.radius()[i] < r_min)
-      r_min = particles_.radius()[i];
-  }
-  if (v_max <= 0.0)
-    return 0.0;
-  return rupture_distance(params_.liquid.capillary, 2.0 * v_max, r_min, r_min);
+  return liquid_.wet_range(particles_);
 }
 
 LiquidBalance Simulation::liquid_balance() const {
-  if (!distributed_) {
-    return granudrum::liquid_balance(wet_slots_, pair_history_.states(), particles_.wet(),
-                                     particles_.liquid_volume());
-  }
-  // This rank's share: the bridges it owns (owner row owned), and its owned wet particles
-  // without a bridge (a bridge to a ghost counts).
-  LiquidBalance b;
-  std::vector<std::uint8_t> bridged(particles_.size(), 0);
-  for (const WetSlot& w : wet_slots_) {
-    if (!pair_history_.state(w.slot).bridged())
-      continue;
-    bridged[w.i] = bridged[w.j] = 1;
-    if (w.i < owned_) {
-      b.in_bridges += pair_history_.state(w.slot).bridge_volume;
-      ++b.bridges;
-    }
-  }
-  const auto wet = particles_.wet();
-  for (std::size_t k = 0; k < owned_; ++k) {
-    if (wet[k] && !bridged[k])
-      b.on_particles += particles_.liquid_volume()[k];
-  }
-  return b;
+  // With ghosts, this rank's share: the bridges it owns (owner row owned), and its owned wet
+  // particles without a bridge (a bridge to a ghost counts).
+  return liquid_.balance(lists_.pair_history().states(), particles_.wet(),
+                         particles_.liquid_volume(), owned_count());
 }
 
 LiquidShare Simulation::liquid_share() {
   auto scope = timers_.scope(Phase::Liquid);
-  LiquidShare share;
-  share.bridges = count_bridges(wet_slots_, pair_history_.states(), particles_.size(),
-                                bridge_count_, owned_count());
-  const auto liquid = particles_.liquid_volume();
-  for (std::size_t k = 0; k < owned_count(); ++k) {
-    if (bridge_count_[k] > 0)
-      share.pool_m3 += liquid[k];
-  }
-  return share;
+  return liquid_.share(lists_.pair_history().states(), particles_.liquid_volume(), owned_count());
 }
 
 void Simulation::set_bridge_volume(double v_b_m3) {
   auto scope = timers_.scope(Phase::Liquid);
-  set_global_bridge_volume(wet_slots_, pair_history_.states(), v_b_m3);
-  liquid_dirty_ = false;
+  liquid_.set_bridge_volume(lists_.pair_history().states(), v_b_m3);
 }
 
 void Simulation::set_local_bridge_volumes(std::span<const double> counts) {
-  if (counts.size() != particles_.size())
-    throw Error("set_local_bridge_volumes: one bridge count per particle needed");
   auto scope = timers_.scope(Phase::Liquid);
-  granudrum::set_local_bridge_volumes(wet_slots_, pair_history_.states(),
-                                      particles_.liquid_volume(), counts);
-  liquid_dirty_ = false;
-}
-
-namespace {
-// Largest distance of a wall's vertices from its rotation axis (the line, not the point).
-double reach_from_axis(const Wall& w) {
-  double d2 = 0.0;
-  for (std::size_t f = 0; f < w.mesh.size(); ++f) {
-    for (const Vec3& v : w.mesh.vertices(f)) {
-      const Vec3 rel = v - w.motion.axis_point();
-      d2 = std::max(d2,
-                    norm2(rel - w.motion.axis_direction() * dot(rel, w.motion.axis_direction())));
-    }
-  }
-  return std::sqrt(d2);
-}
-} // namespace
-
-double Simulation::wall_displacement_since_build() const {
-  double d = 0.0;
-  for (const Wall& w : walls_)
-    d = std::max(d, std::abs(w.motion.omega()) * (time_ - wall_build_time_) * w.reach_from_axis);
-  return d;
+  liquid_.set_local_bridge_volumes(lists_.pair_history().states(), particles_.liquid_volume(),
+                                   counts);
 }
 
 void Simulation::prepare() {
@@ -220,16 +146,11 @@ void Simulation::set_owned_count(std::size_t owned) {
     throw Error("a simulation with ghosts needs the implicit dissipative scheme");
   distributed_ = true;
   owned_ = owned;
-  lists_valid_ = false;
-}
-
-Simulation::Kick Simulation::kicker() {
-  return {particles_.velocity(), particles_.angular_velocity(), particles_.force(),
-          particles_.torque(),   particles_.inv_mass(),         particles_.inv_inertia()};
+  lists_.invalidate();
 }
 
 void Simulation::kick(double half_dt) {
-  const Kick kick_one = kicker();
+  const HalfKick kick_one(particles_);
   const auto n = static_cast<std::ptrdiff_t>(owned_count());
 #pragma omp parallel for num_threads(thread_count()) schedule(static)
   for (std::ptrdiff_t i = 0; i < n; ++i)
@@ -239,7 +160,7 @@ void Simulation::kick(double half_dt) {
 void Simulation::step() {
   if (distributed_)
     throw Error("a simulation with ghosts is stepped by its DistributedSimulation");
-  if (!prepared_ || !lists_valid_)
+  if (!prepared_ || !lists_.valid())
     prepare();
   const double dt = params_.dt;
   const double max_displacement = kick_and_drift();
@@ -251,7 +172,7 @@ void Simulation::step() {
   compute_forces(dt);
   if (params_.scheme == DissipationScheme::Implicit) {
     auto scope = timers_.scope(Phase::Dissipative);
-    kick_and_dissipate(0.5 * dt); // the second half-kick, then the sweep
+    forces_.kick_and_dissipate(particles_, 0.5 * dt, dt); // the second half-kick, then the sweep
   } else {
     auto scope = timers_.scope(Phase::Integrate);
     kick(0.5 * dt);
@@ -262,13 +183,13 @@ void Simulation::step() {
 double Simulation::kick_and_drift() {
   const double dt = params_.dt;
   double max_d2 = 0.0; // largest squared displacement since the last neighbour build (m^2)
-  const auto reference = list_.positions_at_build();
+  const auto reference = lists_.neighbor_list().positions_at_build();
   const bool have_reference = reference.size() == particles_.size();
   // First half-kick and drift in one pass, with the displacement test of the neighbour list.
   auto scope = timers_.scope(Phase::Integrate);
   auto x = particles_.position();
   const auto v = particles_.velocity();
-  const Kick kick_one = kicker();
+  const HalfKick kick_one(particles_);
   const auto n = static_cast<std::ptrdiff_t>(owned_count());
 #pragma omp parallel for num_threads(thread_count()) schedule(static) reduction(max : max_d2)
   for (std::ptrdiff_t i = 0; i < n; ++i) {
@@ -286,8 +207,7 @@ double Simulation::kick_and_drift() {
 }
 
 bool Simulation::needs_rebuild(double max_displacement_m) const {
-  return !lists_valid_ || list_.positions_at_build().size() != particles_.size() ||
-         list_.needs_rebuild_for(max_displacement_m, wall_displacement_since_build());
+  return lists_.needs_rebuild(particles_.size(), max_displacement_m, walls_, time_);
 }
 
 void Simulation::second_kick() {
@@ -297,18 +217,7 @@ void Simulation::second_kick() {
 
 void Simulation::dissipate() {
   auto scope = timers_.scope(Phase::Dissipative);
-  const DissipativeState state = dissipative_state();
-  // Owned-ghost pairs first, in the order of their ids: both ranks of such a pair sweep the same
-  // pairs in the same order from the same velocities, so each applies the same impulses (and
-  // writes the same history) as the other; then the pairs of owned particles, as in kick_and_
-  // dissipate. The whole is one Gauss-Seidel sweep of all pairs in one order (docs/mpi.md).
-  apply_dissipation(cross_pairs_, state, params_.dt);
-  const int nt = static_cast<int>(work_.size());
-#pragma omp parallel for num_threads(nt) schedule(static, 1)
-  for (int k = 0; k < nt; ++k)
-    apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, params_.dt);
-  for (const ThreadWork& work : work_)
-    apply_dissipation(work.boundary, state, params_.dt);
+  forces_.dissipate(particles_, params_.dt);
 }
 
 void Simulation::check_state() {
@@ -346,15 +255,9 @@ void Simulation::check_state() {
     fail("non-finite",
          "positions or velocities became non-finite (NaN or infinite). " + stability_hint(), bad);
   }
-  double worst = 0.0;
-  std::uint32_t wi = 0, wj = 0;
-  for (const ThreadWork& w : work_) {
-    if (w.worst_overlap > worst) {
-      worst = w.worst_overlap;
-      wi = w.worst_i;
-      wj = w.worst_j;
-    }
-  }
+  const WorstOverlap worst_pair = forces_.worst_overlap();
+  const double worst = worst_pair.ratio;
+  const std::uint32_t wi = worst_pair.i, wj = worst_pair.j;
   if (worst > params_.max_overlap_fraction) {
     fail(
         "overlap",
@@ -417,264 +320,58 @@ std::string Diagnostic::to_json_text() const {
   return s;
 }
 
-void Simulation::build_pair_list() {
-  // The periodic spatial sort, then the list of the current positions with an empty history.
-  if (params_.sort_every_rebuilds > 0 && list_.builds() % params_.sort_every_rebuilds == 0)
-    sort_particles();
-  NeighborRange range;
-  range.skin = params_.skin;
-  range.wet_range = wet_range();
-  list_.build(particles_, range, thread_count(), owned_count());
-  pair_history_.assign(list_.size());
+ListSettings Simulation::list_settings() const {
+  ListSettings s;
+  s.skin_m = params_.skin;
+  s.wet_range_m = wet_range();
+  s.sort_every_rebuilds = params_.sort_every_rebuilds;
+  s.threads = thread_count();
+  s.owned = owned_count();
+  s.time_s = time_;
+  return s;
 }
 
 void Simulation::rebuild_lists() {
-  // Keep the old list and its history so that the history can follow the pairs by id.
-  old_offsets_.assign(list_.offsets().begin(), list_.offsets().end());
-  old_neighbors_.assign(list_.neighbors().begin(), list_.neighbors().end());
-  old_ids_.assign(list_.ids_at_build().begin(), list_.ids_at_build().end());
-  old_pair_history_.swap(pair_history_);
-  build_pair_list();
+  lists_.rebuild(particles_, walls_, list_settings());
+  lists_rebuilt();
+}
 
-  // Remap: the owner of a pair never changes, so each active old slot is looked up in the new
-  // row of the same owner. Rows are short (about ten), so a scan beats any hash. Each old row
-  // writes only into its owner's new row: rows are remapped side by side.
-  const auto new_offsets = list_.offsets();
-  const auto new_neighbors = list_.neighbors();
-  const auto ids = particles_.id();
-  const auto old_rows =
-      static_cast<std::ptrdiff_t>(old_offsets_.empty() ? 0 : old_offsets_.size() - 1);
-#pragma omp parallel for num_threads(thread_count()) schedule(static) if (old_rows > 2048)
-  for (std::ptrdiff_t row = 0; row < old_rows; ++row) {
-    const auto o = static_cast<std::size_t>(row);
-    for (std::uint32_t s = old_offsets_[o]; s < old_offsets_[o + 1]; ++s) {
-      if (!old_pair_history_.state(s).active())
-        continue;
-      const std::size_t owner = particles_.index_of(old_ids_[o]);
-      const ParticleId other_id = old_ids_[old_neighbors_[s]];
-      if (owner >= particles_.size())
-        continue; // the owner left the simulation
-      for (std::uint32_t k = new_offsets[owner]; k < new_offsets[owner + 1]; ++k) {
-        if (ids[new_neighbors[k]] == other_id) {
-          pair_history_.copy_from(k, old_pair_history_, s);
-          break;
-        }
-      }
-    }
-  }
-  rebuild_wet_slots();
-  rebuild_wall_list();
-  split_rows();
-  lists_valid_ = true;
+void Simulation::lists_rebuilt() {
+  const VerletList& list = lists_.neighbor_list();
+  liquid_.rebuild_slots(list.offsets(), list.neighbors(), particles_.wet());
+  forces_.split_rows(lists_, particles_.size(), thread_count());
 }
 
 void Simulation::collect_history(std::vector<PairHistoryRecord>& pairs,
                                  std::vector<WallHistoryRecord>& walls) const {
-  pairs.clear();
-  walls.clear();
-  const auto ids = particles_.id();
-  const std::size_t owned = std::min(owned_count(), list_.rows());
-  const auto offsets = list_.offsets();
-  const auto nbr = list_.neighbors();
-  for (std::size_t i = 0; i < owned; ++i) {
-    for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
-      if (pair_history_.state(s).active())
-        pairs.push_back({ids[i], ids[nbr[s]], pair_history_.state(s), pair_history_.sweep(s)});
-    }
-  }
-  const std::size_t wall_rows = wall_offsets_.empty() ? 0 : wall_offsets_.size() - 1;
-  for (std::size_t i = 0; i < std::min(owned, wall_rows); ++i) {
-    for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
-      if (wall_history_.state(s).active()) {
-        walls.push_back({ids[i], wall_slots_[s].wall, wall_slots_[s].facet, wall_history_.state(s),
-                         wall_history_.sweep(s)});
-      }
-    }
-  }
+  lists_.collect_history(particles_.id(), owned_count(), pairs, walls);
 }
 
 void Simulation::rebuild_lists_from(std::span<const PairHistoryRecord> pairs,
                                     std::span<const PairHistoryRecord> ghost_pairs,
                                     std::span<const WallHistoryRecord> walls) {
   auto scope = timers_.scope(Phase::Neighbor);
-  build_pair_list();
-  // Each record into the row of its owner (rows are short: a scan, as in rebuild_lists).
-  const auto offsets = list_.offsets();
-  const auto nbr = list_.neighbors();
-  const auto ids = particles_.id();
-  const std::size_t n = particles_.size();
-  for (const auto records : {pairs, ghost_pairs}) {
-    for (const PairHistoryRecord& r : records) {
-      const std::size_t owner = particles_.index_of(r.owner);
-      if (owner >= n)
-        continue;
-      for (std::uint32_t k = offsets[owner]; k < offsets[owner + 1]; ++k) {
-        if (ids[nbr[k]] == r.other) {
-          pair_history_.set(k, r.state, r.sweep);
-          break;
-        }
-      }
-    }
-  }
-  rebuild_wet_slots();
-  rebuild_wall_list(false);
-  for (const WallHistoryRecord& r : walls) {
-    const std::size_t i = particles_.index_of(r.particle);
-    if (i >= owned_count())
-      continue;
-    for (std::uint32_t k = wall_offsets_[i]; k < wall_offsets_[i + 1]; ++k) {
-      if (wall_slots_[k].wall == r.wall && wall_slots_[k].facet == r.facet) {
-        wall_history_.set(k, r.state, r.sweep);
-        break;
-      }
-    }
-  }
-  split_rows();
-  lists_valid_ = true;
+  lists_.rebuild_from(particles_, walls_, list_settings(), pairs, ghost_pairs, walls);
+  lists_rebuilt();
 }
 
-void Simulation::rebuild_wet_slots() {
-  // The wet-wet slots, for the liquid bookkeeping.
-  wet_slots_.clear();
-  if (!params_.liquid.enabled)
-    return;
-  const auto offsets = list_.offsets();
-  const auto nbr = list_.neighbors();
-  const auto wet = particles_.wet();
-  for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
-    if (!wet[i])
-      continue;
-    for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
-      if (wet[nbr[k]])
-        wet_slots_.push_back({k, static_cast<std::uint32_t>(i), nbr[k]});
-    }
-  }
-  liquid_dirty_ = true;
+Simulation::Counters Simulation::counters() const {
+  return {time_, step_, bridges_formed_, bridges_ruptured_, pair_contacts_, wall_contacts_};
 }
 
-void Simulation::ensure_wall_grids() {
-  const double reach_max = particles_.max_radius() + params_.skin;
-  for (Wall& w : walls_) {
-    if (w.grid_margin < reach_max) {
-      // Grid cells a few particle sizes wide; the margin covers the largest search radius.
-      w.grid_margin = 2.0 * reach_max;
-      w.grid.build(w.mesh, std::max(4.0 * reach_max, 2.0 * particles_.min_radius()), w.grid_margin);
-      w.reach_from_axis = reach_from_axis(w);
-    }
-  }
-}
-
-namespace {
-constexpr std::uint32_t state_magic = 0x53444e47; // "GNDS"
-// 2: ContactState without cached dashpot factors; 3: with the exact normal step's drift offset
-// and the rolling torque; 4: with the exact tangential step's offset (each slot's ContactState
-// and ContactSweepState one after the other, 152 bytes)
-constexpr std::uint32_t state_version = 4;
-
-// A history table as the count and then each slot's two parts, the layout of the single record
-// that version 4 was written with.
-void put_contact_table(BinaryWriter& out, const ContactTable& table) {
-  out.put<std::uint64_t>(table.size());
-  for (std::size_t s = 0; s < table.size(); ++s) {
-    out.put(table.state(s));
-    out.put(table.sweep(s));
-  }
-}
-
-void get_contact_table(BinaryReader& in, ContactTable& table) {
-  const auto n = in.get<std::uint64_t>();
-  if (n > in.remaining() / (sizeof(ContactState) + sizeof(ContactSweepState)))
-    in.fail("a length runs past the end of the data");
-  table.assign(static_cast<std::size_t>(n));
-  for (std::size_t s = 0; s < table.size(); ++s) {
-    const auto state = in.get<ContactState>(); // in this order (arguments have none)
-    const auto sweep = in.get<ContactSweepState>();
-    table.set(s, state, sweep);
-  }
-}
-} // namespace
-
-void Simulation::save_state(BinaryWriter& out) const {
-  if (distributed_)
-    throw Error("the state of one rank of a distributed run cannot be saved (not supported yet)");
-  out.put(state_magic);
-  out.put(state_version);
-  out.put(params_.dt);
-  out.put(time_);
-  out.put(step_);
-  out.put<std::uint64_t>(walls_.size());
-  for (const Wall& w : walls_) {
-    out.put<std::uint64_t>(w.mesh.size());
-    out.put(w.motion.angle());
-  }
-  particles_.save(out);
-  list_.save(out);
-  put_contact_table(out, pair_history_);
-  out.put_vector(wall_offsets_);
-  out.put_vector(wall_slots_);
-  put_contact_table(out, wall_history_);
-  out.put(wall_build_time_);
-  out.put(bridges_formed_);
-  out.put(bridges_ruptured_);
-  out.put(sorts_);
-  out.put<std::uint64_t>(pair_contacts_);
-  out.put<std::uint64_t>(wall_contacts_);
-  out.put<std::uint8_t>(prepared_ && lists_valid_ ? 1 : 0);
-}
-
-void Simulation::load_state(BinaryReader& in) {
-  if (in.get<std::uint32_t>() != state_magic)
-    in.fail("not a granudrum simulation state");
-  const auto version = in.get<std::uint32_t>();
-  if (version != state_version) {
-    in.fail(fmt::format("simulation state version {} is not supported (this granudrum reads {})",
-                        version, state_version));
-  }
-  const auto dt = in.get<double>();
-  if (dt != params_.dt)
-    in.fail(fmt::format("the state was saved with dt = {} s, the run uses {} s", dt, params_.dt));
-  time_ = in.get<double>();
-  step_ = in.get<std::uint64_t>();
-  const auto n_walls = in.get<std::uint64_t>();
-  if (n_walls != walls_.size())
-    in.fail(fmt::format("the state has {} walls, the run {}", n_walls, walls_.size()));
-  for (Wall& w : walls_) {
-    if (in.get<std::uint64_t>() != w.mesh.size())
-      in.fail(fmt::format("wall '{}' has a different number of facets", w.name));
-    w.motion.set_angle(in.get<double>());
-  }
-  particles_.load(in);
-  list_.load(in, particles_.size());
-  get_contact_table(in, pair_history_);
-  wall_offsets_ = in.get_vector<std::uint32_t>();
-  wall_slots_ = in.get_vector<WallSlot>();
-  get_contact_table(in, wall_history_);
-  if (pair_history_.size() != list_.size())
-    in.fail("pair history does not match the neighbour list");
-  if (wall_offsets_.size() != particles_.size() + 1 || wall_history_.size() != wall_slots_.size() ||
-      wall_offsets_.back() != wall_slots_.size()) {
-    in.fail("wall list does not match the particles");
-  }
-  for (std::size_t i = 0; i < particles_.size(); ++i) {
-    if (wall_offsets_[i] > wall_offsets_[i + 1])
-      in.fail("wall list offsets decrease");
-  }
-  for (const WallSlot& ws : wall_slots_) {
-    if (ws.wall >= walls_.size() || ws.facet >= walls_[ws.wall].mesh.size())
-      in.fail("a wall slot is out of range");
-  }
-  wall_build_time_ = in.get<double>();
-  bridges_formed_ = in.get<std::uint64_t>();
-  bridges_ruptured_ = in.get<std::uint64_t>();
-  sorts_ = in.get<std::uint64_t>();
-  pair_contacts_ = static_cast<std::size_t>(in.get<std::uint64_t>());
-  wall_contacts_ = static_cast<std::size_t>(in.get<std::uint64_t>());
-  const bool ready = in.get<std::uint8_t>() != 0;
-  wall_points_.resize(wall_slots_.size());
-  ensure_wall_grids();
-  rebuild_wet_slots();
-  liquid_dirty_ = false; // the bridge volumes were saved with the history
-  prepared_ = lists_valid_ = ready;
+void Simulation::adopt_exact_state(ContactLists lists, const Counters& counters) {
+  lists_ = std::move(lists);
+  time_ = counters.time_s;
+  step_ = counters.step;
+  bridges_formed_ = counters.bridges_formed;
+  bridges_ruptured_ = counters.bridges_ruptured;
+  pair_contacts_ = counters.pair_contacts;
+  wall_contacts_ = counters.wall_contacts;
+  ensure_wall_grids(walls_, particles_, params_.skin);
+  const VerletList& list = lists_.neighbor_list();
+  liquid_.rebuild_slots(list.offsets(), list.neighbors(), particles_.wet());
+  liquid_.mark_current(); // the bridge volumes were saved with the history
+  prepared_ = lists_.valid();
 }
 
 RunClock Simulation::clock() const {
@@ -727,118 +424,8 @@ void Simulation::restore(PortableState state) {
   set_clock(state.clock);
   particles_ = std::move(state.particles);
   rebuild_lists_from(state.pairs, {}, state.walls);
-  liquid_dirty_ = false; // the bridge volumes came with the history
+  liquid_.mark_current(); // the bridge volumes came with the history
   prepared_ = true;
-}
-
-void Simulation::sort_particles() {
-  // Storage order along the cells of a grid a few particles wide, so that neighbours in space
-  // are neighbours in memory: the pair, wall and dissipative loops then stream through caches.
-  // With ghosts only the owned particles are sorted; the ghosts stay where they are.
-  const auto x = particles_.position().first(owned_count());
-  const std::size_t n = x.size();
-  if (n < 2)
-    return;
-  Vec3 lo = x[0], hi = x[0];
-  for (const Vec3& p : x) {
-    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
-    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
-  }
-  const double cell = std::max(4.0 * particles_.min_radius(), 1e-300);
-  const auto count = [&](double extent) { return static_cast<std::uint64_t>(extent / cell) + 1; };
-  const std::uint64_t nx = count(hi.x - lo.x), ny = count(hi.y - lo.y);
-  std::vector<std::pair<std::uint64_t, std::size_t>> keys(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto ix = static_cast<std::uint64_t>((x[i].x - lo.x) / cell);
-    const auto iy = static_cast<std::uint64_t>((x[i].y - lo.y) / cell);
-    const auto iz = static_cast<std::uint64_t>((x[i].z - lo.z) / cell);
-    keys[i] = {(iz * ny + iy) * nx + ix, i};
-  }
-  std::sort(keys.begin(), keys.end());
-  std::vector<std::size_t> order(particles_.size());
-  for (std::size_t k = 0; k < n; ++k)
-    order[k] = keys[k].second;
-  for (std::size_t k = n; k < order.size(); ++k)
-    order[k] = k;
-  particles_.permute(order);
-  ++sorts_;
-}
-
-void Simulation::rebuild_wall_list(bool remap_old_history) {
-  const std::size_t n = particles_.size();
-  const std::size_t owned = owned_count(); // ghosts have no facet contacts here
-  std::vector<std::uint32_t> old_offsets = std::move(wall_offsets_);
-  std::vector<WallSlot> old_slots = std::move(wall_slots_);
-  ContactTable old_history;
-  old_history.swap(wall_history_);
-  wall_offsets_.assign(n + 1, 0);
-  wall_slots_.clear();
-  const auto pos = particles_.position();
-  const auto rad = particles_.radius();
-  ensure_wall_grids();
-  // The facets within reach of each particle, blocks of particles side by side (each with its
-  // own slots and candidate scratch), joined in order: the same list for any thread count.
-  const std::size_t blocks =
-      std::clamp<std::size_t>(static_cast<std::size_t>(thread_count()), 1, n / 2048 + 1);
-  wall_blocks_.resize(blocks);
-  const auto block_first = [&](std::size_t b) { return n * b / blocks; };
-#pragma omp parallel for num_threads(static_cast <int>(blocks)) schedule(static, 1)
-  for (std::size_t b = 0; b < blocks; ++b) {
-    WallBlock& block = wall_blocks_[b];
-    block.slots.clear();
-    for (std::size_t i = block_first(b); i < block_first(b + 1); ++i) {
-      const double search = rad[i] + params_.skin;
-      for (std::uint32_t wi = 0; i < owned && wi < walls_.size(); ++wi) {
-        const Wall& w = walls_[wi];
-        const Vec3 body = w.motion.to_body(pos[i]);
-        block.candidates.clear();
-        w.grid.candidates(body, search, block.candidates);
-        // A facet whose plane lies beyond the search distance is out at the cost of one dot
-        // product (closest_point_within); `reach` just above `search` keeps the test exact.
-        const double reach = std::nextafter(search, std::numeric_limits<double>::infinity());
-        for (std::uint32_t f : block.candidates) {
-          if (w.mesh.closest_point_within(f, body, reach).distance <= search)
-            block.slots.push_back({wi, f});
-        }
-      }
-      wall_offsets_[i + 1] = static_cast<std::uint32_t>(block.slots.size()); // block-local
-    }
-  }
-  std::vector<std::uint32_t> block_start(blocks + 1, 0);
-  for (std::size_t b = 0; b < blocks; ++b)
-    block_start[b + 1] = block_start[b] + static_cast<std::uint32_t>(wall_blocks_[b].slots.size());
-  wall_slots_.resize(block_start[blocks]);
-  for (std::size_t b = 0; b < blocks; ++b) {
-    for (std::size_t i = block_first(b); i < block_first(b + 1); ++i)
-      wall_offsets_[i + 1] += block_start[b];
-    std::copy(wall_blocks_[b].slots.begin(), wall_blocks_[b].slots.end(),
-              wall_slots_.begin() + block_start[b]);
-  }
-  wall_history_.assign(wall_slots_.size());
-  wall_points_.resize(wall_slots_.size());
-  // Remap the wall history by particle id and (wall, facet); each old row writes only into the
-  // new row of its particle.
-  const auto old_rows = static_cast<std::ptrdiff_t>(
-      old_offsets.empty() || !remap_old_history ? 0 : old_offsets.size() - 1);
-#pragma omp parallel for num_threads(thread_count()) schedule(static) if (old_rows > 2048)
-  for (std::ptrdiff_t row = 0; row < old_rows; ++row) {
-    const auto o = static_cast<std::size_t>(row);
-    const std::size_t i = o < old_ids_.size() ? particles_.index_of(old_ids_[o]) : n;
-    if (i >= n)
-      continue;
-    for (std::uint32_t s = old_offsets[o]; s < old_offsets[o + 1]; ++s) {
-      if (!old_history.state(s).active())
-        continue;
-      for (std::uint32_t k = wall_offsets_[i]; k < wall_offsets_[i + 1]; ++k) {
-        if (wall_slots_[k].wall == old_slots[s].wall &&
-            wall_slots_[k].facet == old_slots[s].facet) {
-          wall_history_.copy_from(k, old_history, s);
-          break;
-        }
-      }
-    }
-  }
-  wall_build_time_ = time_;
 }
 
 int Simulation::thread_count() const {
@@ -849,485 +436,19 @@ int Simulation::thread_count() const {
 #endif
 }
 
-void Simulation::split_rows() {
-  // Contiguous owner rows with about the same work per thread: a particle, its list slots and
-  // its facet slots (a particle-facet slot costs about as much as eight pair slots).
-  constexpr double wall_slot_weight = 8.0;
-  const auto nt = static_cast<std::size_t>(thread_count());
-  work_.resize(nt);
-  const auto offsets = list_.offsets();
-  const std::size_t n = particles_.size();
-  const bool have_pairs = offsets.size() == n + 1;
-  const bool have_walls = wall_offsets_.size() == n + 1;
-  const auto work_before = [&](std::size_t row) { // work of rows [0, row)
-    double sum = static_cast<double>(row);
-    if (have_pairs)
-      sum += static_cast<double>(offsets[row]);
-    if (have_walls)
-      sum += wall_slot_weight * static_cast<double>(wall_offsets_[row]);
-    return sum;
-  };
-  const double total = work_before(n);
-  std::size_t row = 0;
-  for (std::size_t k = 0; k < nt; ++k) {
-    work_[k].row_begin = row;
-    const double target = total * static_cast<double>(k + 1) / static_cast<double>(nt);
-    if (k + 1 == nt) {
-      row = n;
-    } else {
-      while (row < n && work_before(row + 1) < target)
-        ++row;
-    }
-    work_[k].row_end = row;
-  }
-}
-
-void Simulation::push_dissipative(ThreadWork& work, const DissipativePair& p) const {
-  if (distributed_ && (p.i >= owned_ || (p.j != DissipativePair::wall_partner && p.j >= owned_))) {
-    work.cross.push_back(p); // an owned particle and a ghost: swept first, in id order
-    return;
-  }
-  const bool internal =
-      p.j == DissipativePair::wall_partner || (p.j >= work.row_begin && p.j < work.row_end);
-  (internal ? work.internal : work.boundary).push_back(p);
-}
-
 void Simulation::compute_forces(double spring_dt) {
-  auto f = particles_.force();
-  auto t = particles_.torque();
-  const auto m = particles_.mass();
-  const std::size_t n = particles_.size();
-  if (work_.size() != static_cast<std::size_t>(thread_count()) || work_.back().row_end != n)
-    split_rows();
-  [[maybe_unused]] const int nt = static_cast<int>(work_.size()); // unused without OpenMP
-  for (ThreadWork& w : work_) {
-    w.internal.clear();
-    w.boundary.clear();
-    w.cross.clear();
-    w.contacts = w.wall_contacts = 0;
-    w.formed = w.ruptured = 0;
-    w.liquid_dirty = false;
-    w.worst_overlap = 0.0;
-  }
-#pragma omp parallel num_threads(nt)
-  {
-#ifdef _OPENMP
-    const int tid = omp_get_thread_num();
-#else
-    const int tid = 0;
-#endif
-    ThreadWork& work = work_[static_cast<std::size_t>(tid)];
-    if (work.ghost_force.size() != n) {
-      work.ghost_force.assign(n, Vec3{});
-      work.ghost_torque.assign(n, Vec3{});
-    }
-    ForceSink sink{f.data(),
-                   t.data(),
-                   work.ghost_force.data(),
-                   work.ghost_torque.data(),
-                   work.row_begin,
-                   work.row_end,
-                   n,
-                   0};
-    // Every thread adds into the force arrays of its own rows, which start from gravity: each
-    // thread sets its own rows, so no barrier is needed before its pair loop.
-    for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
-      f[i] = params_.gravity * m[i]; // m_i g
-      t[i] = {};
-    }
-    {
-      auto scope = timers_.scope(Phase::PairForces, tid == 0);
-      std::visit([&](const auto& model) { pair_forces(spring_dt, model, work, sink); },
-                 pair_model_);
-    }
-    work.ghost_lo = sink.ghost_lo;
-    work.ghost_hi = std::max(sink.ghost_hi, sink.ghost_lo);
-#pragma omp barrier
-    // Each thread adds the other threads' contributions to its rows, in thread order (the same
-    // sums for a given thread count), and clears what it took.
-    for (std::size_t k = 0; k < work_.size(); ++k) {
-      ThreadWork& other = work_[k];
-      if (k == static_cast<std::size_t>(tid))
-        continue;
-      const std::size_t lo = std::max(other.ghost_lo, work.row_begin);
-      const std::size_t hi = std::min(other.ghost_hi, work.row_end);
-      for (std::size_t i = lo; i < hi; ++i) {
-        f[i] += other.ghost_force[i];
-        t[i] += other.ghost_torque[i];
-        other.ghost_force[i] = {};
-        other.ghost_torque[i] = {};
-      }
-    }
-    // The liquid bookkeeping needs every thread's pair loop done (the barrier above), and the
-    // wall loop does not touch it: thread 0 (which keeps the phase times) redistributes while
-    // the others go on.
-#pragma omp master
-    {
-      std::size_t contacts = 0;
-      for (ThreadWork& w : work_) {
-        bridges_formed_ += w.formed;
-        bridges_ruptured_ += w.ruptured;
-        liquid_dirty_ = liquid_dirty_ || w.liquid_dirty;
-        contacts += w.contacts;
-      }
-      pair_contacts_ = contacts;
-      if (liquid_dirty_ && !distributed_) { // with ghosts the driver redistributes (collective)
-        auto scope = timers_.scope(Phase::Liquid);
-        redistribute_liquid(params_.liquid.mode, wet_slots_, pair_history_.states(),
-                            particles_.liquid_volume(), bridge_count_);
-        liquid_dirty_ = false;
-      }
-    }
-    {
-      auto scope = timers_.scope(Phase::WallForces, tid == 0);
-      std::visit([&](const auto& model) { wall_forces(spring_dt, model, work); }, wall_model_);
-    }
-  }
-  std::size_t wall_contacts = 0;
-  for (const ThreadWork& w : work_)
-    wall_contacts += w.wall_contacts;
-  wall_contacts_ = wall_contacts;
-  if (distributed_) {
-    // The owned-ghost pairs in the order of their (owner id, other id): the same on both ranks.
-    cross_pairs_.clear();
-    for (const ThreadWork& w : work_)
-      cross_pairs_.insert(cross_pairs_.end(), w.cross.begin(), w.cross.end());
-    const auto ids = particles_.id();
-    std::sort(cross_pairs_.begin(), cross_pairs_.end(),
-              [ids](const DissipativePair& a, const DissipativePair& b) {
-                return ids[a.i] != ids[b.i] ? ids[a.i] < ids[b.i] : ids[a.j] < ids[b.j];
-              });
-  }
-  if (params_.scheme == DissipationScheme::Implicit)
-    count_contacts();
-  if (params_.scheme == DissipationScheme::Explicit) {
-    for (const ThreadWork& w : work_) {
-      add_explicit_damping(w.internal, particles_.velocity(), particles_.angular_velocity(), f, t);
-      add_explicit_damping(w.boundary, particles_.velocity(), particles_.angular_velocity(), f, t);
-    }
-  }
+  const ForceFrame frame{particles_,    lists_,         walls_,          timers_,
+                         owned_count(), params_.scheme, params_.gravity, thread_count()};
+  // With ghosts the driver redistributes the liquid (collective), after the step.
+  forces_.compute(frame, spring_dt, liquid_, !distributed_);
+  bridges_formed_ += forces_.bridges_formed();
+  bridges_ruptured_ += forces_.bridges_ruptured();
+  pair_contacts_ = forces_.pair_contacts();
+  wall_contacts_ = forces_.wall_contacts();
 }
 
 void Simulation::set_ghost_contact_counts(std::span<const double> counts) {
-  for (std::size_t i = owned_count(); i < contact_count_.size() && i < counts.size(); ++i)
-    contact_count_[i] = static_cast<std::uint32_t>(counts[i]);
-}
-
-DissipativeState Simulation::dissipative_state() {
-  return {particles_.velocity(), particles_.angular_velocity(),
-          particles_.inv_mass(), particles_.inv_inertia(),
-          particles_.force(),    contact_count_};
-}
-
-void Simulation::count_contacts() {
-  contact_count_.resize(particles_.size());
-  std::uint32_t* counts = contact_count_.data();
-  // Every pair the sweep acts on: a contact (touching or separating) or a lubricated bridge
-  // beyond contact. A pair whose bodies have no other is isolated: its exact step then depends on
-  // no other pair's impulse, whatever the order of the sweep (docs/models.md).
-  const auto contact = [](const DissipativePair& p) {
-    return p.history != nullptr || p.gamma_lub > 0.0;
-  };
-  const auto wall = [](const DissipativePair& p) { return p.j == DissipativePair::wall_partner; };
-  // Each thread counts into its own rows (an internal pair has both particles there); the
-  // partners of the pairs that reach into another thread's rows are counted afterwards.
-  const int nt = static_cast<int>(work_.size());
-#pragma omp parallel for num_threads(nt) schedule(static, 1)
-  for (int k = 0; k < nt; ++k) {
-    const ThreadWork& w = work_[static_cast<std::size_t>(k)];
-    std::fill(counts + w.row_begin, counts + w.row_end, 0u);
-    for (const DissipativePair& p : w.internal) {
-      if (!contact(p))
-        continue;
-      ++counts[p.i];
-      if (!wall(p))
-        ++counts[p.j];
-    }
-    for (const DissipativePair& p : w.boundary)
-      counts[p.i] += contact(p) ? 1u : 0u;
-  }
-  for (const ThreadWork& w : work_) {
-    for (const DissipativePair& p : w.boundary)
-      counts[p.j] += contact(p) ? 1u : 0u;
-    for (const DissipativePair& p : w.cross) { // with ghosts: a ghost's own count comes from its
-      if (!contact(p))                         // owner (DistributedSimulation)
-        continue;
-      ++counts[p.i];
-      if (!wall(p))
-        ++counts[p.j];
-    }
-  }
-}
-
-void Simulation::kick_and_dissipate(double half_dt) {
-  const DissipativeState state = dissipative_state();
-  const int nt = static_cast<int>(work_.size());
-  const Kick kick_one = kicker();
-  // Each thread kicks its own rows and sweeps the pairs inside them (disjoint particles, or a
-  // wall), with no barrier between; then the pairs that straddle two ranges are swept in thread
-  // order: a Gauss-Seidel sweep in a fixed order, the same for a given thread count.
-#pragma omp parallel for num_threads(nt) schedule(static, 1)
-  for (int k = 0; k < nt; ++k) {
-    const ThreadWork& work = work_[static_cast<std::size_t>(k)];
-    for (std::size_t i = work.row_begin; i < work.row_end; ++i)
-      kick_one(i, half_dt);
-    apply_dissipation(work.internal, state, params_.dt);
-  }
-  for (const ThreadWork& work : work_)
-    apply_dissipation(work.boundary, state, params_.dt);
-}
-
-template <class Model>
-void Simulation::pair_forces(double spring_dt, const Model& model, ThreadWork& work,
-                             ForceSink& sink) {
-  const auto x = particles_.position();
-  const auto v = particles_.velocity();
-  const auto w = particles_.angular_velocity();
-  const auto r = particles_.radius();
-  const auto wet = particles_.wet();
-  const auto offsets = list_.offsets();
-  const auto nbr = list_.neighbors();
-  const DissipationScheme scheme = params_.scheme;
-  std::size_t contacts = 0;
-  const std::size_t owned = owned_count();
-  for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
-    // Counters count a pair once over the ranks: on the rank that owns its owner particle.
-    const std::uint64_t counted = i < owned ? 1 : 0;
-    for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
-      const std::uint32_t j = nbr[s];
-      ContactState& h = pair_history_.state(s);
-      ContactSweepState& sweep = pair_history_.sweep(s);
-      const Vec3 d = x[i] - x[j];
-      const double dist2 = norm2(d);
-      const double touch = r[i] + r[j];
-      const bool touching = dist2 < touch * touch;
-      if (!touching && h.touching())
-        h.end_contact(sweep);
-      const bool wet_pair = Model::forms_bridges && wet[i] != 0 && wet[j] != 0;
-      if (!touching && !(wet_pair && h.bridged())) {
-        if (h.separating())
-          push_separating(work, i, j, d, r[i] + r[j], h, sweep);
-        continue;
-      }
-
-      const double dist = std::sqrt(dist2);
-      PairGeometry g;
-      g.normal = dist > 0.0 ? d / dist : Vec3{0.0, 0.0, 1.0};
-      g.gap = dist - touch; // delta_n = |r_i - r_j| - (R_i + R_j)
-      g.radius_i = r[i];
-      g.radius_j = r[j];
-      DissipativePair p;
-      p.i = static_cast<std::uint32_t>(i);
-      p.j = j;
-      p.normal = g.normal;
-
-      double capillary_force = 0.0; // f_c (N, negative = attraction)
-      if constexpr (Model::forms_bridges) {
-        if (wet_pair) {
-          switch (model.bridge(g, touching, h, spring_dt, capillary_force, p.gamma_lub)) {
-          case BridgeEvent::formed:
-            work.formed += counted;
-            work.liquid_dirty = true;
-            break;
-          case BridgeEvent::ruptured:
-            work.ruptured += counted;
-            work.liquid_dirty = true;
-            continue;
-          case BridgeEvent::none:
-            break;
-          }
-        }
-      }
-      p.capillary_normal = capillary_force;
-      if (!touching) {        // bridge beyond contact: capillary and lubrication only
-        if (h.separating()) { // the bridge's own decay takes over from the exact contact
-          h.flags &= static_cast<std::uint8_t>(~ContactState::offset_valid);
-          sweep.drift_offset = 0.0;
-          h.drop_tangential_offset(sweep);
-        }
-        sink.force[i] += g.normal * capillary_force;
-        sink.add(j, g.normal * -capillary_force);
-        p.branch_i = r[i] + 0.5 * g.gap;
-        p.branch_j = r[j] + 0.5 * g.gap;
-        push_dissipative(work, p);
-        continue;
-      }
-      const double overlap = -g.gap;
-      const double overlap_ratio = overlap / std::min(r[i], r[j]);
-      if (overlap_ratio > work.worst_overlap) {
-        work.worst_overlap = overlap_ratio;
-        work.worst_i = static_cast<std::uint32_t>(i);
-        work.worst_j = j;
-      }
-      // The contact point at the middle of the overlap (docs/models.md, pair geometry).
-      g.branch_i = r[i] - 0.5 * overlap;
-      g.branch_j = r[j] - 0.5 * overlap;
-      const Vec3 ci = g.normal * (-g.branch_i);
-      const Vec3 cj = g.normal * g.branch_j;
-      g.contact_velocity = v[i] + cross(w[i], ci) - v[j] - cross(w[j], cj);
-      const auto forces = model.touch(g, h, sweep, capillary_force, spring_dt, scheme, p);
-      sink.force[i] += g.normal * forces.normal;
-      sink.add(j, g.normal * -forces.normal);
-      if (scheme == DissipationScheme::Explicit) {
-        const Vec3& ft = forces.tangential;
-        sink.force[i] += ft;
-        sink.add(j, -ft);
-        sink.torque[i] += cross(ci, ft); // c_ij x (f_t t_ij)
-        sink.add_torque(j, -cross(cj, ft));
-      }
-      push_dissipative(work, p);
-      contacts += counted;
-    }
-  }
-  work.contacts = contacts;
-}
-
-void Simulation::push_separating(ThreadWork& work, std::size_t i, std::uint32_t j, const Vec3& d,
-                                 double touch, ContactState& h, ContactSweepState& sweep) {
-  const double dist = norm(d);
-  DissipativePair p;
-  p.i = static_cast<std::uint32_t>(i);
-  p.j = j;
-  p.normal = dist > 0.0 ? d / dist : Vec3{0.0, 0.0, 1.0};
-  p.branch_i = particles_.radius()[i] + 0.5 * (dist - touch);
-  p.branch_j = particles_.radius()[j] + 0.5 * (dist - touch);
-  p.history = &h;
-  p.sweep = &sweep;
-  p.separating = true;
-  push_dissipative(work, p);
-}
-
-void Simulation::push_separating_wall(ThreadWork& work, std::size_t i, std::uint32_t slot) {
-  const Wall& wall = walls_[wall_slots_[slot].wall];
-  const SurfacePoint& sp = wall_points_[slot];
-  DissipativePair p;
-  p.i = static_cast<std::uint32_t>(i);
-  p.normal = wall.motion.direction_to_world(sp.normal);
-  p.branch_i = sp.distance;
-  p.wall_velocity = wall.motion.velocity_at(particles_.position()[i] - p.normal * sp.distance);
-  p.history = &wall_history_.state(slot);
-  p.sweep = &wall_history_.sweep(slot);
-  p.separating = true;
-  push_dissipative(work, p);
-}
-
-template <class Model>
-void Simulation::wall_forces(double spring_dt, const Model& model, ThreadWork& work) {
-  const auto x = particles_.position();
-  const auto v = particles_.velocity();
-  const auto w = particles_.angular_velocity();
-  const auto r = particles_.radius();
-  auto f = particles_.force();
-  auto t = particles_.torque();
-  const DissipationScheme scheme = params_.scheme;
-  std::size_t contacts = 0;
-  // Per-particle scratch of the de-duplication below (body frame, normal toward the particle).
-  std::array<Vec3, 16> taken_points, face_points, face_normals;
-  std::array<std::uint32_t, 16> taken_walls, face_walls;
-  for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
-    const std::uint32_t begin = wall_offsets_[i], end = wall_offsets_[i + 1];
-    if (begin == end)
-      continue;
-    // Each physical contact counts once: a face contact at the same point as one already taken
-    // (a sphere over the seam or the diagonal of coplanar facets) is dropped, and an edge or
-    // vertex contact is dropped when its point lies in the plane of a face contact of the same
-    // wall (the surface already touched there) or repeats a point already taken.
-    std::size_t n_taken = 0, n_faces = 0;
-    const double tol2 = 1e-12 * r[i] * r[i];
-    // One closest-point query per slot (rows are grouped by wall, so the body-frame position is
-    // computed once per wall); then faces first, edges and vertices second.
-    bool any_touch = false;
-    {
-      std::uint32_t body_wall = ~0u;
-      Vec3 body{};
-      for (std::uint32_t s = begin; s < end; ++s) {
-        const WallSlot slot = wall_slots_[s];
-        if (slot.wall != body_wall) {
-          body_wall = slot.wall;
-          body = walls_[slot.wall].motion.to_body(x[i]);
-        }
-        wall_points_[s] = walls_[slot.wall].mesh.closest_point_within(slot.facet, body, r[i]);
-        any_touch = any_touch || wall_points_[s].distance < r[i];
-      }
-    }
-    if (!any_touch) {
-      for (std::uint32_t s = begin; s < end; ++s) {
-        ContactState& h = wall_history_.state(s);
-        if (h.touching())
-          h.end_contact(wall_history_.sweep(s));
-        if (h.separating())
-          push_separating_wall(work, i, s);
-      }
-      continue;
-    }
-    for (std::uint32_t pass = 0; pass < 2; ++pass) {
-      for (std::uint32_t s = begin; s < end; ++s) {
-        const WallSlot slot = wall_slots_[s];
-        const Wall& wall = walls_[slot.wall];
-        const SurfacePoint& sp = wall_points_[s];
-        ContactState& h = wall_history_.state(s);
-        const bool face = sp.feature == FacetFeature::Face;
-        if ((pass == 0) != face)
-          continue;
-        bool accept = sp.distance < r[i];
-        for (std::size_t q = 0; q < n_taken && accept; ++q) {
-          if (taken_walls[q] == slot.wall && norm2(taken_points[q] - sp.point) <= tol2)
-            accept = false;
-        }
-        if (accept && !face) {
-          // An edge or vertex that lies in (or behind) the plane of a face contact of the same
-          // wall is part of that surface: coplanar neighbours, fans, ridges next to the face.
-          for (std::size_t q = 0; q < n_faces && accept; ++q) {
-            if (face_walls[q] != slot.wall)
-              continue;
-            if (dot(sp.point - face_points[q], face_normals[q]) <= 1e-6 * r[i])
-              accept = false;
-          }
-        }
-        if (!accept) {
-          if (h.touching())
-            h.end_contact(wall_history_.sweep(s));
-          if (h.separating())
-            push_separating_wall(work, i, s);
-          continue;
-        }
-        if (n_taken < taken_points.size()) {
-          taken_walls[n_taken] = slot.wall;
-          taken_points[n_taken++] = sp.point;
-        }
-        if (face && n_faces < face_walls.size()) {
-          face_walls[n_faces] = slot.wall;
-          face_points[n_faces] = sp.point;
-          face_normals[n_faces++] = sp.normal;
-        }
-        PairGeometry g;
-        g.is_wall = true;
-        g.normal = wall.motion.direction_to_world(sp.normal);
-        g.gap = sp.distance - r[i];
-        g.radius_i = r[i];
-        g.branch_i = sp.distance; // the contact point lies on the wall surface
-        const Vec3 ci = g.normal * (-g.branch_i);
-        const Vec3 point = x[i] + ci;
-        const Vec3 wall_v = wall.motion.velocity_at(point);
-        g.contact_velocity = v[i] + cross(w[i], ci) - wall_v;
-        DissipativePair p;
-        p.i = static_cast<std::uint32_t>(i);
-        p.normal = g.normal;
-        p.wall_velocity = wall_v;
-        if constexpr (Model::resists_rolling)
-          p.wall_angular_velocity = wall.motion.axis_direction() * wall.motion.omega();
-        const auto forces = model.touch(g, h, wall_history_.sweep(s), 0.0, spring_dt, scheme, p);
-        f[i] += g.normal * forces.normal;
-        if (scheme == DissipationScheme::Explicit) {
-          f[i] += forces.tangential;
-          t[i] += cross(ci, forces.tangential);
-        }
-        push_dissipative(work, p);
-        ++contacts;
-      }
-    }
-  }
-  work.wall_contacts = contacts;
+  forces_.set_ghost_contact_counts(owned_count(), counts);
 }
 
 Energies Simulation::energies() const {
@@ -1344,40 +465,7 @@ Energies Simulation::energies() const {
       e.rotational += 0.5 * norm2(w[i]) / ii[i];
     e.gravitational -= m[i] * dot(params_.gravity, x[i]);
   }
-  const auto r = particles_.radius();
-  const auto offsets = list_.offsets();
-  const auto nbr = list_.neighbors();
-  std::visit(
-      [&](const auto& pair_law) {
-        for (std::size_t i = 0; i + 1 < offsets.size() && i < owned; ++i) {
-          for (std::uint32_t s = offsets[i]; s < offsets[i + 1]; ++s) {
-            const double overlap = r[i] + r[nbr[s]] - norm(x[i] - x[nbr[s]]);
-            if (overlap > 0.0)
-              e.elastic += pair_law.normal_energy(overlap);
-            e.elastic += pair_law.tangential_energy(pair_history_.state(s));
-            if constexpr (std::decay_t<decltype(pair_law)>::resists_rolling)
-              e.elastic += pair_law.rolling_energy(pair_history_.sweep(s), r[i], r[nbr[s]], false);
-          }
-        }
-      },
-      pair_model_);
-  std::visit(
-      [&](const auto& wall_law) {
-        for (std::size_t i = 0; i + 1 < wall_offsets_.size(); ++i) {
-          for (std::uint32_t s = wall_offsets_[i]; s < wall_offsets_[i + 1]; ++s) {
-            const Wall& wall = walls_[wall_slots_[s].wall];
-            const double overlap =
-                r[i] -
-                wall.mesh.closest_point(wall_slots_[s].facet, wall.motion.to_body(x[i])).distance;
-            if (overlap > 0.0 && wall_history_.state(s).touching())
-              e.elastic += wall_law.normal_energy(overlap);
-            e.elastic += wall_law.tangential_energy(wall_history_.state(s));
-            if constexpr (std::decay_t<decltype(wall_law)>::resists_rolling)
-              e.elastic += wall_law.rolling_energy(wall_history_.sweep(s), r[i], 0.0, true);
-          }
-        }
-      },
-      wall_model_);
+  e.elastic = forces_.elastic_energy(particles_, lists_, walls_, owned);
   return e;
 }
 

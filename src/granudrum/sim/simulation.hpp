@@ -8,12 +8,14 @@
 #include "granudrum/core/timer.hpp"
 #include "granudrum/integrate/dissipative_step.hpp"
 #include "granudrum/integrate/stability.hpp"
+#include "granudrum/io/portable_state.hpp"
 #include "granudrum/liquid/bridge_liquid.hpp"
+#include "granudrum/liquid/liquid_bridges.hpp"
 #include "granudrum/liquid/liquid_model.hpp"
-#include "granudrum/neighbor/verlet_list.hpp"
 #include "granudrum/parallel/history_record.hpp"
 #include "granudrum/particles/particle_store.hpp"
-#include "granudrum/sim/portable_state.hpp"
+#include "granudrum/sim/contact_forces.hpp"
+#include "granudrum/sim/contact_lists.hpp"
 #include "granudrum/walls/wall.hpp"
 
 #include <algorithm>
@@ -71,19 +73,6 @@ struct Energies {
   double total() const { return translational + rotational + gravitational + elastic; }
 };
 
-/// One rank's share of the global liquid distribution (docs/mpi.md): the liquid of its owned wet
-/// particles that hold at least one bridge, and the bridges it owns (VerletList::owns).
-struct LiquidShare {
-  double pool_m3 = 0.0;
-  std::uint64_t bridges = 0;
-};
-
-/// A particle-facet slot of the wall list.
-struct WallSlot {
-  std::uint32_t wall = 0;
-  std::uint32_t facet = 0;
-};
-
 class Simulation {
 public:
   /// allow_empty: particles will be added later (filling); otherwise an empty store is an error.
@@ -113,29 +102,39 @@ public:
   StabilityInputs stability_inputs() const;
   StabilityReport stability() const { return stability_report(stability_inputs()); }
 
-  const VerletList& neighbor_list() const { return list_; }
+  const VerletList& neighbor_list() const { return lists_.neighbor_list(); }
   /// The history of each neighbour slot: what the force loop reads (pair_history) and the rest
   /// (pair_sweep: the exact step's offsets, the rolling torque, the recorded contact force).
-  std::span<const ContactState> pair_history() const { return pair_history_.states(); }
-  std::span<const ContactSweepState> pair_sweep() const { return pair_history_.sweeps(); }
-  std::span<const WallSlot> wall_slots() const { return wall_slots_; }
-  std::span<const ContactState> wall_history() const { return wall_history_.states(); }
-  std::span<const ContactSweepState> wall_sweep() const { return wall_history_.sweeps(); }
-  std::span<const std::uint32_t> wall_offsets() const { return wall_offsets_; }
+  std::span<const ContactState> pair_history() const { return lists_.pair_history().states(); }
+  std::span<const ContactSweepState> pair_sweep() const { return lists_.pair_history().sweeps(); }
+  std::span<const WallSlot> wall_slots() const { return lists_.wall_slots(); }
+  std::span<const ContactState> wall_history() const { return lists_.wall_history().states(); }
+  std::span<const ContactSweepState> wall_sweep() const { return lists_.wall_history().sweeps(); }
+  std::span<const std::uint32_t> wall_offsets() const { return lists_.wall_offsets(); }
+  const ContactLists& contact_lists() const { return lists_; }
   const PhaseTimers& timers() const { return timers_; }
   /// Forces a neighbour rebuild before the next force evaluation (particles added, wetted, moved).
-  void invalidate_lists() { lists_valid_ = false; }
+  void invalidate_lists() { lists_.invalidate(); }
   /// Computes the forces at the current positions without stepping (done before the first step).
   void prepare();
 
   /// The diagnostic of the last SimulationError thrown by step(), if any.
   const std::optional<Diagnostic>& diagnostic() const { return diagnostic_; }
 
-  /// Exact state for checkpoints: particles, lists, histories, wall angles, time and counters.
-  /// A simulation built with the same parameters and walls that loads this state continues
-  /// bit for bit as the one that saved it.
-  void save_state(BinaryWriter& out) const;
-  void load_state(BinaryReader& in);
+  /// The step's counters that an exact checkpoint keeps (io/simulation_state).
+  struct Counters {
+    double time_s = 0.0;
+    std::uint64_t step = 0;
+    std::uint64_t bridges_formed = 0, bridges_ruptured = 0;
+    std::size_t pair_contacts = 0, wall_contacts = 0;
+  };
+  Counters counters() const;
+  /// Whether the lists and forces are ready for the next step.
+  bool ready() const { return prepared_ && lists_.valid(); }
+  /// Continues from the parts of an exact checkpoint, which io/simulation_state reads and checks
+  /// (the particles and the wall angles it puts in place itself): prepared when the lists are
+  /// valid, the bridge volumes as saved.
+  void adopt_exact_state(ContactLists lists, const Counters& counters);
 
   /// The state independent of the storage order and of how the run is split (particles, active
   /// history keyed by ids, clock; in canonical order): a checkpoint another number of ranks can
@@ -153,7 +152,7 @@ public:
 
   /// Liquid held in bridges and on unbridged wet particles (docs/study.md §3 conservation).
   LiquidBalance liquid_balance() const;
-  std::span<const WetSlot> wet_slots() const { return wet_slots_; }
+  std::span<const WetSlot> wet_slots() const { return liquid_.slots(); }
   std::uint64_t bridges_formed() const { return bridges_formed_; }
   std::uint64_t bridges_ruptured() const { return bridges_ruptured_; }
   /// Largest gap at which the neighbour list keeps a wet-wet pair beyond contact (m).
@@ -175,7 +174,7 @@ public:
   bool distributed() const { return distributed_; }
   /// Fixes the wet range of the neighbour list (m) instead of deriving it from the particles
   /// here: every rank must use the same one.
-  void set_wet_range(double wet_range_m) { fixed_wet_range_ = wet_range_m; }
+  void set_wet_range(double wet_range_m) { liquid_.fix_wet_range(wet_range_m); }
 
   /// Phase 1 of a step: first half-kick and drift of the owned particles, wall motion, time.
   /// Returns the largest displacement of an owned particle since the last build (m; infinite
@@ -209,7 +208,7 @@ public:
   void check_state();
 
   /// A bridge formed or broke (or the lists were rebuilt) since the last redistribution.
-  bool liquid_pending() const { return liquid_dirty_; }
+  bool liquid_pending() const { return liquid_.pending(); }
   /// This rank's share of the global distribution; also counts each particle's bridges here.
   LiquidShare liquid_share();
   /// Global mode: every bridge here gets V_b (m^3), the global pool / the global bridge count.
@@ -220,134 +219,38 @@ public:
   /// Each particle's pairs in the sweep at the last force evaluation (contacts touching or
   /// separating, lubricated bridges beyond contact; ghosts' entries as counted here until
   /// set_ghost_contact_counts).
-  std::span<const std::uint32_t> contact_counts() const { return contact_count_; }
+  std::span<const std::uint32_t> contact_counts() const { return forces_.contact_counts(); }
   /// The ghosts' contact counts from their owners (`counts` by storage index; only the ghost
   /// entries are read).
   void set_ghost_contact_counts(std::span<const double> counts);
   /// Each particle's bridges in this rank's list (of the last liquid_share()).
-  std::span<const std::uint32_t> bridge_counts() const { return bridge_count_; }
+  std::span<const std::uint32_t> bridge_counts() const { return liquid_.bridge_counts(); }
 
 private:
   void rebuild_lists();
-  /// Sort if due, build the pair list, clear its history (the remaps fill it afterwards).
-  void build_pair_list();
-  /// The facet list of the owned particles (ghost rows empty); the history follows by id from
-  /// the old list unless the caller puts it back from records.
-  void rebuild_wall_list(bool remap_old_history = true);
-  void sort_particles();
-  void ensure_wall_grids();
-  void rebuild_wet_slots();
+  /// What a rebuild of the lists needs of the run now.
+  ListSettings list_settings() const;
+  /// After the lists changed: the wet slots, the wall scratch and the threads' rows follow.
+  void lists_rebuilt();
   void compute_forces(double spring_dt);
-  /// Per-thread share of the step: a contiguous range of owner rows (spatially sorted storage
-  /// makes it a slab of the drum), its own force buffers and dissipative pairs.
-  struct ThreadWork {
-    std::size_t row_begin = 0, row_end = 0;
-    /// Pair forces on particles outside this thread's rows (zero outside [ghost_lo, ghost_hi];
-    /// the owning thread adds and clears them after the pair loop).
-    std::vector<Vec3> ghost_force, ghost_torque;
-    std::size_t ghost_lo = 0, ghost_hi = 0; ///< touched entries of the ghost buffers, [lo, hi)
-    std::vector<DissipativePair>
-        internal; ///< pairs whose particles are all in this range (or a wall)
-    std::vector<DissipativePair> boundary; ///< pairs reaching into another thread's range
-    std::vector<DissipativePair> cross;    ///< with ghosts: pairs of an owned particle and a ghost
-    std::size_t contacts = 0, wall_contacts = 0;
-    std::uint64_t formed = 0, ruptured = 0;
-    double worst_overlap = 0.0; ///< largest overlap / smaller radius of the pair contacts
-    std::uint32_t worst_i = 0, worst_j = 0;
-    bool liquid_dirty = false;
-  };
-  /// Where one thread's pair loop adds forces: its own rows straight into the force arrays,
-  /// partners in other threads' rows into its ghost buffers (no atomics, no full-size reduction).
-  struct ForceSink {
-    Vec3* force;
-    Vec3* torque;
-    Vec3* ghost_force;
-    Vec3* ghost_torque;
-    std::size_t row_begin, row_end;
-    std::size_t ghost_lo, ghost_hi;
-    void add(std::size_t k, const Vec3& f) { add_to(force, ghost_force, k, f); }
-    void add_torque(std::size_t k, const Vec3& t) { add_to(torque, ghost_torque, k, t); }
-    void add_to(Vec3* own, Vec3* ghost, std::size_t k, const Vec3& value) {
-      if (k >= row_begin && k < row_end) {
-        own[k] += value;
-        return;
-      }
-      ghost_lo = std::min(ghost_lo, k);
-      ghost_hi = std::max(ghost_hi, k + 1);
-      ghost[k] += value;
-    }
-  };
-  /// The one loop over particle pairs: geometry and accumulation; the physics is the model's.
-  template <class Model>
-  void pair_forces(double spring_dt, const Model& model, ThreadWork& work, ForceSink& sink);
-  /// The loop over particle-facet contacts, with the wall's contact model (no bridges).
-  template <class Model>
-  void wall_forces(double spring_dt, const Model& model, ThreadWork& work);
-  void push_dissipative(ThreadWork& work, const DissipativePair& p) const;
-  /// A contact that opened inside the last step, for the sweep to give its exit velocity
-  /// (`d` = x_i - x_j, `touch` = R_i + R_j).
-  void push_separating(ThreadWork& work, std::size_t i, std::uint32_t j, const Vec3& d,
-                       double touch, ContactState& h, ContactSweepState& sweep);
-  void push_separating_wall(ThreadWork& work, std::size_t i, std::uint32_t slot);
-  /// Counts each particle's contacts in the sweep (contact_count_), among which its load is
-  /// shared (docs/models.md).
-  void count_contacts();
-  DissipativeState dissipative_state();
   int thread_count() const;
-  void split_rows();
-  void kick_and_dissipate(double half_dt);
   [[noreturn]] void fail(std::string kind, std::string detail, std::vector<std::size_t> indices);
-  /// The half-kick of one particle: v += f dt/2 / m, omega += tau dt/2 / I.
-  struct Kick {
-    std::span<Vec3> velocity, angular_velocity;
-    std::span<const Vec3> force, torque;
-    std::span<const double> inv_mass, inv_inertia;
-    void operator()(std::size_t i, double half_dt) const {
-      velocity[i] += force[i] * (half_dt * inv_mass[i]);
-      angular_velocity[i] += torque[i] * (half_dt * inv_inertia[i]);
-    }
-  };
-  Kick kicker();
   void kick(double half_dt);
-  double wall_displacement_since_build() const;
 
   ParticleStore particles_;
   SimulationParameters params_;
-  PairContactModel pair_model_; ///< chosen once from params_ (STYLE 4)
-  WallContactModel wall_model_; ///< chosen once from params_.wall
   std::vector<Wall> walls_;
-  VerletList list_;
-  ContactTable pair_history_, old_pair_history_;
-  std::vector<std::uint32_t> old_offsets_, old_neighbors_;
-  std::vector<ParticleId> old_ids_;
-  std::vector<std::uint32_t> wall_offsets_;
-  std::vector<WallSlot> wall_slots_;
-  ContactTable wall_history_;
-  std::vector<SurfacePoint> wall_points_; ///< scratch: closest point of each wall slot this step
-  std::vector<Vec3> wall_body_positions_at_build_;
-  double wall_build_time_ = 0.0;
-  std::vector<ThreadWork> work_;
-  struct WallBlock { // scratch of one block of rows in the wall-list build
-    std::vector<WallSlot> slots;
-    std::vector<std::uint32_t> candidates;
-  };
-  std::vector<WallBlock> wall_blocks_;
+  ContactLists lists_;
+  ContactForces forces_;
   std::size_t pair_contacts_ = 0, wall_contacts_ = 0;
-  std::vector<WetSlot> wet_slots_;
-  std::vector<std::uint32_t> bridge_count_;
-  std::vector<std::uint32_t> contact_count_; ///< sweep pairs of each particle (count_contacts)
+  LiquidBridges liquid_;
   std::uint64_t bridges_formed_ = 0, bridges_ruptured_ = 0;
-  std::uint64_t sorts_ = 0;
   std::optional<Diagnostic> diagnostic_;
-  bool liquid_dirty_ = false;
   double time_ = 0.0;
   std::uint64_t step_ = 0;
   bool prepared_ = false;
-  bool lists_valid_ = false;
   bool distributed_ = false; ///< set_owned_count was called: particles [owned_, size) are ghosts
   std::size_t owned_ = 0;
-  std::optional<double> fixed_wet_range_;
-  std::vector<DissipativePair> cross_pairs_; ///< with ghosts: the cross pairs in id order
   PhaseTimers timers_;
 };
 
