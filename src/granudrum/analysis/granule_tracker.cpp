@@ -40,6 +40,36 @@ std::optional<std::uint32_t> GranuleTracker::wet_index_of(ParticleId id) const {
   return it->second;
 }
 
+namespace {
+
+// Joined and left between two sorted memberships, by one merge walk.
+struct MembershipChange {
+  std::size_t joined = 0;
+  std::size_t left = 0;
+};
+
+MembershipChange membership_change(const std::vector<ParticleId>& old_members,
+                                   const std::vector<ParticleId>& new_members) {
+  MembershipChange change;
+  auto old_it = old_members.begin();
+  auto new_it = new_members.begin();
+  while (old_it != old_members.end() || new_it != new_members.end()) {
+    if (new_it == new_members.end() || (old_it != old_members.end() && *old_it < *new_it)) {
+      ++change.left;
+      ++old_it;
+    } else if (old_it == old_members.end() || *new_it < *old_it) {
+      ++change.joined;
+      ++new_it;
+    } else {
+      ++old_it;
+      ++new_it;
+    }
+  }
+  return change;
+}
+
+} // namespace
+
 GranuleSample GranuleTracker::update(std::span<const ParticleId> wet_ids,
                                      std::span<const Bond> bridges) {
   const std::size_t n = wet_ids.size();
@@ -47,9 +77,45 @@ GranuleSample GranuleTracker::update(std::span<const ParticleId> wet_ids,
   if (n > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
     throw Error(fmt::format("GranuleTracker: {} wet particles are more than it can label", n));
   }
+  index_wet_ids(wet_ids);
+  unite_bridges(bridges);
+  const std::size_t largest = find_roots(wet_ids);
+  count_previous_members();
+  const std::optional<std::uint32_t> best = choose_identity();
+  collect_new_members(best);
+  const MembershipChange change = membership_change(members_, new_members_);
+  assign_labels(best);
 
+  members_.swap(new_members_);
+  ++sample_count_;
+  accreted_total_ += change.joined;
+  eroded_total_ += change.left;
+  // N_g = N_g0 + N_g+ - N_g- holds by construction (|new| = |old| + joined - left); checked
+  // always because a broken balance would silently corrupt every fitted rate.
+  if (initial_size_ + accreted_total_ != eroded_total_ + members_.size()) {
+    throw Error(fmt::format(
+        "GranuleTracker: internal error, N_g = {} but N_g0 + N_g+ - N_g- = {} + {} - {}",
+        members_.size(), initial_size_, accreted_total_, eroded_total_));
+  }
+  mark_disappeared_if_small();
+
+  GranuleSample sample;
+  sample.size = members_.size();
+  sample.accreted_total = accreted_total_;
+  sample.eroded_total = eroded_total_;
+  sample.joined = change.joined;
+  sample.left = change.left;
+  sample.clusters = forest_.set_count();
+  sample.largest_cluster = largest;
+  sample.free_wet = n - members_.size();
+  sample.disappeared = disappeared_;
+  return sample;
+}
+
+void GranuleTracker::index_wet_ids(std::span<const ParticleId> wet_ids) {
   // Sorted (id, index) pairs: id -> index lookups without a map sized by the largest id, and
   // members in id order for free when the granule's cluster is collected.
+  const std::size_t n = wet_ids.size();
   id_index_.resize(n);
   for (std::size_t i = 0; i < n; ++i)
     id_index_[i] = {wet_ids[i], static_cast<std::uint32_t>(i)};
@@ -60,8 +126,10 @@ GranuleSample GranuleTracker::update(std::span<const ParticleId> wet_ids,
           fmt::format("GranuleTracker: wet particle {} is listed twice", id_index_[k].first));
     }
   }
+}
 
-  forest_.reset(n);
+void GranuleTracker::unite_bridges(std::span<const Bond> bridges) {
+  forest_.reset(id_index_.size());
   for (const Bond& bond : bridges) {
     if (bond.a == bond.b)
       continue;
@@ -75,7 +143,10 @@ GranuleSample GranuleTracker::update(std::span<const ParticleId> wet_ids,
     }
     forest_.unite(*ia, *ib);
   }
+}
 
+std::size_t GranuleTracker::find_roots(std::span<const ParticleId> wet_ids) {
+  const std::size_t n = wet_ids.size();
   root_.resize(n);
   previous_in_.assign(n, 0);
   smallest_id_.assign(n, invalid_particle_id);
@@ -87,21 +158,26 @@ GranuleSample GranuleTracker::update(std::span<const ParticleId> wet_ids,
     if (r == i)
       largest = std::max(largest, forest_.size_of(i));
   }
+  return largest;
+}
 
-  // Previous members per cluster: both lists are sorted by id, so one merge walk.
-  {
-    std::size_t k = 0;
-    for (const ParticleId id : members_) {
-      while (k < n && id_index_[k].first < id)
-        ++k;
-      if (k == n)
-        break;
-      if (id_index_[k].first == id)
-        ++previous_in_[root_[id_index_[k].second]];
-    }
+void GranuleTracker::count_previous_members() {
+  // Both lists are sorted by id, so one merge walk.
+  const std::size_t n = id_index_.size();
+  std::size_t k = 0;
+  for (const ParticleId id : members_) {
+    while (k < n && id_index_[k].first < id)
+      ++k;
+    if (k == n)
+      break;
+    if (id_index_[k].first == id)
+      ++previous_in_[root_[id_index_[k].second]];
   }
+}
 
-  // Identity: most previous members, then the larger cluster, then the smaller smallest id.
+std::optional<std::uint32_t> GranuleTracker::choose_identity() {
+  // Most previous members, then the larger cluster, then the smaller smallest id.
+  const std::size_t n = root_.size();
   std::optional<std::uint32_t> best;
   for (std::uint32_t r = 0; r < n; ++r) {
     if (root_[r] != r || previous_in_[r] == 0)
@@ -123,7 +199,10 @@ GranuleSample GranuleTracker::update(std::span<const ParticleId> wet_ids,
       best = r;
     }
   }
+  return best;
+}
 
+void GranuleTracker::collect_new_members(std::optional<std::uint32_t> best) {
   new_members_.clear();
   if (best) {
     for (const auto& [id, index] : id_index_) {
@@ -131,28 +210,11 @@ GranuleSample GranuleTracker::update(std::span<const ParticleId> wet_ids,
         new_members_.push_back(id);
     }
   }
+}
 
-  // Membership change: merge walk of the two sorted lists.
-  std::size_t joined = 0;
-  std::size_t left = 0;
-  {
-    auto old_it = members_.begin();
-    auto new_it = new_members_.begin();
-    while (old_it != members_.end() || new_it != new_members_.end()) {
-      if (new_it == new_members_.end() || (old_it != members_.end() && *old_it < *new_it)) {
-        ++left;
-        ++old_it;
-      } else if (old_it == members_.end() || *new_it < *old_it) {
-        ++joined;
-        ++new_it;
-      } else {
-        ++old_it;
-        ++new_it;
-      }
-    }
-  }
-
-  // Labels: the granule 0, the rest by decreasing size then increasing smallest id.
+void GranuleTracker::assign_labels(std::optional<std::uint32_t> best) {
+  // The granule 0, the rest by decreasing size then increasing smallest id.
+  const std::size_t n = root_.size();
   order_.clear();
   for (std::uint32_t r = 0; r < n; ++r) {
     if (root_[r] == r && (!best || r != *best))
@@ -173,31 +235,6 @@ GranuleSample GranuleTracker::update(std::span<const ParticleId> wet_ids,
   labels_.resize(n);
   for (std::size_t i = 0; i < n; ++i)
     labels_[i] = root_label_[root_[i]];
-
-  members_.swap(new_members_);
-  ++sample_count_;
-  accreted_total_ += joined;
-  eroded_total_ += left;
-  // N_g = N_g0 + N_g+ - N_g- holds by construction (|new| = |old| + joined - left); checked
-  // always because a broken balance would silently corrupt every fitted rate.
-  if (initial_size_ + accreted_total_ != eroded_total_ + members_.size()) {
-    throw Error(fmt::format(
-        "GranuleTracker: internal error, N_g = {} but N_g0 + N_g+ - N_g- = {} + {} - {}",
-        members_.size(), initial_size_, accreted_total_, eroded_total_));
-  }
-  mark_disappeared_if_small();
-
-  GranuleSample sample;
-  sample.size = members_.size();
-  sample.accreted_total = accreted_total_;
-  sample.eroded_total = eroded_total_;
-  sample.joined = joined;
-  sample.left = left;
-  sample.clusters = forest_.set_count();
-  sample.largest_cluster = largest;
-  sample.free_wet = n - members_.size();
-  sample.disappeared = disappeared_;
-  return sample;
 }
 
 std::string GranuleTracker::serialize() const {

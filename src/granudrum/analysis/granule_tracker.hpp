@@ -96,6 +96,15 @@ private:
   void mark_disappeared_if_small();
   // Index in the current wet_ids of a particle id (binary search in id_index_), or nullopt.
   std::optional<std::uint32_t> wet_index_of(ParticleId id) const;
+  // The phases of update(), in order; each fills the scratch below that the next one reads.
+  void index_wet_ids(std::span<const ParticleId> wet_ids);     // id_index_, duplicates an Error
+  void unite_bridges(std::span<const Bond> bridges);           // forest_
+  std::size_t find_roots(std::span<const ParticleId> wet_ids); // root_, smallest_id_; largest
+  void count_previous_members();                               // previous_in_
+  // The cluster that carries the identity on, or nullopt when no previous member is wet.
+  std::optional<std::uint32_t> choose_identity();
+  void collect_new_members(std::optional<std::uint32_t> best); // new_members_, sorted by id
+  void assign_labels(std::optional<std::uint32_t> best);       // labels_
 
   std::vector<ParticleId> members_;
   std::size_t initial_size_ = 0;
