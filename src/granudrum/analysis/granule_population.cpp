@@ -67,18 +67,17 @@ struct Current {
   ParticleId smallest = 0;
 };
 
-} // namespace
+constexpr std::uint32_t none = std::numeric_limits<std::uint32_t>::max();
 
-const std::vector<PopulationEvent>&
-GranulePopulation::update(double time_s, std::span<const PopulationParticle> particles,
-                          std::span<const Bond> bridges) {
+void check_sample(std::uint64_t sample_count, double previous_time_s, double time_s,
+                  std::span<const PopulationParticle> particles) {
   if (!std::isfinite(time_s)) {
     throw Error(fmt::format("GranulePopulation: sample time {} is not finite", time_s));
   }
-  if (sample_count_ > 0 && !(time_s > time_s_)) {
+  if (sample_count > 0 && !(time_s > previous_time_s)) {
     throw Error(fmt::format("GranulePopulation: sample time {} s is not after the previous "
                             "sample's {} s; samples must come in increasing time",
-                            time_s, time_s_));
+                            time_s, previous_time_s));
   }
   const std::size_t n = particles.size();
   if (n > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
@@ -93,27 +92,134 @@ GranulePopulation::update(double time_s, std::span<const PopulationParticle> par
                               q.id));
     }
   }
+}
 
+// Members, volume, liquid, centre and radius of gyration of granule g from its particles.
+void measure_granule(Granule& g, const std::vector<std::uint32_t>& indices,
+                     std::span<const PopulationParticle> particles) {
+  g.count = indices.size();
+  double total = 0.0;
+  for (std::uint32_t i : indices) {
+    const PopulationParticle& q = particles[i];
+    g.members.push_back(q.id);
+    g.volume_m3 += q.volume_m3;
+    g.liquid_m3 += q.liquid_m3;
+    g.centre_m += q.position_m * q.volume_m3;
+    total += q.volume_m3;
+  }
+  // Particles of zero volume (allowed as input) would leave no centre: fall back to the mean.
+  const bool weighted = total > 0.0;
+  if (!weighted) {
+    for (std::uint32_t i : indices)
+      g.centre_m += particles[i].position_m;
+  }
+  g.centre_m = g.centre_m / (weighted ? total : static_cast<double>(g.count));
+  double rg2 = 0.0;
+  for (std::uint32_t i : indices) {
+    const Vec3 d = particles[i].position_m - g.centre_m;
+    rg2 += (weighted ? particles[i].volume_m3 : 1.0) * dot(d, d);
+  }
+  g.radius_of_gyration_m = std::sqrt(rg2 / (weighted ? total : static_cast<double>(g.count)));
+}
+
+void sort_parts(std::vector<GranulePart>& parts) {
+  std::sort(parts.begin(), parts.end(), [](const GranulePart& a, const GranulePart& b) {
+    if (a.count != b.count)
+      return a.count > b.count;
+    return a.granule < b.granule;
+  });
+}
+
+} // namespace
+
+// The working state of one update(): the sample indexed by id, its granules and their links to
+// the previous ones. Each method is one phase; update() calls them in order and each reads what
+// the ones before it filled.
+class GranulePopulation::Update {
+public:
+  Update(GranulePopulation& population, double time_s,
+         std::span<const PopulationParticle> particles);
+
+  void unite_bridges(std::span<const Bond> bridges);
+  void find_current_granules();
+  void link_previous_granules();
+  void choose_heirs();
+  void choose_sources();
+  void make_granules();
+  void find_events();
+  void commit();
+
+private:
+  std::optional<std::uint32_t> index_of(ParticleId id) const;
+  PopulationEvent event(PopulationEventKind kind, GranuleId id, std::size_t count,
+                        double volume) const;
+  void current_granule_events();
+  void previous_granule_events();
+  void erosion_events();
+  void check_balances() const;
+
+  GranulePopulation& pop_;
+  const double time_s_;
+  const std::span<const PopulationParticle> particles_;
+  const std::size_t n_prev_;
   // (id, index) sorted by id: id lookups by binary search, clusters in id order for free.
-  std::vector<std::pair<ParticleId, std::uint32_t>> by_id(n);
+  std::vector<std::pair<ParticleId, std::uint32_t>> by_id_;
+  std::vector<Current> current_;
+  std::vector<std::int32_t> granule_of_index_;
+  std::vector<Link> links_;
+  std::vector<std::uint32_t> heir_;    // per previous granule: its heir in current_, or none
+  std::vector<std::size_t> heir_link_; // per previous granule: the link to its heir
+  std::vector<std::uint32_t> source_;  // per current granule: the previous one it goes on, or none
+  std::vector<Granule> next_;          // the granules of this sample, in the order of current_
+  std::vector<std::vector<std::size_t>> in_, out_; // structural links into each C, out of each P
+  std::vector<std::size_t> accreted_, eroded_;
+};
+
+const std::vector<PopulationEvent>&
+GranulePopulation::update(double time_s, std::span<const PopulationParticle> particles,
+                          std::span<const Bond> bridges) {
+  check_sample(sample_count_, time_s_, time_s, particles);
+  Update step(*this, time_s, particles);
+  step.unite_bridges(bridges);
+  step.find_current_granules();
+  step.link_previous_granules();
+  step.choose_heirs();
+  step.choose_sources();
+  step.make_granules();
+  events_.clear();
+  if (sample_count_ > 0)
+    step.find_events();
+  step.commit();
+  return events_;
+}
+
+GranulePopulation::Update::Update(GranulePopulation& population, double time_s,
+                                  std::span<const PopulationParticle> particles)
+    : pop_(population), time_s_(time_s), particles_(particles),
+      n_prev_(population.granules_.size()) {
+  const std::size_t n = particles.size();
+  by_id_.resize(n);
   for (std::size_t i = 0; i < n; ++i)
-    by_id[i] = {particles[i].id, static_cast<std::uint32_t>(i)};
-  std::sort(by_id.begin(), by_id.end());
+    by_id_[i] = {particles[i].id, static_cast<std::uint32_t>(i)};
+  std::sort(by_id_.begin(), by_id_.end());
   for (std::size_t k = 1; k < n; ++k) {
-    if (by_id[k].first == by_id[k - 1].first) {
+    if (by_id_[k].first == by_id_[k - 1].first) {
       throw Error(
-          fmt::format("GranulePopulation: wet particle {} is listed twice", by_id[k].first));
+          fmt::format("GranulePopulation: wet particle {} is listed twice", by_id_[k].first));
     }
   }
-  const auto index_of = [&](ParticleId id) -> std::optional<std::uint32_t> {
-    const auto it = std::lower_bound(by_id.begin(), by_id.end(), id,
-                                     [](const auto& e, ParticleId key) { return e.first < key; });
-    if (it == by_id.end() || it->first != id)
-      return std::nullopt;
-    return it->second;
-  };
+}
 
-  forest_.reset(n);
+std::optional<std::uint32_t> GranulePopulation::Update::index_of(ParticleId id) const {
+  const auto it = std::lower_bound(by_id_.begin(), by_id_.end(), id,
+                                   [](const auto& e, ParticleId key) { return e.first < key; });
+  if (it == by_id_.end() || it->first != id)
+    return std::nullopt;
+  return it->second;
+}
+
+void GranulePopulation::Update::unite_bridges(std::span<const Bond> bridges) {
+  pop_.forest_.reset(particles_.size());
   for (const Bond& bond : bridges) {
     if (bond.a == bond.b)
       continue;
@@ -125,271 +231,265 @@ GranulePopulation::update(double time_s, std::span<const PopulationParticle> par
           "(bridges form between wet particles only)",
           bond.a, bond.b, ia ? bond.b : bond.a));
     }
-    forest_.unite(*ia, *ib);
+    pop_.forest_.unite(*ia, *ib);
   }
+}
 
-  // Current granules: clusters of at least min_size_, by decreasing count then smallest id
-  // (the order in which new ids are issued).
+void GranulePopulation::Update::find_current_granules() {
+  // Clusters of at least min_size_, by decreasing count then smallest id (the order in which new
+  // ids are issued).
+  const std::size_t n = particles_.size();
   std::vector<std::int32_t> cluster_of_root(n, -1);
-  std::vector<Current> current;
-  for (const auto& [id, index] : by_id) {
-    const std::size_t root = forest_.find(index);
-    if (forest_.size_of(root) < min_size_)
+  for (const auto& [id, index] : by_id_) {
+    const std::size_t root = pop_.forest_.find(index);
+    if (pop_.forest_.size_of(root) < pop_.min_size_)
       continue;
     if (cluster_of_root[root] < 0) {
-      cluster_of_root[root] = static_cast<std::int32_t>(current.size());
-      current.push_back({{}, id});
+      cluster_of_root[root] = static_cast<std::int32_t>(current_.size());
+      current_.push_back({{}, id});
     }
-    current[static_cast<std::size_t>(cluster_of_root[root])].indices.push_back(index);
+    current_[static_cast<std::size_t>(cluster_of_root[root])].indices.push_back(index);
   }
-  std::sort(current.begin(), current.end(), [](const Current& a, const Current& b) {
+  std::sort(current_.begin(), current_.end(), [](const Current& a, const Current& b) {
     if (a.indices.size() != b.indices.size())
       return a.indices.size() > b.indices.size();
     return a.smallest < b.smallest;
   });
-  std::vector<std::int32_t> granule_of_index(n, -1);
-  for (std::size_t c = 0; c < current.size(); ++c) {
-    for (std::uint32_t i : current[c].indices)
-      granule_of_index[i] = static_cast<std::int32_t>(c);
+  granule_of_index_.assign(n, -1);
+  for (std::size_t c = 0; c < current_.size(); ++c) {
+    for (std::uint32_t i : current_[c].indices)
+      granule_of_index_[i] = static_cast<std::int32_t>(c);
   }
+}
 
+void GranulePopulation::Update::link_previous_granules() {
   // Overlaps of each previous granule with the current ones.
-  const std::size_t n_prev = granules_.size();
-  std::vector<Link> links;
-  {
-    std::vector<std::vector<std::pair<std::uint32_t, double>>> hits(n_prev);
-    for (const Member& m : members_) {
-      const auto i = index_of(m.id);
-      if (!i || granule_of_index[*i] < 0)
-        continue;
-      hits[m.granule].push_back({static_cast<std::uint32_t>(granule_of_index[*i]), m.volume_m3});
-    }
-    for (std::uint32_t p = 0; p < n_prev; ++p) {
-      auto& h = hits[p];
-      std::sort(h.begin(), h.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-      for (std::size_t k = 0; k < h.size(); ++k) {
-        if (k == 0 || h[k].first != h[k - 1].first)
-          links.push_back({p, h[k].first, 0, 0.0, false});
-        ++links.back().count;
-        links.back().volume_m3 += h[k].second;
-      }
+  std::vector<std::vector<std::pair<std::uint32_t, double>>> hits(n_prev_);
+  for (const Member& m : pop_.members_) {
+    const auto i = index_of(m.id);
+    if (!i || granule_of_index_[*i] < 0)
+      continue;
+    hits[m.granule].push_back({static_cast<std::uint32_t>(granule_of_index_[*i]), m.volume_m3});
+  }
+  for (std::uint32_t p = 0; p < n_prev_; ++p) {
+    auto& h = hits[p];
+    std::sort(h.begin(), h.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (std::size_t k = 0; k < h.size(); ++k) {
+      if (k == 0 || h[k].first != h[k - 1].first)
+        links_.push_back({p, h[k].first, 0, 0.0, false});
+      ++links_.back().count;
+      links_.back().volume_m3 += h[k].second;
     }
   }
+}
 
+void GranulePopulation::Update::choose_heirs() {
   // heir(P): most shared particles, then the larger C, then the smaller smallest member.
-  constexpr std::uint32_t none = std::numeric_limits<std::uint32_t>::max();
-  std::vector<std::uint32_t> heir(n_prev, none);
-  std::vector<std::size_t> heir_link(n_prev, 0);
-  for (std::size_t k = 0; k < links.size(); ++k) {
-    const Link& l = links[k];
-    const std::uint32_t h = heir[l.p];
+  heir_.assign(n_prev_, none);
+  heir_link_.assign(n_prev_, 0);
+  for (std::size_t k = 0; k < links_.size(); ++k) {
+    const Link& l = links_[k];
+    const std::uint32_t h = heir_[l.p];
     bool better = h == none;
     if (!better) {
-      const Link& b = links[heir_link[l.p]];
-      const std::size_t size_l = current[l.c].indices.size();
-      const std::size_t size_b = current[b.c].indices.size();
-      better =
-          std::tie(l.count, size_l) > std::tie(b.count, size_b) ||
-          (l.count == b.count && size_l == size_b && current[l.c].smallest < current[b.c].smallest);
+      const Link& b = links_[heir_link_[l.p]];
+      const std::size_t size_l = current_[l.c].indices.size();
+      const std::size_t size_b = current_[b.c].indices.size();
+      better = std::tie(l.count, size_l) > std::tie(b.count, size_b) ||
+               (l.count == b.count && size_l == size_b &&
+                current_[l.c].smallest < current_[b.c].smallest);
     }
     if (better) {
-      heir[l.p] = l.c;
-      heir_link[l.p] = k;
+      heir_[l.p] = l.c;
+      heir_link_[l.p] = k;
     }
   }
-  for (Link& l : links)
-    l.structural = heir[l.p] == l.c || l.count >= min_size_;
+  for (Link& l : links_)
+    l.structural = heir_[l.p] == l.c || l.count >= pop_.min_size_;
+}
 
+void GranulePopulation::Update::choose_sources() {
   // Identity of each C: among the P whose heir it is, the one that gave most particles, then the
-  // larger P, then the older id. The rest get new ids in the order of `current`.
-  std::vector<std::uint32_t> source(current.size(), none);
-  for (const Link& l : links) {
-    if (heir[l.p] != l.c)
+  // larger P, then the older id. The rest get new ids in the order of `current_`.
+  const std::vector<Granule>& previous = pop_.granules_;
+  source_.assign(current_.size(), none);
+  for (const Link& l : links_) {
+    if (heir_[l.p] != l.c)
       continue;
-    const std::uint32_t s = source[l.c];
+    const std::uint32_t s = source_[l.c];
     bool better = s == none;
     if (!better) {
-      const Link& b = links[heir_link[s]];
-      better = std::tie(l.count, granules_[l.p].count) > std::tie(b.count, granules_[s].count) ||
-               (l.count == b.count && granules_[l.p].count == granules_[s].count &&
-                granules_[l.p].id < granules_[s].id);
+      const Link& b = links_[heir_link_[s]];
+      better = std::tie(l.count, previous[l.p].count) > std::tie(b.count, previous[s].count) ||
+               (l.count == b.count && previous[l.p].count == previous[s].count &&
+                previous[l.p].id < previous[s].id);
     }
     if (better)
-      source[l.c] = l.p;
+      source_[l.c] = l.p;
   }
+}
 
-  std::vector<Granule> next(current.size());
-  for (std::size_t c = 0; c < current.size(); ++c) {
-    Granule& g = next[c];
-    if (source[c] != none) {
-      g.id = granules_[source[c]].id;
-      g.born_s = granules_[source[c]].born_s;
+void GranulePopulation::Update::make_granules() {
+  next_.resize(current_.size());
+  for (std::size_t c = 0; c < current_.size(); ++c) {
+    Granule& g = next_[c];
+    if (source_[c] != none) {
+      g.id = pop_.granules_[source_[c]].id;
+      g.born_s = pop_.granules_[source_[c]].born_s;
     } else {
-      g.id = next_id_++;
-      g.born_s = time_s;
+      g.id = pop_.next_id_++;
+      g.born_s = time_s_;
     }
-    g.count = current[c].indices.size();
-    double total = 0.0;
-    for (std::uint32_t i : current[c].indices) {
-      const PopulationParticle& q = particles[i];
-      g.members.push_back(q.id);
-      g.volume_m3 += q.volume_m3;
-      g.liquid_m3 += q.liquid_m3;
-      g.centre_m += q.position_m * q.volume_m3;
-      total += q.volume_m3;
-    }
-    // Particles of zero volume (allowed as input) would leave no centre: fall back to the mean.
-    const bool weighted = total > 0.0;
-    if (!weighted) {
-      for (std::uint32_t i : current[c].indices)
-        g.centre_m += particles[i].position_m;
-    }
-    g.centre_m = g.centre_m / (weighted ? total : static_cast<double>(g.count));
-    double rg2 = 0.0;
-    for (std::uint32_t i : current[c].indices) {
-      const Vec3 d = particles[i].position_m - g.centre_m;
-      rg2 += (weighted ? particles[i].volume_m3 : 1.0) * dot(d, d);
-    }
-    g.radius_of_gyration_m = std::sqrt(rg2 / (weighted ? total : static_cast<double>(g.count)));
+    measure_granule(g, current_[c].indices, particles_);
   }
+}
 
-  // Events.
-  events_.clear();
-  const bool compare = sample_count_ > 0;
-  if (compare) {
-    std::vector<std::vector<std::size_t>> in(current.size()), out(n_prev);
-    for (std::size_t k = 0; k < links.size(); ++k) {
-      if (!links[k].structural)
-        continue;
-      in[links[k].c].push_back(k);
-      out[links[k].p].push_back(k);
-    }
-    const auto base = [&](PopulationEventKind kind, GranuleId id, std::size_t count,
-                          double volume) {
-      PopulationEvent e;
-      e.kind = kind;
-      e.time_s = time_s;
-      e.previous_time_s = time_s_;
-      e.granule = id;
-      e.count = count;
-      e.volume_m3 = volume;
-      return e;
-    };
-    const auto sort_parts = [](std::vector<GranulePart>& parts) {
-      std::sort(parts.begin(), parts.end(), [](const GranulePart& a, const GranulePart& b) {
-        if (a.count != b.count)
-          return a.count > b.count;
-        return a.granule < b.granule;
-      });
-    };
-    std::vector<std::size_t> accreted(current.size(), 0), eroded(n_prev, 0);
+PopulationEvent GranulePopulation::Update::event(PopulationEventKind kind, GranuleId id,
+                                                 std::size_t count, double volume) const {
+  PopulationEvent e;
+  e.kind = kind;
+  e.time_s = time_s_;
+  e.previous_time_s = pop_.time_s_;
+  e.granule = id;
+  e.count = count;
+  e.volume_m3 = volume;
+  return e;
+}
 
-    for (std::size_t c = 0; c < current.size(); ++c) {
-      const Granule& g = next[c];
-      if (in[c].empty()) {
-        events_.push_back(base(PopulationEventKind::Nucleation, g.id, g.count, g.volume_m3));
-        continue;
-      }
-      if (in[c].size() >= 2) {
-        PopulationEvent e = base(PopulationEventKind::Coalescence, g.id, g.count, g.volume_m3);
-        for (std::size_t k : in[c])
-          e.parts.push_back({granules_[links[k].p].id, links[k].count, links[k].volume_m3});
-        sort_parts(e.parts);
-        events_.push_back(std::move(e));
-      }
-      // Accretion: members that were in no previous granule or came over a non-structural link.
-      for (std::uint32_t i : current[c].indices) {
-        const ParticleId id = particles[i].id;
-        const auto m = std::lower_bound(members_.begin(), members_.end(), id,
-                                        [](const Member& a, ParticleId key) { return a.id < key; });
-        bool counted = false;
-        if (m != members_.end() && m->id == id) {
-          for (std::size_t k : in[c])
-            counted = counted || links[k].p == m->granule;
-        }
-        if (!counted) {
-          PopulationEvent e = base(PopulationEventKind::Accretion, g.id, 1, particles[i].volume_m3);
-          e.particle = id;
-          events_.push_back(std::move(e));
-          ++accreted[c];
-        }
-      }
-    }
+void GranulePopulation::Update::find_events() {
+  in_.resize(current_.size());
+  out_.resize(n_prev_);
+  for (std::size_t k = 0; k < links_.size(); ++k) {
+    if (!links_[k].structural)
+      continue;
+    in_[links_[k].c].push_back(k);
+    out_[links_[k].p].push_back(k);
+  }
+  accreted_.assign(current_.size(), 0);
+  eroded_.assign(n_prev_, 0);
+  current_granule_events();
+  previous_granule_events();
+  erosion_events();
+  check_balances();
+  std::stable_sort(pop_.events_.begin(), pop_.events_.end(),
+                   [](const PopulationEvent& a, const PopulationEvent& b) {
+                     return std::tie(a.kind, a.granule, a.particle) <
+                            std::tie(b.kind, b.granule, b.particle);
+                   });
+}
 
-    for (std::uint32_t p = 0; p < n_prev; ++p) {
-      const Granule& g = granules_[p];
-      if (heir[p] == none) {
-        events_.push_back(base(PopulationEventKind::Disappearance, g.id, g.count, g.volume_m3));
-        continue;
-      }
-      if (out[p].size() >= 2) {
-        PopulationEvent e = base(PopulationEventKind::Breakage, g.id, g.count, g.volume_m3);
-        for (std::size_t k : out[p])
-          e.parts.push_back({next[links[k].c].id, links[k].count, links[k].volume_m3});
-        sort_parts(e.parts);
-        events_.push_back(std::move(e));
-      }
+void GranulePopulation::Update::current_granule_events() {
+  std::vector<PopulationEvent>& events = pop_.events_;
+  const std::vector<Member>& members = pop_.members_;
+  for (std::size_t c = 0; c < current_.size(); ++c) {
+    const Granule& g = next_[c];
+    if (in_[c].empty()) {
+      events.push_back(event(PopulationEventKind::Nucleation, g.id, g.count, g.volume_m3));
+      continue;
     }
-    // Erosion: members of a P with an heir that are in no granule now or left over a
-    // non-structural link. members_ is in id order, so erosions come out in id order.
-    for (const Member& m : members_) {
-      if (heir[m.granule] == none)
-        continue;
-      const auto i = index_of(m.id);
+    if (in_[c].size() >= 2) {
+      PopulationEvent e = event(PopulationEventKind::Coalescence, g.id, g.count, g.volume_m3);
+      for (std::size_t k : in_[c])
+        e.parts.push_back({pop_.granules_[links_[k].p].id, links_[k].count, links_[k].volume_m3});
+      sort_parts(e.parts);
+      events.push_back(std::move(e));
+    }
+    // Accretion: members that were in no previous granule or came over a non-structural link.
+    for (std::uint32_t i : current_[c].indices) {
+      const ParticleId id = particles_[i].id;
+      const auto m = std::lower_bound(members.begin(), members.end(), id,
+                                      [](const Member& a, ParticleId key) { return a.id < key; });
       bool counted = false;
-      if (i && granule_of_index[*i] >= 0) {
-        const auto c = static_cast<std::uint32_t>(granule_of_index[*i]);
-        for (std::size_t k : out[m.granule])
-          counted = counted || links[k].c == c;
+      if (m != members.end() && m->id == id) {
+        for (std::size_t k : in_[c])
+          counted = counted || links_[k].p == m->granule;
       }
       if (!counted) {
-        PopulationEvent e =
-            base(PopulationEventKind::Erosion, granules_[m.granule].id, 1, m.volume_m3);
-        e.particle = m.id;
-        events_.push_back(std::move(e));
-        ++eroded[m.granule];
+        PopulationEvent e = event(PopulationEventKind::Accretion, g.id, 1, particles_[i].volume_m3);
+        e.particle = id;
+        events.push_back(std::move(e));
+        ++accreted_[c];
       }
     }
-
-    // The balances of the header hold by construction; a broken one would corrupt every rate
-    // computed from the events, so they are checked always.
-    std::vector<std::size_t> in_sum(current.size(), 0), out_sum(n_prev, 0);
-    for (const Link& l : links) {
-      if (l.structural) {
-        in_sum[l.c] += l.count;
-        out_sum[l.p] += l.count;
-      }
-    }
-    for (std::size_t c = 0; c < current.size(); ++c) {
-      if (!in[c].empty() && in_sum[c] + accreted[c] != next[c].count) {
-        throw Error(fmt::format("GranulePopulation: internal error, granule {} has {} particles "
-                                "but {} came over links and {} by accretion",
-                                next[c].id, next[c].count, in_sum[c], accreted[c]));
-      }
-    }
-    for (std::uint32_t p = 0; p < n_prev; ++p) {
-      if (heir[p] != none && out_sum[p] + eroded[p] != granules_[p].count) {
-        throw Error(fmt::format("GranulePopulation: internal error, granule {} had {} particles "
-                                "but {} went over links and {} by erosion",
-                                granules_[p].id, granules_[p].count, out_sum[p], eroded[p]));
-      }
-    }
-
-    std::stable_sort(
-        events_.begin(), events_.end(), [](const PopulationEvent& a, const PopulationEvent& b) {
-          return std::tie(a.kind, a.granule, a.particle) < std::tie(b.kind, b.granule, b.particle);
-        });
   }
+}
 
-  std::sort(next.begin(), next.end(),
+void GranulePopulation::Update::previous_granule_events() {
+  for (std::uint32_t p = 0; p < n_prev_; ++p) {
+    const Granule& g = pop_.granules_[p];
+    if (heir_[p] == none) {
+      pop_.events_.push_back(event(PopulationEventKind::Disappearance, g.id, g.count, g.volume_m3));
+      continue;
+    }
+    if (out_[p].size() >= 2) {
+      PopulationEvent e = event(PopulationEventKind::Breakage, g.id, g.count, g.volume_m3);
+      for (std::size_t k : out_[p])
+        e.parts.push_back({next_[links_[k].c].id, links_[k].count, links_[k].volume_m3});
+      sort_parts(e.parts);
+      pop_.events_.push_back(std::move(e));
+    }
+  }
+}
+
+void GranulePopulation::Update::erosion_events() {
+  // Members of a P with an heir that are in no granule now or left over a non-structural link.
+  // members_ is in id order, so erosions come out in id order.
+  for (const Member& m : pop_.members_) {
+    if (heir_[m.granule] == none)
+      continue;
+    const auto i = index_of(m.id);
+    bool counted = false;
+    if (i && granule_of_index_[*i] >= 0) {
+      const auto c = static_cast<std::uint32_t>(granule_of_index_[*i]);
+      for (std::size_t k : out_[m.granule])
+        counted = counted || links_[k].c == c;
+    }
+    if (!counted) {
+      PopulationEvent e =
+          event(PopulationEventKind::Erosion, pop_.granules_[m.granule].id, 1, m.volume_m3);
+      e.particle = m.id;
+      pop_.events_.push_back(std::move(e));
+      ++eroded_[m.granule];
+    }
+  }
+}
+
+void GranulePopulation::Update::check_balances() const {
+  // The balances of the header hold by construction; a broken one would corrupt every rate
+  // computed from the events, so they are checked always.
+  std::vector<std::size_t> in_sum(current_.size(), 0), out_sum(n_prev_, 0);
+  for (const Link& l : links_) {
+    if (l.structural) {
+      in_sum[l.c] += l.count;
+      out_sum[l.p] += l.count;
+    }
+  }
+  for (std::size_t c = 0; c < current_.size(); ++c) {
+    if (!in_[c].empty() && in_sum[c] + accreted_[c] != next_[c].count) {
+      throw Error(fmt::format("GranulePopulation: internal error, granule {} has {} particles "
+                              "but {} came over links and {} by accretion",
+                              next_[c].id, next_[c].count, in_sum[c], accreted_[c]));
+    }
+  }
+  const std::vector<Granule>& previous = pop_.granules_;
+  for (std::uint32_t p = 0; p < n_prev_; ++p) {
+    if (heir_[p] != none && out_sum[p] + eroded_[p] != previous[p].count) {
+      throw Error(fmt::format("GranulePopulation: internal error, granule {} had {} particles "
+                              "but {} went over links and {} by erosion",
+                              previous[p].id, previous[p].count, out_sum[p], eroded_[p]));
+    }
+  }
+}
+
+void GranulePopulation::Update::commit() {
+  std::sort(next_.begin(), next_.end(),
             [](const Granule& a, const Granule& b) { return a.id < b.id; });
-  granules_ = std::move(next);
-  index_members();
-  for (Member& m : members_)
-    m.volume_m3 = particles[*index_of(m.id)].volume_m3;
-  time_s_ = time_s;
-  ++sample_count_;
-  return events_;
+  pop_.granules_ = std::move(next_);
+  pop_.index_members();
+  for (Member& m : pop_.members_)
+    m.volume_m3 = particles_[*index_of(m.id)].volume_m3;
+  pop_.time_s_ = time_s_;
+  ++pop_.sample_count_;
 }
 
 std::string GranulePopulation::serialize() const {

@@ -161,6 +161,8 @@ private:
   std::vector<Member> members_;
   void index_members();
   UnionFind forest_;
+  // The phases of one update() and the state they share (granule_population.cpp).
+  class Update;
 };
 
 } // namespace granudrum
