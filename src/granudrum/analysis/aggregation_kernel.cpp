@@ -266,6 +266,72 @@ void KernelEstimator::add(const GranulePopulation& population) {
   }
 }
 
+namespace {
+
+// The rate of each breakage class, and over all classes.
+void set_selection_rates(std::span<const double> breakage_exposure,
+                         std::span<const std::uint64_t> breakages, KernelEstimate& r) {
+  const std::size_t n = breakage_exposure.size();
+  r.selection_rate.assign(n, 0.0);
+  r.selection_rate_err.assign(n, 0.0);
+  for (std::size_t u = 0; u < n; ++u) {
+    if (breakage_exposure[u] > 0.0) {
+      r.selection_rate[u] = static_cast<double>(breakages[u]) / breakage_exposure[u];
+      r.selection_rate_err[u] = std::sqrt(static_cast<double>(breakages[u])) / breakage_exposure[u];
+    }
+  }
+  double broken = 0.0, exposed = 0.0;
+  for (std::size_t u = 0; u < n; ++u) {
+    broken += static_cast<double>(breakages[u]);
+    exposed += breakage_exposure[u];
+  }
+  if (exposed > 0.0) {
+    r.selection_rate_all = broken / exposed;                // S = sum B_u / sum X_u
+    r.selection_rate_all_err = std::sqrt(broken) / exposed; // Poisson: sqrt(B) / X
+  }
+}
+
+// beta0 of one kernel shape over the class pairs it exposes (upper triangle of n x n), its
+// Poisson error and the deviance of the fit.
+void fit_shape(std::span<const double> shape_exposure, std::span<const std::uint64_t> coalescences,
+               std::size_t n, KernelFit& fit) {
+  fit.shape_exposure.assign(n * n, 0.0);
+  for (std::size_t u = 0; u < n; ++u) {
+    for (std::size_t v = u; v < n; ++v) {
+      fit.shape_exposure[u * n + v] = shape_exposure[u * n + v];
+      fit.shape_exposure[v * n + u] = shape_exposure[u * n + v];
+    }
+  }
+  double events = 0.0, model = 0.0;
+  std::size_t pairs = 0;
+  for (std::size_t u = 0; u < n; ++u) {
+    for (std::size_t v = u; v < n; ++v) {
+      if (shape_exposure[u * n + v] > 0.0) {
+        events += static_cast<double>(coalescences[u * n + v]);
+        model += shape_exposure[u * n + v];
+        ++pairs;
+      }
+    }
+  }
+  if (pairs == 0)
+    return;
+  fit.beta0 = events / model;
+  fit.beta0_err = events > 0.0 ? fit.beta0 / std::sqrt(events) : 0.0;
+  fit.dof = pairs - 1;
+  for (std::size_t u = 0; u < n; ++u) {
+    for (std::size_t v = u; v < n; ++v) {
+      const double f = shape_exposure[u * n + v];
+      if (!(f > 0.0))
+        continue;
+      const double c = static_cast<double>(coalescences[u * n + v]);
+      const double mu = fit.beta0 * f;
+      fit.deviance += 2.0 * ((c > 0.0 ? c * std::log(c / mu) : 0.0) - (c - mu));
+    }
+  }
+}
+
+} // namespace
+
 KernelEstimate KernelEstimator::estimate() const {
   const std::size_t n = classes_.count();
   KernelEstimate r;
@@ -291,63 +357,13 @@ KernelEstimate KernelEstimator::estimate() const {
   }
   r.breakage_exposure_s = breakage_exposure_;
   r.breakages = breakages_;
-  r.selection_rate.assign(n, 0.0);
-  r.selection_rate_err.assign(n, 0.0);
-  for (std::size_t u = 0; u < n; ++u) {
-    if (breakage_exposure_[u] > 0.0) {
-      r.selection_rate[u] = static_cast<double>(breakages_[u]) / breakage_exposure_[u];
-      r.selection_rate_err[u] =
-          std::sqrt(static_cast<double>(breakages_[u])) / breakage_exposure_[u];
-    }
-  }
-  double broken = 0.0, exposed = 0.0;
-  for (std::size_t u = 0; u < n; ++u) {
-    broken += static_cast<double>(breakages_[u]);
-    exposed += breakage_exposure_[u];
-  }
-  if (exposed > 0.0) {
-    r.selection_rate_all = broken / exposed;                // S = sum B_u / sum X_u
-    r.selection_rate_all_err = std::sqrt(broken) / exposed; // Poisson: sqrt(B) / X
-  }
+  set_selection_rates(breakage_exposure_, breakages_, r);
   r.multiway = multiway_;
   r.outside = outside_;
-
   for (std::size_t s = 0; s < kernel_shapes.size(); ++s) {
     KernelFit& fit = r.fits[s];
     fit.shape = kernel_shapes[s];
-    fit.shape_exposure.assign(n * n, 0.0);
-    for (std::size_t u = 0; u < n; ++u) {
-      for (std::size_t v = u; v < n; ++v) {
-        fit.shape_exposure[u * n + v] = shape_exposure_[s][u * n + v];
-        fit.shape_exposure[v * n + u] = shape_exposure_[s][u * n + v];
-      }
-    }
-    double events = 0.0, model = 0.0;
-    std::size_t pairs = 0;
-    for (std::size_t u = 0; u < n; ++u) {
-      for (std::size_t v = u; v < n; ++v) {
-        if (shape_exposure_[s][u * n + v] > 0.0) {
-          events += static_cast<double>(coalescences_[u * n + v]);
-          model += shape_exposure_[s][u * n + v];
-          ++pairs;
-        }
-      }
-    }
-    if (pairs == 0)
-      continue;
-    fit.beta0 = events / model;
-    fit.beta0_err = events > 0.0 ? fit.beta0 / std::sqrt(events) : 0.0;
-    fit.dof = pairs - 1;
-    for (std::size_t u = 0; u < n; ++u) {
-      for (std::size_t v = u; v < n; ++v) {
-        const double f = shape_exposure_[s][u * n + v];
-        if (!(f > 0.0))
-          continue;
-        const double c = static_cast<double>(coalescences_[u * n + v]);
-        const double mu = fit.beta0 * f;
-        fit.deviance += 2.0 * ((c > 0.0 ? c * std::log(c / mu) : 0.0) - (c - mu));
-      }
-    }
+    fit_shape(shape_exposure_[s], coalescences_, n, fit);
   }
   return r;
 }
