@@ -153,23 +153,9 @@ struct Child {
 
 enum class BedState { missing, filling, ready, failed };
 
-} // namespace
-
-SweepOutcome run_sweep(const SweepOptions& options) {
-  const auto log = [&](const std::string& s) {
-    if (options.log)
-      options.log(s);
-  };
-  const SweepSpec spec = load_sweep(options.sweep_file, options.base_overrides);
-  const ExpandedSweep sweep = expand(spec);
-  const nlohmann::json current = manifest(sweep);
-  const SweepLayout layout{options.outdir};
-  const fs::path dir = options.outdir;
-  if (options.jobs < 1)
-    throw Error("-j must be at least 1");
-  const std::vector<std::size_t> mine = part_runs(sweep, options.part_k, options.part_n);
-
-  // The folder: new, or a rerun of the same sweep.
+// The folder: new, or a rerun of the same sweep (or another one, or other files, with --force).
+void check_folder(const fs::path& dir, const SweepLayout& layout, const nlohmann::json& current,
+                  bool force) {
   std::error_code ec;
   if (fs::exists(dir, ec) && !fs::is_directory(dir, ec)) {
     throw Error(fmt::format("the sweep folder '{}' is a file, not a folder; choose another -o",
@@ -177,7 +163,7 @@ SweepOutcome run_sweep(const SweepOptions& options) {
   }
   if (fs::exists(layout.manifest())) {
     const std::string diff = manifest_difference(read_json(layout.manifest()), current);
-    if (!diff.empty() && !options.force) {
+    if (!diff.empty() && !force) {
       throw Error(fmt::format(
           "'{}' holds another sweep: {}. Use another -o, or --force to run this sweep there "
           "(runs whose configuration changed start again)",
@@ -191,7 +177,7 @@ SweepOutcome run_sweep(const SweepOptions& options) {
       if (!name.starts_with(".") && !(name == "beds" && e.is_directory()))
         empty = false;
     }
-    if (!empty && !options.force) {
+    if (!empty && !force) {
       throw Error(fmt::format(
           "'{}' exists and is not a sweep folder (it has no sweep.json); choose another -o, or "
           "pass --force to use it",
@@ -203,6 +189,354 @@ SweepOutcome run_sweep(const SweepOptions& options) {
     if (ec)
       throw Error(fmt::format("cannot create '{}': {}", (dir / sub).string(), ec.message()));
   }
+}
+
+// The runs of this part, the beds they need and the child processes that fill and run them:
+// plan() decides what each run needs, run() starts fills and runs, up to -j at a time, until
+// every one has ended (or a stop was asked for), and records how each ended in the outcome.
+class Scheduler {
+public:
+  Scheduler(const SweepOptions& options, const ExpandedSweep& sweep, int threads)
+      : options_(options), sweep_(sweep), layout_{options.outdir}, dir_(options.outdir),
+        threads_(threads) {}
+
+  void plan(const std::vector<std::size_t>& mine);
+  void log_plan(std::size_t beds_per_point, std::size_t part_runs) const;
+  void run();
+  SweepOutcome& outcome() { return outcome_; }
+  bool stopping() const {
+    return options_.stop_requested != nullptr && options_.stop_requested->load();
+  }
+  std::size_t pending() const { return pending_.size(); }
+  void log(const std::string& s) const {
+    if (options_.log)
+      options_.log(s);
+  }
+
+private:
+  void write_status(const RunSpec& run, const nlohmann::json& j) const {
+    write_json_atomic(layout_.run_status(run.id), j);
+  }
+  void start_what_can_start();
+  void fail_runs_of_failed_beds();
+  void start_run(const Task& task);
+  void start_fill(const RunSpec& run);
+  void fail_run(const RunSpec& run, const std::string& message);
+  void check_not_stuck();
+  void wait_for_one();
+  void fill_ended(const Child& child, int wstatus, double seconds);
+  void fill_killed(const Child& child, int wstatus);
+  void run_ended(const Child& child, int wstatus, double seconds);
+
+  const SweepOptions& options_;
+  const ExpandedSweep& sweep_;
+  const SweepLayout layout_;
+  const fs::path dir_;
+  const int threads_;
+  SweepOutcome outcome_;
+  std::vector<Task> pending_;
+  std::map<std::string, BedState> beds_;
+  std::map<std::string, std::string> bed_errors_;
+  std::vector<Child> running_;
+  bool stop_sent_ = false;
+  std::size_t started_ = 0;
+  std::size_t total_ = 0;
+};
+
+// What each run of this part needs: nothing (done, or failed before), a resume or a fresh start,
+// and for a fresh start its bed.
+void Scheduler::plan(const std::vector<std::size_t>& mine) {
+  outcome_.runs = mine.size();
+  for (std::size_t index : mine) {
+    const RunSpec& run = sweep_.runs[index];
+    Config expected = run_config(sweep_, run);
+    expected.run.threads = threads_;
+    const RunStatus status = run_status(layout_, run.id);
+    const fs::path run_dir = layout_.run_dir(run.id);
+    // The run's own resolved configuration, or (a run that failed before writing it) the one
+    // the sweep gave it.
+    bool matches = false;
+    const fs::path saved =
+        fs::exists(run_dir / "config.toml") ? run_dir / "config.toml" : layout_.run_config(run.id);
+    if (fs::exists(saved)) {
+      try {
+        matches = same_run_config(load_config(saved, {}), expected);
+      } catch (const Error&) {
+        matches = false;
+      }
+    }
+    if (status.state == RunState::done && matches) {
+      ++outcome_.already_done;
+      ++outcome_.done;
+      continue;
+    }
+    if (status.state == RunState::failed && matches && !options_.retry_failed) {
+      ++outcome_.failed;
+      outcome_.problems.push_back(fmt::format(
+          "run {} failed before (rerun with --retry-failed): {}", run.id, status.message));
+      continue;
+    }
+    if (fs::exists(run_dir) && !matches) {
+      if (status.state != RunState::not_started) {
+        log(fmt::format("run {}: its folder holds another configuration; it starts again", run.id));
+      }
+    }
+    const bool resumable =
+        matches && fs::exists(run_dir / "checkpoint.bin") && fs::exists(run_dir / "bed.txt");
+    pending_.push_back({index, resumable ? Mode::resume : Mode::fresh});
+    write_file_atomic(layout_.run_config(run.id), to_toml(expected));
+    if (!resumable && !beds_.contains(run.bed_id)) {
+      beds_[run.bed_id] = fs::exists(layout_.bed(run.bed_id)) ? BedState::ready : BedState::missing;
+    }
+  }
+  total_ = pending_.size();
+}
+
+void Scheduler::log_plan(std::size_t beds_per_point, std::size_t part_runs) const {
+  log(fmt::format(
+      "sweep {}: {} points x {} beds = {} runs{}; {} to do here ({} done before), -j "
+      "{}, {} thread{} per run",
+      options_.sweep_file.string(), sweep_.points.size(), beds_per_point, sweep_.runs.size(),
+      options_.part_n > 1
+          ? fmt::format(", part {}/{} has {}", options_.part_k, options_.part_n, part_runs)
+          : "",
+      pending_.size(), outcome_.already_done, options_.jobs,
+      threads_ == 0 ? std::string("all") : std::to_string(threads_), threads_ == 1 ? "" : "s"));
+}
+
+void Scheduler::run() {
+  while (!pending_.empty() || !running_.empty()) {
+    start_what_can_start();
+    if (stopping() && !stop_sent_) {
+      stop_sent_ = true;
+      log("stop requested: the running runs stop at their next sample with a checkpoint");
+      for (const Child& c : running_)
+        ::kill(c.pid, c.is_fill ? SIGKILL : SIGTERM);
+    }
+    if (running_.empty()) {
+      if (stopping())
+        break;
+      check_not_stuck();
+      continue;
+    }
+    wait_for_one();
+  }
+}
+
+// Runs whose bed is ready first, then the fills they wait for.
+void Scheduler::start_what_can_start() {
+  while (!stopping() && running_.size() < options_.jobs) {
+    fail_runs_of_failed_beds();
+    auto ready = pending_.end();
+    auto needs_fill = pending_.end();
+    for (auto it = pending_.begin(); it != pending_.end(); ++it) {
+      const RunSpec& run = sweep_.runs[it->run];
+      const BedState bed = it->mode == Mode::resume ? BedState::ready : beds_[run.bed_id];
+      if (bed == BedState::ready) {
+        ready = it;
+        break;
+      }
+      if (bed == BedState::missing && needs_fill == pending_.end())
+        needs_fill = it;
+    }
+    if (ready != pending_.end()) {
+      const Task task = *ready;
+      pending_.erase(ready);
+      start_run(task);
+    } else if (needs_fill != pending_.end()) {
+      start_fill(sweep_.runs[needs_fill->run]);
+    } else {
+      break;
+    }
+  }
+}
+
+// Runs whose bed could not be filled fail with the fill's message.
+void Scheduler::fail_runs_of_failed_beds() {
+  for (auto it = pending_.begin(); it != pending_.end();) {
+    const RunSpec& run = sweep_.runs[it->run];
+    if (it->mode == Mode::fresh && beds_[run.bed_id] == BedState::failed) {
+      fail_run(run, bed_errors_[run.bed_id]);
+      it = pending_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+void Scheduler::start_run(const Task& task) {
+  const RunSpec& run = sweep_.runs[task.run];
+  const fs::path run_dir = layout_.run_dir(run.id);
+  std::vector<std::string> args;
+  if (task.mode == Mode::resume) {
+    args = {"run", "--resume", run_dir.string()};
+  } else {
+    args = {"run",    layout_.run_config(run.id).string(),
+            "--bed",  layout_.bed(run.bed_id).string(),
+            "-o",     run_dir.string(),
+            "--force"};
+  }
+  const auto now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  const std::string header =
+      fmt::format("=== granudrum sweep: {} run {} on {} at unix time {} ===\n",
+                  task.mode == Mode::resume ? "resuming" : "starting", run.id, host_name(), now);
+  const pid_t pid = spawn(options_.executable, args, layout_.run_log(run.id), header);
+  write_status(run, {{"status", "running"}, {"pid", pid}, {"host", host_name()}});
+  running_.push_back({pid, false, task.run, "", {}, std::chrono::steady_clock::now()});
+  ++started_;
+  log(fmt::format("[{}/{}] {} {}", started_, total_, task.mode == Mode::resume ? "resume" : "start",
+                  run.id));
+}
+
+void Scheduler::start_fill(const RunSpec& run) {
+  Config fill = bed_config(sweep_, run);
+  fill.run.threads = threads_;
+  write_file_atomic(layout_.bed_config(run.bed_id), to_toml(fill));
+  const fs::path tmp =
+      dir_ / "beds" / fmt::format(".{}.txt.tmp-{}-{}", run.bed_id, host_name(), ::getpid());
+  const std::string header =
+      fmt::format("=== granudrum sweep: filling bed {} on {} ===\n", run.bed_id, host_name());
+  const pid_t pid =
+      spawn(options_.executable,
+            {"fill", layout_.bed_config(run.bed_id).string(), "-o", tmp.string(), "--force"},
+            layout_.bed_log(run.bed_id), header);
+  beds_[run.bed_id] = BedState::filling;
+  running_.push_back({pid, true, 0, run.bed_id, tmp, std::chrono::steady_clock::now()});
+  log(fmt::format("fill {} (for {} and the runs that share it)", run.bed_id, run.id));
+}
+
+void Scheduler::fail_run(const RunSpec& run, const std::string& message) {
+  write_status(run, {{"status", "failed"}, {"message", message}});
+  ++outcome_.failed;
+  outcome_.problems.push_back(fmt::format("run {} failed: {}", run.id, message));
+  log(fmt::format("run {} FAILED: {}", run.id, message));
+}
+
+// Nothing runs and runs are left: only runs waiting for failed beds may be, and the next
+// start_what_can_start fails them.
+void Scheduler::check_not_stuck() {
+  if (pending_.empty())
+    return;
+  bool blocked = true;
+  for (const Task& t : pending_) {
+    if (t.mode == Mode::resume || beds_[sweep_.runs[t.run].bed_id] != BedState::failed)
+      blocked = false;
+  }
+  if (!blocked)
+    throw Error("internal error: the sweep scheduler is stuck");
+}
+
+// Waits (polling, so that a stop request is seen) for one child to end and records how it ended.
+void Scheduler::wait_for_one() {
+  int wstatus = 0;
+  const pid_t pid = ::waitpid(-1, &wstatus, WNOHANG);
+  if (pid == 0 || (pid < 0 && errno == EINTR)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    return;
+  }
+  if (pid < 0)
+    throw Error(fmt::format("waiting for the sweep's runs failed: {}", std::strerror(errno)));
+  const auto it =
+      std::find_if(running_.begin(), running_.end(), [&](const Child& c) { return c.pid == pid; });
+  if (it == running_.end())
+    return;
+  const Child child = *it;
+  running_.erase(it);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - child.started).count();
+  if (child.is_fill)
+    fill_ended(child, wstatus, seconds);
+  else
+    run_ended(child, wstatus, seconds);
+}
+
+void Scheduler::fill_ended(const Child& child, int wstatus, double seconds) {
+  const bool exited = WIFEXITED(wstatus);
+  const int code = exited ? WEXITSTATUS(wstatus) : -1;
+  std::error_code ec;
+  if (exited && code == 0) {
+    fs::rename(child.bed_tmp, layout_.bed(child.bed_id), ec);
+    if (ec) {
+      beds_[child.bed_id] = BedState::failed;
+      bed_errors_[child.bed_id] = fmt::format("cannot store the bed '{}': {}",
+                                              layout_.bed(child.bed_id).string(), ec.message());
+    } else {
+      beds_[child.bed_id] = BedState::ready;
+      log(fmt::format("bed {} filled in {:.1f} s", child.bed_id, seconds));
+    }
+    return;
+  }
+  fs::remove(child.bed_tmp, ec);
+  if (stopping() || !exited) {
+    beds_[child.bed_id] = BedState::missing;
+    if (!stopping())
+      fill_killed(child, wstatus);
+  } else {
+    beds_[child.bed_id] = BedState::failed;
+    bed_errors_[child.bed_id] = fmt::format("filling its bed {} failed (see {}): {}", child.bed_id,
+                                            layout_.bed_log(child.bed_id).string(),
+                                            error_from_log(layout_.bed_log(child.bed_id)));
+    log(fmt::format("fill {} FAILED: {}", child.bed_id, bed_errors_[child.bed_id]));
+  }
+}
+
+// A killed fill (out of memory, an operator): its runs wait for the next rerun.
+void Scheduler::fill_killed(const Child& child, int wstatus) {
+  const std::string why = signal_text(WTERMSIG(wstatus));
+  log(fmt::format("fill {} was {}; its runs are left for a rerun", child.bed_id, why));
+  for (auto p = pending_.begin(); p != pending_.end();) {
+    const RunSpec& run = sweep_.runs[p->run];
+    if (p->mode == Mode::fresh && run.bed_id == child.bed_id) {
+      ++outcome_.unfinished;
+      outcome_.problems.push_back(fmt::format("run {}: its bed's fill was {}", run.id, why));
+      p = pending_.erase(p);
+    } else {
+      ++p;
+    }
+  }
+}
+
+void Scheduler::run_ended(const Child& child, int wstatus, double seconds) {
+  const bool exited = WIFEXITED(wstatus);
+  const int code = exited ? WEXITSTATUS(wstatus) : -1;
+  const RunSpec& run = sweep_.runs[child.run];
+  if (exited && code == 0 && run_status(layout_, run.id).state == RunState::done) {
+    std::error_code ec;
+    fs::remove(layout_.run_status(run.id), ec);
+    ++outcome_.done;
+    log(fmt::format("run {} done in {:.1f} s", run.id, seconds));
+  } else if (exited && code == 3) {
+    write_status(run, {{"status", "unfinished"}, {"message", "stopped on request"}});
+    ++outcome_.unfinished;
+    log(fmt::format("run {} stopped with a checkpoint", run.id));
+  } else if (!exited) {
+    const std::string why = signal_text(WTERMSIG(wstatus));
+    write_status(run, {{"status", "unfinished"}, {"message", why}});
+    ++outcome_.unfinished;
+    outcome_.problems.push_back(fmt::format("run {} was {}; a rerun resumes it", run.id, why));
+    log(fmt::format("run {} was {}; a rerun of the sweep resumes it", run.id, why));
+  } else {
+    const std::string message = code == 0 ? "the run ended without a complete summary.json"
+                                          : fmt::format("exit status {} (see {}): {}", code,
+                                                        layout_.run_log(run.id).string(),
+                                                        error_from_log(layout_.run_log(run.id)));
+    fail_run(run, message);
+  }
+}
+
+} // namespace
+
+SweepOutcome run_sweep(const SweepOptions& options) {
+  const SweepSpec spec = load_sweep(options.sweep_file, options.base_overrides);
+  const ExpandedSweep sweep = expand(spec);
+  const nlohmann::json current = manifest(sweep);
+  const SweepLayout layout{options.outdir};
+  const fs::path dir = options.outdir;
+  if (options.jobs < 1)
+    throw Error("-j must be at least 1");
+  const std::vector<std::size_t> mine = part_runs(sweep, options.part_k, options.part_n);
+
+  check_folder(dir, layout, current, options.force);
   const FolderLock lock(dir / fmt::format(".lock-part-{}-of-{}", options.part_k, options.part_n),
                         fmt::format("part {}/{}", options.part_k, options.part_n));
   if (!fs::exists(layout.manifest()) || read_json(layout.manifest()) != current) {
@@ -217,262 +551,15 @@ SweepOutcome run_sweep(const SweepOptions& options) {
                       : options.jobs > 1      ? 1
                                               : base.run.threads;
 
-  // The plan: what each run of this part needs.
-  SweepOutcome outcome;
-  outcome.runs = mine.size();
-  std::vector<Task> pending;
-  std::map<std::string, BedState> beds;
-  for (std::size_t index : mine) {
-    const RunSpec& run = sweep.runs[index];
-    Config expected = run_config(sweep, run);
-    expected.run.threads = threads;
-    const RunStatus status = run_status(layout, run.id);
-    const fs::path run_dir = layout.run_dir(run.id);
-    // The run's own resolved configuration, or (a run that failed before writing it) the one
-    // the sweep gave it.
-    bool matches = false;
-    const fs::path saved =
-        fs::exists(run_dir / "config.toml") ? run_dir / "config.toml" : layout.run_config(run.id);
-    if (fs::exists(saved)) {
-      try {
-        matches = same_run_config(load_config(saved, {}), expected);
-      } catch (const Error&) {
-        matches = false;
-      }
-    }
-    if (status.state == RunState::done && matches) {
-      ++outcome.already_done;
-      ++outcome.done;
-      continue;
-    }
-    if (status.state == RunState::failed && matches && !options.retry_failed) {
-      ++outcome.failed;
-      outcome.problems.push_back(fmt::format("run {} failed before (rerun with --retry-failed): {}",
-                                             run.id, status.message));
-      continue;
-    }
-    if (fs::exists(run_dir) && !matches) {
-      if (status.state != RunState::not_started) {
-        log(fmt::format("run {}: its folder holds another configuration; it starts again", run.id));
-      }
-    }
-    const bool resumable =
-        matches && fs::exists(run_dir / "checkpoint.bin") && fs::exists(run_dir / "bed.txt");
-    pending.push_back({index, resumable ? Mode::resume : Mode::fresh});
-    write_file_atomic(layout.run_config(run.id), to_toml(expected));
-    if (!resumable && !beds.contains(run.bed_id)) {
-      beds[run.bed_id] = fs::exists(layout.bed(run.bed_id)) ? BedState::ready : BedState::missing;
-    }
-  }
-  log(fmt::format("sweep {}: {} points x {} beds = {} runs{}; {} to do here ({} done before), -j "
-                  "{}, {} thread{} per run",
-                  options.sweep_file.string(), sweep.points.size(), spec.beds, sweep.runs.size(),
-                  options.part_n > 1 ? fmt::format(", part {}/{} has {}", options.part_k,
-                                                   options.part_n, mine.size())
-                                     : "",
-                  pending.size(), outcome.already_done, options.jobs,
-                  threads == 0 ? std::string("all") : std::to_string(threads),
-                  threads == 1 ? "" : "s"));
+  Scheduler scheduler(options, sweep, threads);
+  scheduler.plan(mine);
+  scheduler.log_plan(spec.beds, mine.size());
+  scheduler.run();
 
-  std::map<std::string, std::string> bed_errors;
-  std::vector<Child> running;
-  bool stop_sent = false;
-  std::size_t started = 0;
-  const std::size_t total = pending.size();
-  const auto write_status = [&](const RunSpec& run, const nlohmann::json& j) {
-    write_json_atomic(layout.run_status(run.id), j);
-  };
-
-  const auto start_run = [&](const Task& task) {
-    const RunSpec& run = sweep.runs[task.run];
-    const fs::path run_dir = layout.run_dir(run.id);
-    std::vector<std::string> args;
-    if (task.mode == Mode::resume) {
-      args = {"run", "--resume", run_dir.string()};
-    } else {
-      args = {"run",    layout.run_config(run.id).string(),
-              "--bed",  layout.bed(run.bed_id).string(),
-              "-o",     run_dir.string(),
-              "--force"};
-    }
-    const auto now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
-    const std::string header =
-        fmt::format("=== granudrum sweep: {} run {} on {} at unix time {} ===\n",
-                    task.mode == Mode::resume ? "resuming" : "starting", run.id, host_name(), now);
-    const pid_t pid = spawn(options.executable, args, layout.run_log(run.id), header);
-    write_status(run, {{"status", "running"}, {"pid", pid}, {"host", host_name()}});
-    running.push_back({pid, false, task.run, "", {}, std::chrono::steady_clock::now()});
-    ++started;
-    log(fmt::format("[{}/{}] {} {}", started, total, task.mode == Mode::resume ? "resume" : "start",
-                    run.id));
-  };
-  const auto start_fill = [&](const RunSpec& run) {
-    Config fill = bed_config(sweep, run);
-    fill.run.threads = threads;
-    write_file_atomic(layout.bed_config(run.bed_id), to_toml(fill));
-    const fs::path tmp =
-        dir / "beds" / fmt::format(".{}.txt.tmp-{}-{}", run.bed_id, host_name(), ::getpid());
-    const std::string header =
-        fmt::format("=== granudrum sweep: filling bed {} on {} ===\n", run.bed_id, host_name());
-    const pid_t pid =
-        spawn(options.executable,
-              {"fill", layout.bed_config(run.bed_id).string(), "-o", tmp.string(), "--force"},
-              layout.bed_log(run.bed_id), header);
-    beds[run.bed_id] = BedState::filling;
-    running.push_back({pid, true, 0, run.bed_id, tmp, std::chrono::steady_clock::now()});
-    log(fmt::format("fill {} (for {} and the runs that share it)", run.bed_id, run.id));
-  };
-  const auto fail_run = [&](const RunSpec& run, const std::string& message) {
-    write_status(run, {{"status", "failed"}, {"message", message}});
-    ++outcome.failed;
-    outcome.problems.push_back(fmt::format("run {} failed: {}", run.id, message));
-    log(fmt::format("run {} FAILED: {}", run.id, message));
-  };
-  const auto stopping = [&] {
-    return options.stop_requested != nullptr && options.stop_requested->load();
-  };
-
-  while (!pending.empty() || !running.empty()) {
-    // Start what can start: runs whose bed is ready first, then the fills they wait for.
-    while (!stopping() && running.size() < options.jobs) {
-      // Runs whose bed could not be filled fail with the fill's message.
-      for (auto it = pending.begin(); it != pending.end();) {
-        const RunSpec& run = sweep.runs[it->run];
-        if (it->mode == Mode::fresh && beds[run.bed_id] == BedState::failed) {
-          fail_run(run, bed_errors[run.bed_id]);
-          it = pending.erase(it);
-        } else {
-          ++it;
-        }
-      }
-      auto ready = pending.end();
-      auto needs_fill = pending.end();
-      for (auto it = pending.begin(); it != pending.end(); ++it) {
-        const RunSpec& run = sweep.runs[it->run];
-        const BedState bed = it->mode == Mode::resume ? BedState::ready : beds[run.bed_id];
-        if (bed == BedState::ready) {
-          ready = it;
-          break;
-        }
-        if (bed == BedState::missing && needs_fill == pending.end())
-          needs_fill = it;
-      }
-      if (ready != pending.end()) {
-        const Task task = *ready;
-        pending.erase(ready);
-        start_run(task);
-      } else if (needs_fill != pending.end()) {
-        start_fill(sweep.runs[needs_fill->run]);
-      } else {
-        break;
-      }
-    }
-    if (stopping() && !stop_sent) {
-      stop_sent = true;
-      log("stop requested: the running runs stop at their next sample with a checkpoint");
-      for (const Child& c : running)
-        ::kill(c.pid, c.is_fill ? SIGKILL : SIGTERM);
-    }
-    if (running.empty()) {
-      if (stopping())
-        break;
-      if (!pending.empty()) {
-        // Only runs waiting for failed beds are left; the loop above fails them.
-        bool blocked = true;
-        for (const Task& t : pending) {
-          if (t.mode == Mode::resume || beds[sweep.runs[t.run].bed_id] != BedState::failed)
-            blocked = false;
-        }
-        if (!blocked)
-          throw Error("internal error: the sweep scheduler is stuck");
-      }
-      continue;
-    }
-    int wstatus = 0;
-    const pid_t pid = ::waitpid(-1, &wstatus, WNOHANG);
-    if (pid == 0 || (pid < 0 && errno == EINTR)) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-      continue;
-    }
-    if (pid < 0)
-      throw Error(fmt::format("waiting for the sweep's runs failed: {}", std::strerror(errno)));
-    const auto it =
-        std::find_if(running.begin(), running.end(), [&](const Child& c) { return c.pid == pid; });
-    if (it == running.end())
-      continue;
-    const Child child = *it;
-    running.erase(it);
-    const double seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - child.started).count();
-    const bool exited = WIFEXITED(wstatus);
-    const int code = exited ? WEXITSTATUS(wstatus) : -1;
-    if (child.is_fill) {
-      if (exited && code == 0) {
-        fs::rename(child.bed_tmp, layout.bed(child.bed_id), ec);
-        if (ec) {
-          beds[child.bed_id] = BedState::failed;
-          bed_errors[child.bed_id] = fmt::format("cannot store the bed '{}': {}",
-                                                 layout.bed(child.bed_id).string(), ec.message());
-        } else {
-          beds[child.bed_id] = BedState::ready;
-          log(fmt::format("bed {} filled in {:.1f} s", child.bed_id, seconds));
-        }
-      } else {
-        fs::remove(child.bed_tmp, ec);
-        if (stopping() || !exited) {
-          beds[child.bed_id] = BedState::missing;
-          if (!stopping()) {
-            // A killed fill (out of memory, an operator): its runs wait for the next rerun.
-            const std::string why = signal_text(WTERMSIG(wstatus));
-            log(fmt::format("fill {} was {}; its runs are left for a rerun", child.bed_id, why));
-            for (auto p = pending.begin(); p != pending.end();) {
-              const RunSpec& run = sweep.runs[p->run];
-              if (p->mode == Mode::fresh && run.bed_id == child.bed_id) {
-                ++outcome.unfinished;
-                outcome.problems.push_back(
-                    fmt::format("run {}: its bed's fill was {}", run.id, why));
-                p = pending.erase(p);
-              } else {
-                ++p;
-              }
-            }
-          }
-        } else {
-          beds[child.bed_id] = BedState::failed;
-          bed_errors[child.bed_id] = fmt::format(
-              "filling its bed {} failed (see {}): {}", child.bed_id,
-              layout.bed_log(child.bed_id).string(), error_from_log(layout.bed_log(child.bed_id)));
-          log(fmt::format("fill {} FAILED: {}", child.bed_id, bed_errors[child.bed_id]));
-        }
-      }
-      continue;
-    }
-    const RunSpec& run = sweep.runs[child.run];
-    if (exited && code == 0 && run_status(layout, run.id).state == RunState::done) {
-      fs::remove(layout.run_status(run.id), ec);
-      ++outcome.done;
-      log(fmt::format("run {} done in {:.1f} s", run.id, seconds));
-    } else if (exited && code == 3) {
-      write_status(run, {{"status", "unfinished"}, {"message", "stopped on request"}});
-      ++outcome.unfinished;
-      log(fmt::format("run {} stopped with a checkpoint", run.id));
-    } else if (!exited) {
-      const std::string why = signal_text(WTERMSIG(wstatus));
-      write_status(run, {{"status", "unfinished"}, {"message", why}});
-      ++outcome.unfinished;
-      outcome.problems.push_back(fmt::format("run {} was {}; a rerun resumes it", run.id, why));
-      log(fmt::format("run {} was {}; a rerun of the sweep resumes it", run.id, why));
-    } else {
-      const std::string message = code == 0 ? "the run ended without a complete summary.json"
-                                            : fmt::format("exit status {} (see {}): {}", code,
-                                                          layout.run_log(run.id).string(),
-                                                          error_from_log(layout.run_log(run.id)));
-      fail_run(run, message);
-    }
-  }
-  outcome.stopped = stopping();
+  SweepOutcome& outcome = scheduler.outcome();
+  outcome.stopped = scheduler.stopping();
   if (outcome.stopped) {
-    outcome.unfinished += pending.size();
+    outcome.unfinished += scheduler.pending();
   }
   if (options.part_n == 1) {
     CollectOptions c;
@@ -482,11 +569,11 @@ SweepOutcome run_sweep(const SweepOptions& options) {
     c.log = options.log;
     (void)collect(c);
   } else {
-    log(fmt::format(
+    scheduler.log(fmt::format(
         "part {}/{}: {} of its {} runs done; when every part is done: granudrum sweep --collect {}",
         options.part_k, options.part_n, outcome.done, outcome.runs, dir.string()));
   }
-  return outcome;
+  return std::move(outcome);
 }
 
 } // namespace granudrum::sweep
