@@ -172,21 +172,119 @@ std::optional<double> number_of(const toml::node* node) {
   return std::nullopt;
 }
 
+// Records a problem with one grid entry; returns no values, for the caller to return.
+struct EntryErrors {
+  const toml::node& node;
+  const std::string& key;
+  std::string_view source;
+  std::vector<std::string>& errors;
+
+  std::vector<Value> fail(const std::string& what) const {
+    errors.push_back(fmt::format("{}: grid key '{}': {}", where(source, node), key, what));
+    return {};
+  }
+};
+
+// A range {from, to, step}: integers if all three are.
+std::vector<Value> step_range(const toml::table& table, double from, double to, double step,
+                              const EntryErrors& err) {
+  if (!(step > 0.0))
+    return err.fail(fmt::format("'step' = {} must be > 0", step));
+  if (to < from)
+    return err.fail(fmt::format("'to' = {} is below 'from' = {}", to, from));
+  const bool integral = table.get("from")->is_integer() && table.get("to")->is_integer() &&
+                        table.get("step")->is_integer();
+  const double n_steps = std::floor((to - from) / step * (1.0 + 1e-9) + 1e-9);
+  if (n_steps > 100000)
+    return err.fail("the range has more than 100000 values");
+  std::vector<Value> out;
+  for (double i = 0; i <= n_steps; i += 1.0) {
+    const double v = tidy(from + i * step);
+    if (integral) {
+      const auto n = static_cast<long long>(std::llround(v));
+      out.push_back({std::to_string(n), std::to_string(n)});
+    } else {
+      out.push_back({toml_double(v), fmt::format("{}", v)});
+    }
+  }
+  return out;
+}
+
+// A range {from, to, count, scale}: count values, evenly spaced or (log) in geometric steps.
+std::vector<Value> count_range(const toml::node& count_node, double from, double to, bool log,
+                               const EntryErrors& err) {
+  const auto* count_int = count_node.as_integer();
+  if (count_int == nullptr || count_int->get() < 1 || count_int->get() > 100000) {
+    return err.fail("'count' must be an integer in [1, 100000]");
+  }
+  const auto count = count_int->get();
+  if (log && !(from > 0.0 && to > 0.0))
+    return err.fail("a \"log\" range needs 'from' and 'to' > 0");
+  std::vector<Value> out;
+  for (long long i = 0; i < count; ++i) {
+    const double t = count == 1 ? 0.0 : static_cast<double>(i) / static_cast<double>(count - 1);
+    const double v = tidy(log ? from * std::pow(to / from, t) : from + t * (to - from));
+    out.push_back({toml_double(v), fmt::format("{}", v)});
+  }
+  return out;
+}
+
+std::vector<Value> read_values(const toml::node& node, const std::string& key,
+                               std::string_view source, std::vector<std::string>& errors);
+
+// A range table: {values = [...]}, {from, to, step} or {from, to, count[, scale]}.
+std::vector<Value> read_range(const toml::table& table, const EntryErrors& err) {
+  for (const auto& [k, sub] : table) {
+    if (std::find(range_keys.begin(), range_keys.end(), k.str()) == range_keys.end()) {
+      return err.fail(
+          fmt::format("unknown range key '{}'; a range has {}", k.str(), quoted_list(range_keys)));
+    }
+    (void)sub;
+  }
+  if (const auto* values = table.get("values")) {
+    if (table.size() != 1)
+      return err.fail("'values' cannot be combined with from/to/step/count/scale");
+    if (values->as_array() == nullptr)
+      return err.fail("'values' must be a list");
+    return read_values(*values, err.key, err.source, err.errors);
+  }
+  const auto from = number_of(table.get("from"));
+  const auto to = number_of(table.get("to"));
+  const auto step = number_of(table.get("step"));
+  const auto* count_node = table.get("count");
+  const auto* scale_node = table.get("scale");
+  if (!from || !to)
+    return err.fail("a range needs numbers 'from' and 'to'");
+  if (step.has_value() == (count_node != nullptr))
+    return err.fail("a range needs exactly one of 'step' and 'count'");
+  std::string scale = "linear";
+  if (scale_node != nullptr) {
+    if (scale_node->as_string() == nullptr ||
+        (scale_node->as_string()->get() != "linear" && scale_node->as_string()->get() != "log")) {
+      return err.fail("'scale' must be \"linear\" or \"log\"");
+    }
+    scale = scale_node->as_string()->get();
+  }
+  if (step) {
+    if (scale != "linear")
+      return err.fail("a \"log\" range is given with 'count', not 'step'");
+    return step_range(table, *from, *to, *step, err);
+  }
+  return count_range(*count_node, *from, *to, scale == "log", err);
+}
+
 // The values of one grid entry: a list, a single value, or a range table.
 std::vector<Value> read_values(const toml::node& node, const std::string& key,
                                std::string_view source, std::vector<std::string>& errors) {
-  std::vector<Value> out;
-  const auto fail = [&](const std::string& what) {
-    errors.push_back(fmt::format("{}: grid key '{}': {}", where(source, node), key, what));
-    return std::vector<Value>{};
-  };
+  const EntryErrors err{node, key, source, errors};
   if (const auto* array = node.as_array()) {
     if (array->empty())
-      return fail("the list of values is empty");
+      return err.fail("the list of values is empty");
+    std::vector<Value> out;
     for (const auto& element : *array) {
       const auto v = scalar_value(element);
       if (!v)
-        return fail("a value is not a number, string or boolean");
+        return err.fail("a value is not a number, string or boolean");
       out.push_back(*v);
     }
     return out;
@@ -195,75 +293,8 @@ std::vector<Value> read_values(const toml::node& node, const std::string& key,
     return {*v};
   const auto* table = node.as_table();
   if (table == nullptr)
-    return fail("give a list of values, a value, or a range {from, to, step}");
-  for (const auto& [k, sub] : *table) {
-    if (std::find(range_keys.begin(), range_keys.end(), k.str()) == range_keys.end()) {
-      return fail(
-          fmt::format("unknown range key '{}'; a range has {}", k.str(), quoted_list(range_keys)));
-    }
-    (void)sub;
-  }
-  if (const auto* values = table->get("values")) {
-    if (table->size() != 1)
-      return fail("'values' cannot be combined with from/to/step/count/scale");
-    if (values->as_array() == nullptr)
-      return fail("'values' must be a list");
-    return read_values(*values, key, source, errors);
-  }
-  const auto from = number_of(table->get("from"));
-  const auto to = number_of(table->get("to"));
-  const auto step = number_of(table->get("step"));
-  const auto* count_node = table->get("count");
-  const auto* scale_node = table->get("scale");
-  if (!from || !to)
-    return fail("a range needs numbers 'from' and 'to'");
-  if (step.has_value() == (count_node != nullptr))
-    return fail("a range needs exactly one of 'step' and 'count'");
-  std::string scale = "linear";
-  if (scale_node != nullptr) {
-    if (scale_node->as_string() == nullptr ||
-        (scale_node->as_string()->get() != "linear" && scale_node->as_string()->get() != "log")) {
-      return fail("'scale' must be \"linear\" or \"log\"");
-    }
-    scale = scale_node->as_string()->get();
-  }
-  if (step) {
-    if (scale != "linear")
-      return fail("a \"log\" range is given with 'count', not 'step'");
-    if (!(*step > 0.0))
-      return fail(fmt::format("'step' = {} must be > 0", *step));
-    if (*to < *from)
-      return fail(fmt::format("'to' = {} is below 'from' = {}", *to, *from));
-    const bool integral = table->get("from")->is_integer() && table->get("to")->is_integer() &&
-                          table->get("step")->is_integer();
-    const double n_steps = std::floor((*to - *from) / *step * (1.0 + 1e-9) + 1e-9);
-    if (n_steps > 100000)
-      return fail("the range has more than 100000 values");
-    for (double i = 0; i <= n_steps; i += 1.0) {
-      const double v = tidy(*from + i * *step);
-      if (integral) {
-        const auto n = static_cast<long long>(std::llround(v));
-        out.push_back({std::to_string(n), std::to_string(n)});
-      } else {
-        out.push_back({toml_double(v), fmt::format("{}", v)});
-      }
-    }
-    return out;
-  }
-  const auto* count_int = count_node->as_integer();
-  if (count_int == nullptr || count_int->get() < 1 || count_int->get() > 100000) {
-    return fail("'count' must be an integer in [1, 100000]");
-  }
-  const auto count = count_int->get();
-  if (scale == "log" && !(*from > 0.0 && *to > 0.0))
-    return fail("a \"log\" range needs 'from' and 'to' > 0");
-  for (long long i = 0; i < count; ++i) {
-    const double t = count == 1 ? 0.0 : static_cast<double>(i) / static_cast<double>(count - 1);
-    const double v =
-        tidy(scale == "log" ? *from * std::pow(*to / *from, t) : *from + t * (*to - *from));
-    out.push_back({toml_double(v), fmt::format("{}", v)});
-  }
-  return out;
+    return err.fail("give a list of values, a value, or a range {from, to, step}");
+  return read_range(*table, err);
 }
 
 bool is_range_table(const toml::table& t) {
@@ -411,295 +442,372 @@ bool is_bed_key(std::string_view key) {
   return false;
 }
 
-SweepSpec parse_sweep(std::string_view toml_text, std::string_view source,
-                      const std::filesystem::path& dir,
-                      std::span<const std::string> base_overrides) {
-  toml::table root;
+namespace {
+
+toml::table parse_sweep_text(std::string_view toml_text, std::string_view source) {
   try {
     check_toml_text(toml_text, source);
-    root = toml::parse(toml_text, source);
+    return toml::parse(toml_text, source);
   } catch (const toml::parse_error& e) {
     throw Error(fmt::format("{}:{}:{}: TOML syntax error: {}", source, e.source().begin.line,
                             e.source().begin.column, e.description()));
   }
-  std::vector<std::string> errors;
-  SweepSpec spec;
-  spec.source = std::string(source);
-  for (const auto& [k, node] : root) {
+}
+
+// Reads a sweep file's table into a SweepSpec, section by section in the order below; every
+// problem found is kept in errors_ (so that one message lists them all) and read() throws them.
+class SweepParser {
+public:
+  SweepParser(const toml::table& root, std::string_view source, const std::filesystem::path& dir,
+              std::span<const std::string> base_overrides)
+      : root_(root), source_(source), dir_(dir), base_overrides_(base_overrides) {
+    spec_.source = std::string(source);
+  }
+
+  SweepSpec read() {
+    check_top_level_keys();
+    read_settings();
+    read_base();
+    read_grid();
+    read_linked();
+    check_axes_and_overrides();
+    if (!errors_.empty()) {
+      std::string text = errors_.size() == 1 ? errors_[0]
+                                             : fmt::format("{} problems in the sweep:\n  {}",
+                                                           errors_.size(), join(errors_, "\n  "));
+      throw Error(text);
+    }
+    return std::move(spec_);
+  }
+
+private:
+  void check_top_level_keys();
+  std::optional<long long> read_integer(std::string_view key, long long min, long long max);
+  void read_settings();
+  void read_base();
+  void load_base_file(const std::string& base_file, toml::table& document);
+  void set_base_keys(const toml::table& base_table, toml::table& document);
+  void set_overrides(toml::table& document);
+  void read_grid();
+  void read_linked();
+  void find_linked_groups(const toml::table& t, const std::string& prefix,
+                          std::vector<std::pair<std::string, const toml::table*>>& groups);
+  void read_linked_group(const std::string& axis_key, const toml::table& table,
+                         std::set<std::string>& used);
+  void check_axes_and_overrides();
+
+  const toml::table& root_;
+  const std::string_view source_;
+  const std::filesystem::path& dir_;
+  const std::span<const std::string> base_overrides_;
+  std::vector<std::string> errors_;
+  SweepSpec spec_;
+};
+
+void SweepParser::check_top_level_keys() {
+  for (const auto& [k, node] : root_) {
     if (std::find(top_level_keys.begin(), top_level_keys.end(), k.str()) == top_level_keys.end()) {
       std::string text = fmt::format("{}: unknown sweep key '{}'; a sweep file has {}",
-                                     where(source, node), k.str(), quoted_list(top_level_keys));
+                                     where(source_, node), k.str(), quoted_list(top_level_keys));
       if (is_config_key(k.str()) || k.str() == "particles" || k.str() == "contact" ||
           k.str() == "liquid" || k.str() == "drum" || k.str() == "run" || k.str() == "fill" ||
           k.str() == "granulation" || k.str() == "output") {
         text += " (configuration keys go under [base] or [grid])";
       }
-      errors.push_back(text);
+      errors_.push_back(text);
     }
   }
-  const auto read_integer = [&](std::string_view key, long long min,
-                                long long max) -> std::optional<long long> {
-    const auto* node = root.get(key);
-    if (node == nullptr)
-      return std::nullopt;
-    const auto* i = node->as_integer();
-    if (i == nullptr || i->get() < min || i->get() > max) {
-      errors.push_back(fmt::format("{}: '{}' must be an integer in [{}, {}]", where(source, *node),
-                                   key, min, max));
-      return std::nullopt;
-    }
-    return i->get();
-  };
+}
+
+std::optional<long long> SweepParser::read_integer(std::string_view key, long long min,
+                                                   long long max) {
+  const auto* node = root_.get(key);
+  if (node == nullptr)
+    return std::nullopt;
+  const auto* i = node->as_integer();
+  if (i == nullptr || i->get() < min || i->get() > max) {
+    errors_.push_back(fmt::format("{}: '{}' must be an integer in [{}, {}]", where(source_, *node),
+                                  key, min, max));
+    return std::nullopt;
+  }
+  return i->get();
+}
+
+void SweepParser::read_settings() {
   if (const auto b = read_integer("beds", 1, 100000))
-    spec.beds = static_cast<std::size_t>(*b);
+    spec_.beds = static_cast<std::size_t>(*b);
   if (const auto s = read_integer("seed", 0, std::numeric_limits<long long>::max() / 2)) {
-    spec.seed = static_cast<std::uint64_t>(*s);
+    spec_.seed = static_cast<std::uint64_t>(*s);
   }
   if (const auto t = read_integer("threads_per_run", 0, 65536))
-    spec.threads_per_run = static_cast<int>(*t);
-  if (const auto* d = root.get("description"); d != nullptr && !d->is_string()) {
-    errors.push_back(fmt::format("{}: 'description' must be a string", where(source, *d)));
+    spec_.threads_per_run = static_cast<int>(*t);
+  if (const auto* d = root_.get("description"); d != nullptr && !d->is_string()) {
+    errors_.push_back(fmt::format("{}: 'description' must be a string", where(source_, *d)));
   }
+}
 
-  // The base configuration: a file (base = "x.toml" or [base] file = "x.toml") merged with the
-  // configuration keys of [base] and the command's --set.
+// The base configuration: a file (base = "x.toml" or [base] file = "x.toml") merged with the
+// configuration keys of [base] and the command's --set.
+void SweepParser::read_base() {
   toml::table document;
-  std::string base_source = std::string(source);
   const toml::table* base_table = nullptr;
   std::optional<std::string> base_file;
-  if (const auto* base = root.get("base")) {
+  if (const auto* base = root_.get("base")) {
     if (const auto* s = base->as_string()) {
       base_file = s->get();
     } else if (const auto* t = base->as_table()) {
       base_table = t;
       if (const auto* f = t->get("file")) {
         if (f->as_string() == nullptr) {
-          errors.push_back(
-              fmt::format("{}: base.file must be a string (a path)", where(source, *f)));
+          errors_.push_back(
+              fmt::format("{}: base.file must be a string (a path)", where(source_, *f)));
         } else {
           base_file = f->as_string()->get();
         }
       }
     } else {
-      errors.push_back(fmt::format(
-          "{}: 'base' must be a file name or a table of configuration keys", where(source, *base)));
+      errors_.push_back(
+          fmt::format("{}: 'base' must be a file name or a table of configuration keys",
+                      where(source_, *base)));
     }
   }
-  if (base_file) {
-    const std::filesystem::path path = std::filesystem::path(*base_file).is_relative()
-                                           ? dir / *base_file
-                                           : std::filesystem::path(*base_file);
+  if (base_file)
+    load_base_file(*base_file, document);
+  if (base_table != nullptr)
+    set_base_keys(*base_table, document);
+  set_overrides(document);
+  {
+    std::ostringstream ss;
+    ss << toml::toml_formatter(document);
+    spec_.base_toml = ss.str();
+  }
+  if (errors_.empty()) {
     try {
-      (void)load_config(path, {}); // the file's own messages, with its own lines
-      const std::string text = read_text_file(path, "the base configuration");
-      document = toml::parse(text, path.string()); // load_config has checked the text
+      (void)parse_config(spec_.base_toml, fmt::format("{} (base configuration)", source_));
+    } catch (const Error& e) {
+      errors_.push_back(e.what());
+    }
+  }
+}
 
-      if (auto* drum = document.get_as<toml::table>("drum")) {
-        if (const auto* stl = drum->get_as<std::string>("stl_file");
-            stl != nullptr && !stl->get().empty()) {
-          const std::filesystem::path p(stl->get());
-          if (p.is_relative()) {
-            drum->insert_or_assign(
-                "stl_file",
-                std::filesystem::absolute(path.parent_path() / p).lexically_normal().string());
-          }
+void SweepParser::load_base_file(const std::string& base_file, toml::table& document) {
+  const std::filesystem::path path = std::filesystem::path(base_file).is_relative()
+                                         ? dir_ / base_file
+                                         : std::filesystem::path(base_file);
+  try {
+    (void)load_config(path, {}); // the file's own messages, with its own lines
+    const std::string text = read_text_file(path, "the base configuration");
+    document = toml::parse(text, path.string()); // load_config has checked the text
+
+    if (auto* drum = document.get_as<toml::table>("drum")) {
+      if (const auto* stl = drum->get_as<std::string>("stl_file");
+          stl != nullptr && !stl->get().empty()) {
+        const std::filesystem::path p(stl->get());
+        if (p.is_relative()) {
+          drum->insert_or_assign(
+              "stl_file",
+              std::filesystem::absolute(path.parent_path() / p).lexically_normal().string());
         }
       }
-      base_source = path.string();
-    } catch (const Error& e) {
-      errors.push_back(fmt::format("{}: base configuration: {}", source, e.what()));
-    } catch (const toml::parse_error& e) {
-      errors.push_back(fmt::format("{}: base configuration: {}", path.string(), e.description()));
     }
+  } catch (const Error& e) {
+    errors_.push_back(fmt::format("{}: base configuration: {}", source_, e.what()));
+  } catch (const toml::parse_error& e) {
+    errors_.push_back(fmt::format("{}: base configuration: {}", path.string(), e.description()));
   }
-  if (base_table != nullptr) {
-    std::vector<Entry> entries;
-    flatten(*base_table, "", entries, false);
-    for (const auto& e : entries) {
-      if (e.key == "file")
-        continue;
-      if (!is_config_key(e.key)) {
-        errors.push_back(
-            fmt::format("{}: [base]: {}", where(source, *e.node), unknown_config_key(e.key)));
-        continue;
-      }
-      // No configuration key takes a list or a table (and toml++'s formatter has undefined
-      // behaviour on some float lists: fuzz/crashers/sweep/ubsan-toml-formatter-float-list.toml).
-      if (e.node->is_array() || e.node->is_table()) {
-        errors.push_back(fmt::format("{}: [base]: '{}' takes one value, not a {} (the values of a "
-                                     "study go under [grid])",
-                                     where(source, *e.node), e.key,
-                                     e.node->is_array() ? "list" : "table"));
-        continue;
-      }
-      set_in_document(document, e.key, *e.node);
+}
+
+void SweepParser::set_base_keys(const toml::table& base_table, toml::table& document) {
+  std::vector<Entry> entries;
+  flatten(base_table, "", entries, false);
+  for (const auto& e : entries) {
+    if (e.key == "file")
+      continue;
+    if (!is_config_key(e.key)) {
+      errors_.push_back(
+          fmt::format("{}: [base]: {}", where(source_, *e.node), unknown_config_key(e.key)));
+      continue;
     }
+    // No configuration key takes a list or a table (and toml++'s formatter has undefined
+    // behaviour on some float lists: fuzz/crashers/sweep/ubsan-toml-formatter-float-list.toml).
+    if (e.node->is_array() || e.node->is_table()) {
+      errors_.push_back(fmt::format("{}: [base]: '{}' takes one value, not a {} (the values of a "
+                                    "study go under [grid])",
+                                    where(source_, *e.node), e.key,
+                                    e.node->is_array() ? "list" : "table"));
+      continue;
+    }
+    set_in_document(document, e.key, *e.node);
   }
-  for (const auto& text : base_overrides) {
+}
+
+void SweepParser::set_overrides(toml::table& document) {
+  for (const auto& text : base_overrides_) {
     const auto eq = text.find('=');
     const std::string key = eq == std::string::npos ? text : text.substr(0, eq);
     if (eq == std::string::npos || !is_config_key(key)) {
-      errors.push_back(fmt::format("--set '{}': {}", text,
-                                   eq == std::string::npos ? "not of the form section.key=value"
-                                                           : unknown_config_key(key)));
+      errors_.push_back(fmt::format("--set '{}': {}", text,
+                                    eq == std::string::npos ? "not of the form section.key=value"
+                                                            : unknown_config_key(key)));
       continue;
     }
     const auto parsed = parse_value_text(std::string_view(text).substr(eq + 1));
     if (parsed.get("v")->is_array() || parsed.get("v")->is_table()) {
-      errors.push_back(
+      errors_.push_back(
           fmt::format("--set '{}': '{}' takes one value, not a list or a table", text, key));
       continue;
     }
     set_in_document(document, key, *parsed.get("v"));
   }
-  {
-    std::ostringstream ss;
-    ss << toml::toml_formatter(document);
-    spec.base_toml = ss.str();
-  }
-  if (errors.empty()) {
-    try {
-      (void)parse_config(spec.base_toml, fmt::format("{} (base configuration)", source));
-    } catch (const Error& e) {
-      errors.push_back(e.what());
-    }
-  }
+}
 
-  // The grid: one axis per key, in the file's order.
-  const auto* grid = root.get("grid");
+// The grid: one axis per key, in the file's order.
+void SweepParser::read_grid() {
+  const auto* grid = root_.get("grid");
   if (grid == nullptr || grid->as_table() == nullptr) {
     if (grid != nullptr)
-      errors.push_back(fmt::format("{}: 'grid' must be a table", where(source, *grid)));
+      errors_.push_back(fmt::format("{}: 'grid' must be a table", where(source_, *grid)));
+    return;
+  }
+  std::vector<Entry> entries;
+  flatten(*grid->as_table(), "", entries, true);
+  std::sort(entries.begin(), entries.end(),
+            [](const Entry& a, const Entry& b) { return before(*a.node, *b.node); });
+  for (const auto& e : entries) {
+    if (!is_config_key(e.key)) {
+      errors_.push_back(
+          fmt::format("{}: [grid]: {}", where(source_, *e.node), unknown_config_key(e.key)));
+      continue;
+    }
+    if (e.key == "particles.seed" || e.key == "run.seed") {
+      errors_.push_back(fmt::format(
+          "{}: [grid]: '{}' is set per bed from 'seed' and 'beds' (bed b uses seed + b); "
+          "give more beds instead",
+          where(source_, *e.node), e.key));
+      continue;
+    }
+    GridAxis axis;
+    axis.keys.push_back(e.key);
+    for (const auto& v : read_values(*e.node, e.key, source_, errors_)) {
+      axis.values.push_back({v.text});
+      axis.labels.push_back(v.label);
+    }
+    spec_.axes.push_back(std::move(axis));
+  }
+}
+
+// Linked keys: [linked."axis.key"] follower = [values], one per value of the axis.
+void SweepParser::read_linked() {
+  const auto* linked = root_.get("linked");
+  if (linked == nullptr)
+    return;
+  std::set<std::string> used;
+  for (const auto& a : spec_.axes)
+    used.insert(a.keys[0]);
+  std::vector<std::pair<std::string, const toml::table*>> groups;
+  if (linked->as_table() == nullptr) {
+    errors_.push_back(fmt::format("{}: 'linked' must be a table", where(source_, *linked)));
   } else {
-    std::vector<Entry> entries;
-    flatten(*grid->as_table(), "", entries, true);
-    std::sort(entries.begin(), entries.end(),
-              [](const Entry& a, const Entry& b) { return before(*a.node, *b.node); });
-    for (const auto& e : entries) {
-      if (!is_config_key(e.key)) {
-        errors.push_back(
-            fmt::format("{}: [grid]: {}", where(source, *e.node), unknown_config_key(e.key)));
-        continue;
-      }
-      if (e.key == "particles.seed" || e.key == "run.seed") {
-        errors.push_back(fmt::format(
-            "{}: [grid]: '{}' is set per bed from 'seed' and 'beds' (bed b uses seed + b); "
-            "give more beds instead",
-            where(source, *e.node), e.key));
-        continue;
-      }
-      GridAxis axis;
-      axis.keys.push_back(e.key);
-      for (const auto& v : read_values(*e.node, e.key, source, errors)) {
-        axis.values.push_back({v.text});
-        axis.labels.push_back(v.label);
-      }
-      spec.axes.push_back(std::move(axis));
-    }
+    find_linked_groups(*linked->as_table(), "", groups);
   }
-  // Linked keys: [linked."axis.key"] follower = [values], one per value of the axis.
-  if (const auto* linked = root.get("linked")) {
-    std::set<std::string> used;
-    for (const auto& a : spec.axes)
-      used.insert(a.keys[0]);
-    std::vector<std::pair<std::string, const toml::table*>> groups;
-    const std::function<void(const toml::table&, const std::string&)> find_groups =
-        [&](const toml::table& t, const std::string& prefix) {
-          for (const auto& [k, node] : t) {
-            const std::string key =
-                prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
-            const auto* sub = node.as_table();
-            const bool is_axis = std::any_of(spec.axes.begin(), spec.axes.end(),
-                                             [&](const GridAxis& a) { return a.keys[0] == key; });
-            if (sub != nullptr && is_axis) {
-              groups.emplace_back(key, sub);
-            } else if (sub != nullptr && !is_config_key(key)) {
-              find_groups(*sub, key);
-            } else {
-              errors.push_back(fmt::format(
-                  "{}: [linked]: '{}' is not a key of [grid]; write [linked.\"grid.key\"] with "
-                  "the keys that follow it",
-                  where(source, node), key));
-            }
-          }
-        };
-    if (linked->as_table() == nullptr) {
-      errors.push_back(fmt::format("{}: 'linked' must be a table", where(source, *linked)));
+  for (const auto& [axis_key, table] : groups)
+    read_linked_group(axis_key, *table, used);
+}
+
+void SweepParser::find_linked_groups(
+    const toml::table& t, const std::string& prefix,
+    std::vector<std::pair<std::string, const toml::table*>>& groups) {
+  for (const auto& [k, node] : t) {
+    const std::string key =
+        prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+    const auto* sub = node.as_table();
+    const bool is_axis = std::any_of(spec_.axes.begin(), spec_.axes.end(),
+                                     [&](const GridAxis& a) { return a.keys[0] == key; });
+    if (sub != nullptr && is_axis) {
+      groups.emplace_back(key, sub);
+    } else if (sub != nullptr && !is_config_key(key)) {
+      find_linked_groups(*sub, key, groups);
     } else {
-      find_groups(*linked->as_table(), "");
-    }
-    for (const auto& group : groups) {
-      const auto& axis_key = group.first; // a named copy: lambdas may not capture a structured
-                                          // binding (C++20, clang 14)
-      const auto& table = group.second;
-      auto axis = std::find_if(spec.axes.begin(), spec.axes.end(),
-                               [&](const GridAxis& a) { return a.keys[0] == axis_key; });
-      std::vector<Entry> entries;
-      flatten(*table, "", entries, true);
-      std::sort(entries.begin(), entries.end(),
-                [](const Entry& a, const Entry& b) { return before(*a.node, *b.node); });
-      for (const auto& e : entries) {
-        if (!is_config_key(e.key)) {
-          errors.push_back(fmt::format("{}: [linked.\"{}\"]: {}", where(source, *e.node), axis_key,
-                                       unknown_config_key(e.key)));
-          continue;
-        }
-        if (!used.insert(e.key).second || e.key == "particles.seed" || e.key == "run.seed") {
-          errors.push_back(
-              fmt::format("{}: [linked.\"{}\"]: '{}' is already swept (or is a seed); each key may "
-                          "vary once",
-                          where(source, *e.node), axis_key, e.key));
-          continue;
-        }
-        const auto values = read_values(*e.node, e.key, source, errors);
-        if (values.empty())
-          continue;
-        if (values.size() != axis->values.size()) {
-          errors.push_back(fmt::format(
-              "{}: [linked.\"{}\"]: '{}' has {} values, the grid key has {}; give one per value",
-              where(source, *e.node), axis_key, e.key, values.size(), axis->values.size()));
-          continue;
-        }
-        axis->keys.push_back(e.key);
-        for (std::size_t i = 0; i < values.size(); ++i)
-          axis->values[i].push_back(values[i].text);
-      }
+      errors_.push_back(
+          fmt::format("{}: [linked]: '{}' is not a key of [grid]; write [linked.\"grid.key\"] with "
+                      "the keys that follow it",
+                      where(source_, node), key));
     }
   }
-  if (errors.empty()) {
+}
+
+void SweepParser::read_linked_group(const std::string& axis_key, const toml::table& table,
+                                    std::set<std::string>& used) {
+  auto axis = std::find_if(spec_.axes.begin(), spec_.axes.end(),
+                           [&](const GridAxis& a) { return a.keys[0] == axis_key; });
+  std::vector<Entry> entries;
+  flatten(table, "", entries, true);
+  std::sort(entries.begin(), entries.end(),
+            [](const Entry& a, const Entry& b) { return before(*a.node, *b.node); });
+  for (const auto& e : entries) {
+    if (!is_config_key(e.key)) {
+      errors_.push_back(fmt::format("{}: [linked.\"{}\"]: {}", where(source_, *e.node), axis_key,
+                                    unknown_config_key(e.key)));
+      continue;
+    }
+    if (!used.insert(e.key).second || e.key == "particles.seed" || e.key == "run.seed") {
+      errors_.push_back(
+          fmt::format("{}: [linked.\"{}\"]: '{}' is already swept (or is a seed); each key may "
+                      "vary once",
+                      where(source_, *e.node), axis_key, e.key));
+      continue;
+    }
+    const auto values = read_values(*e.node, e.key, source_, errors_);
+    if (values.empty())
+      continue;
+    if (values.size() != axis->values.size()) {
+      errors_.push_back(fmt::format(
+          "{}: [linked.\"{}\"]: '{}' has {} values, the grid key has {}; give one per value",
+          where(source_, *e.node), axis_key, e.key, values.size(), axis->values.size()));
+      continue;
+    }
+    axis->keys.push_back(e.key);
+    for (std::size_t i = 0; i < values.size(); ++i)
+      axis->values[i].push_back(values[i].text);
+  }
+}
+
+void SweepParser::check_axes_and_overrides() {
+  if (errors_.empty()) {
     std::set<std::string> seen;
-    for (const auto& a : spec.axes) {
+    for (const auto& a : spec_.axes) {
       if (!seen.insert(a.keys[0]).second)
-        errors.push_back(fmt::format("{}: grid key '{}' is given twice", source, a.keys[0]));
+        errors_.push_back(fmt::format("{}: grid key '{}' is given twice", source_, a.keys[0]));
     }
   }
   // A --set of a swept key or a seed would be overridden by every run: refuse it.
-  for (const auto& text : base_overrides) {
+  for (const auto& text : base_overrides_) {
     const std::string key = text.substr(0, text.find('='));
     if (key == "particles.seed" || key == "run.seed") {
-      errors.push_back(fmt::format("--set '{}': the seeds are set per bed from the sweep file's "
-                                   "'seed' (bed b uses seed + b); change 'seed' there",
-                                   text));
+      errors_.push_back(fmt::format("--set '{}': the seeds are set per bed from the sweep file's "
+                                    "'seed' (bed b uses seed + b); change 'seed' there",
+                                    text));
       continue;
     }
-    for (const auto& a : spec.axes) {
+    for (const auto& a : spec_.axes) {
       if (std::find(a.keys.begin(), a.keys.end(), key) != a.keys.end()) {
-        errors.push_back(fmt::format("--set '{}': '{}' is swept by the sweep file ([grid] or "
-                                     "[linked]), so every run would override it; change its "
-                                     "values there",
-                                     text, key));
+        errors_.push_back(fmt::format("--set '{}': '{}' is swept by the sweep file ([grid] or "
+                                      "[linked]), so every run would override it; change its "
+                                      "values there",
+                                      text, key));
         break;
       }
     }
   }
-  if (!errors.empty()) {
-    std::string text = errors.size() == 1 ? errors[0]
-                                          : fmt::format("{} problems in the sweep:\n  {}",
-                                                        errors.size(), join(errors, "\n  "));
-    throw Error(text);
-  }
-  (void)base_source;
-  return spec;
+}
+
+} // namespace
+
+SweepSpec parse_sweep(std::string_view toml_text, std::string_view source,
+                      const std::filesystem::path& dir,
+                      std::span<const std::string> base_overrides) {
+  const toml::table root = parse_sweep_text(toml_text, source);
+  return SweepParser(root, source, dir, base_overrides).read();
 }
 
 SweepSpec load_sweep(const std::filesystem::path& path,
@@ -708,13 +816,10 @@ SweepSpec load_sweep(const std::filesystem::path& path,
   return parse_sweep(text, path.string(), path.parent_path(), base_overrides);
 }
 
-ExpandedSweep expand(const SweepSpec& spec) {
-  ExpandedSweep sweep;
-  sweep.spec = spec;
-  for (const auto& a : spec.axes) {
-    for (const auto& k : a.keys)
-      sweep.swept_keys.push_back(k);
-  }
+namespace {
+
+// The grid's points (the Cartesian product of the axes, the last axis fastest) with their names.
+std::vector<PointSpec> expand_points(const SweepSpec& spec) {
   std::size_t n_points = 1;
   for (const auto& a : spec.axes) {
     n_points *= a.values.size();
@@ -730,6 +835,7 @@ ExpandedSweep expand(const SweepSpec& spec) {
   }
   const std::size_t width =
       std::max<std::size_t>(2, std::to_string(n_points > 0 ? n_points - 1 : 0).size());
+  std::vector<PointSpec> points;
   std::vector<std::size_t> digit(spec.axes.size(), 0);
   for (std::size_t p = 0; p < n_points; ++p) {
     // Mixed-radix digits, the last axis fastest.
@@ -750,35 +856,54 @@ ExpandedSweep expand(const SweepSpec& spec) {
       long_name += sanitize(leaf_of(axis.keys[0]).append(axis.labels[digit[a]]));
     }
     point.name = long_name.size() <= 100 ? long_name : name;
-    sweep.points.push_back(std::move(point));
+    points.push_back(std::move(point));
   }
+  return points;
+}
+
+// Run b of a point: its overrides, and its bed's, checked against the base configuration (a
+// problem goes to errors).
+RunSpec make_run(const SweepSpec& spec, const PointSpec& point, std::size_t b, std::size_t index,
+                 std::vector<std::string>& errors) {
+  RunSpec run;
+  run.index = index;
+  run.point = point.index;
+  run.bed = b;
+  run.seed = spec.seed + b;
+  run.id = fmt::format("{}-s{}", point.name, run.seed);
+  for (const auto& [k, v] : point.values) {
+    run.overrides.push_back(fmt::format("{}={}", k, v));
+    if (is_bed_key(k))
+      run.bed_overrides.push_back(fmt::format("{}={}", k, v));
+  }
+  run.overrides.push_back(fmt::format("particles.seed={}", run.seed));
+  run.overrides.push_back(fmt::format("run.seed={}", run.seed));
+  run.bed_overrides.push_back(fmt::format("particles.seed={}", run.seed));
+  try {
+    (void)parse_config(spec.base_toml, fmt::format("run {}", run.id), run.overrides);
+    const Config bed =
+        parse_config(spec.base_toml, fmt::format("bed of run {}", run.id), run.bed_overrides);
+    run.bed_id = fmt::format("bed-s{}-{}", run.seed, bed_hash(bed));
+  } catch (const Error& e) {
+    errors.push_back(e.what());
+  }
+  return run;
+}
+
+} // namespace
+
+ExpandedSweep expand(const SweepSpec& spec) {
+  ExpandedSweep sweep;
+  sweep.spec = spec;
+  for (const auto& a : spec.axes) {
+    for (const auto& k : a.keys)
+      sweep.swept_keys.push_back(k);
+  }
+  sweep.points = expand_points(spec);
   std::vector<std::string> errors;
   for (const PointSpec& point : sweep.points) {
-    for (std::size_t b = 0; b < spec.beds; ++b) {
-      RunSpec run;
-      run.index = sweep.runs.size();
-      run.point = point.index;
-      run.bed = b;
-      run.seed = spec.seed + b;
-      run.id = fmt::format("{}-s{}", point.name, run.seed);
-      for (const auto& [k, v] : point.values) {
-        run.overrides.push_back(fmt::format("{}={}", k, v));
-        if (is_bed_key(k))
-          run.bed_overrides.push_back(fmt::format("{}={}", k, v));
-      }
-      run.overrides.push_back(fmt::format("particles.seed={}", run.seed));
-      run.overrides.push_back(fmt::format("run.seed={}", run.seed));
-      run.bed_overrides.push_back(fmt::format("particles.seed={}", run.seed));
-      try {
-        (void)parse_config(spec.base_toml, fmt::format("run {}", run.id), run.overrides);
-        const Config bed =
-            parse_config(spec.base_toml, fmt::format("bed of run {}", run.id), run.bed_overrides);
-        run.bed_id = fmt::format("bed-s{}-{}", run.seed, bed_hash(bed));
-      } catch (const Error& e) {
-        errors.push_back(e.what());
-      }
-      sweep.runs.push_back(std::move(run));
-    }
+    for (std::size_t b = 0; b < spec.beds; ++b)
+      sweep.runs.push_back(make_run(spec, point, b, sweep.runs.size(), errors));
   }
   if (!errors.empty()) {
     const std::size_t shown = std::min<std::size_t>(errors.size(), 5);
@@ -862,33 +987,28 @@ nlohmann::json manifest(const ExpandedSweep& sweep) {
   return j;
 }
 
-std::string manifest_difference(const nlohmann::json& stored, const nlohmann::json& current) {
-  const auto value = [](const nlohmann::json& j, const char* key) {
-    return j.contains(key) ? j[key] : nlohmann::json();
-  };
-  if (value(stored, "format") != value(current, "format")) {
-    return fmt::format("the folder's manifest has format {}, this granudrum writes {}",
-                       value(stored, "format").dump(), value(current, "format").dump());
-  }
-  std::vector<std::string> diffs;
-  for (const char* key : {"beds", "seed"}) {
-    if (value(stored, key) != value(current, key)) {
-      diffs.push_back(fmt::format("{} = {} in the folder, {} now", key, value(stored, key).dump(),
-                                  value(current, key).dump()));
+namespace {
+
+nlohmann::json value_of(const nlohmann::json& j, const char* key) {
+  return j.contains(key) ? j[key] : nlohmann::json();
+}
+
+// Each swept key of a manifest with its values (linked keys too).
+std::map<std::string, nlohmann::json> axes_of(const nlohmann::json& j) {
+  std::map<std::string, nlohmann::json> out;
+  for (const auto& a : value_of(j, "axes")) {
+    for (std::size_t k = 0; k < a["keys"].size(); ++k) {
+      nlohmann::json values = nlohmann::json::array();
+      for (const auto& v : a["values"])
+        values.push_back(v[k]);
+      out[a["keys"][k].get<std::string>()] = values;
     }
   }
-  const auto axes_of = [&](const nlohmann::json& j) {
-    std::map<std::string, nlohmann::json> out;
-    for (const auto& a : value(j, "axes")) {
-      for (std::size_t k = 0; k < a["keys"].size(); ++k) {
-        nlohmann::json values = nlohmann::json::array();
-        for (const auto& v : a["values"])
-          values.push_back(v[k]);
-        out[a["keys"][k].get<std::string>()] = values;
-      }
-    }
-    return out;
-  };
+  return out;
+}
+
+void axes_difference(const nlohmann::json& stored, const nlohmann::json& current,
+                     std::vector<std::string>& diffs) {
   const auto old_axes = axes_of(stored), new_axes = axes_of(current);
   for (const auto& [k, v] : old_axes) {
     const auto it = new_axes.find(k);
@@ -903,14 +1023,18 @@ std::string manifest_difference(const nlohmann::json& stored, const nlohmann::js
     if (!old_axes.contains(k))
       diffs.push_back(fmt::format("grid key '{}' is new ({})", k, v.dump()));
   }
-  if (diffs.empty() && value(stored, "swept_keys") != value(current, "swept_keys")) {
+  if (diffs.empty() && value_of(stored, "swept_keys") != value_of(current, "swept_keys")) {
     diffs.push_back(fmt::format("the grid's axes are in another order ({} in the folder, {} now)",
-                                value(stored, "swept_keys").dump(),
-                                value(current, "swept_keys").dump()));
+                                value_of(stored, "swept_keys").dump(),
+                                value_of(current, "swept_keys").dump()));
   }
+}
+
+void base_difference(const nlohmann::json& stored, const nlohmann::json& current,
+                     std::vector<std::string>& diffs) {
   std::map<std::string, std::string> old_base, new_base, defaults;
-  flatten_json(value(stored, "base_config"), "", old_base);
-  flatten_json(value(current, "base_config"), "", new_base);
+  flatten_json(value_of(stored, "base_config"), "", old_base);
+  flatten_json(value_of(current, "base_config"), "", new_base);
   flatten_json(to_json(parse_config("", "the defaults")), "", defaults);
   std::size_t base_diffs = 0;
   for (const auto& [k, v] : new_base) {
@@ -929,7 +1053,25 @@ std::string manifest_difference(const nlohmann::json& stored, const nlohmann::js
   }
   if (base_diffs > 4)
     diffs.push_back(fmt::format("and {} more base configuration keys", base_diffs - 4));
-  if (diffs.empty() && value(stored, "runs") != value(current, "runs"))
+}
+
+} // namespace
+
+std::string manifest_difference(const nlohmann::json& stored, const nlohmann::json& current) {
+  if (value_of(stored, "format") != value_of(current, "format")) {
+    return fmt::format("the folder's manifest has format {}, this granudrum writes {}",
+                       value_of(stored, "format").dump(), value_of(current, "format").dump());
+  }
+  std::vector<std::string> diffs;
+  for (const char* key : {"beds", "seed"}) {
+    if (value_of(stored, key) != value_of(current, key)) {
+      diffs.push_back(fmt::format("{} = {} in the folder, {} now", key,
+                                  value_of(stored, key).dump(), value_of(current, key).dump()));
+    }
+  }
+  axes_difference(stored, current, diffs);
+  base_difference(stored, current, diffs);
+  if (diffs.empty() && value_of(stored, "runs") != value_of(current, "runs"))
     diffs.push_back("the list of runs differs");
   return join(diffs, "; ");
 }
