@@ -162,10 +162,9 @@ T keyed(LineReader& r, std::string_view key) {
   return parse_number<T>(tokens[1], r, key);
 }
 
-} // namespace
-
-Bed parse_bed(std::string_view text, std::string_view name) {
-  LineReader r(text, name);
+// Checks the line ends and the checksum of a bed's text before anything else is read; returns
+// where the checksum line starts.
+std::size_t check_checksum(std::string_view text, std::string_view name) {
   // A bed passed through a Windows editor or transfer: say so, rather than "'1\r' is not a
   // valid format version" or a checksum mismatch.
   // (The first line is what counts: a damaged byte elsewhere is the checksum's to report.)
@@ -182,19 +181,52 @@ Bed parse_bed(std::string_view text, std::string_view name) {
     throw Error(fmt::format(
         "bed file '{}': no checksum line; the file is truncated or not a granudrum bed", name));
   }
-  {
-    std::string_view tail = text.substr(last + 9);
-    while (!tail.empty() && (tail.back() == '\n' || tail.back() == '\r'))
-      tail.remove_suffix(1);
-    std::uint64_t stored = 0;
-    const auto [ptr, ec] = std::from_chars(tail.data(), tail.data() + tail.size(), stored, 16);
-    if (ec != std::errc() || ptr != tail.data() + tail.size()) {
-      throw Error(fmt::format("bed file '{}': malformed checksum line", name));
-    }
-    if (stored != fnv1a64(text.substr(0, last))) {
-      throw Error(fmt::format("bed file '{}': checksum mismatch; the file is corrupted", name));
-    }
+  std::string_view tail = text.substr(last + 9);
+  while (!tail.empty() && (tail.back() == '\n' || tail.back() == '\r'))
+    tail.remove_suffix(1);
+  std::uint64_t stored = 0;
+  const auto [ptr, ec] = std::from_chars(tail.data(), tail.data() + tail.size(), stored, 16);
+  if (ec != std::errc() || ptr != tail.data() + tail.size()) {
+    throw Error(fmt::format("bed file '{}': malformed checksum line", name));
   }
+  if (stored != fnv1a64(text.substr(0, last))) {
+    throw Error(fmt::format("bed file '{}': checksum mismatch; the file is corrupted", name));
+  }
+  return last;
+}
+
+// Particle k of a bed of `count`: one line of 12 values, added to the bed's particles.
+void read_particle(LineReader& r, std::size_t k, std::size_t count, Bed& bed) {
+  const auto t = split(r.require(fmt::format("particle {} of {}", k + 1, count)));
+  if (t.size() != 12)
+    r.fail(fmt::format("expected 12 values for a particle, found {}", t.size()));
+  const auto id = parse_number<ParticleId>(t[0], r, "particle id");
+  // Ids index a table: a bed's ids stay within a bounded multiple of its particle count (a
+  // hostile id of 4e9 would make that table absurdly large).
+  if (static_cast<std::uint64_t>(id) >=
+      std::max<std::uint64_t>(16 * static_cast<std::uint64_t>(count), 1u << 24)) {
+    r.fail(fmt::format("particle id {} is out of range for a bed of {} particles", id, count));
+  }
+  const double radius = parse_number<double>(t[1], r, "radius");
+  const double mass = parse_number<double>(t[2], r, "mass");
+  double v[9];
+  for (int c = 0; c < 9; ++c)
+    v[c] = parse_number<double>(t[static_cast<std::size_t>(3 + c)], r, "coordinate");
+  try {
+    bed.particles.add_with_id(id, {v[0], v[1], v[2]}, radius, mass);
+  } catch (const Error& e) {
+    r.fail(e.what());
+  }
+  const std::size_t i = bed.particles.size() - 1;
+  bed.particles.velocity()[i] = {v[3], v[4], v[5]};
+  bed.particles.angular_velocity()[i] = {v[6], v[7], v[8]};
+}
+
+} // namespace
+
+Bed parse_bed(std::string_view text, std::string_view name) {
+  LineReader r(text, name);
+  const std::size_t last = check_checksum(text, name);
   const auto magic = split(r.require("the header"));
   if (magic.size() != 2 || magic[0] != "granudrum-bed")
     r.fail("not a granudrum bed file (expected 'granudrum-bed <version>')");
@@ -216,31 +248,8 @@ Bed parse_bed(std::string_view text, std::string_view name) {
     r.fail(fmt::format("particle count {} is larger than the file can hold", count));
   r.require("the column header");
   bed.particles.reserve(count);
-  for (std::size_t k = 0; k < count; ++k) {
-    const auto t = split(r.require(fmt::format("particle {} of {}", k + 1, count)));
-    if (t.size() != 12)
-      r.fail(fmt::format("expected 12 values for a particle, found {}", t.size()));
-    const auto id = parse_number<ParticleId>(t[0], r, "particle id");
-    // Ids index a table: a bed's ids stay within a bounded multiple of its particle count (a
-    // hostile id of 4e9 would make that table absurdly large).
-    if (static_cast<std::uint64_t>(id) >=
-        std::max<std::uint64_t>(16 * static_cast<std::uint64_t>(count), 1u << 24)) {
-      r.fail(fmt::format("particle id {} is out of range for a bed of {} particles", id, count));
-    }
-    const double radius = parse_number<double>(t[1], r, "radius");
-    const double mass = parse_number<double>(t[2], r, "mass");
-    double v[9];
-    for (int c = 0; c < 9; ++c)
-      v[c] = parse_number<double>(t[static_cast<std::size_t>(3 + c)], r, "coordinate");
-    try {
-      bed.particles.add_with_id(id, {v[0], v[1], v[2]}, radius, mass);
-    } catch (const Error& e) {
-      r.fail(e.what());
-    }
-    const std::size_t i = bed.particles.size() - 1;
-    bed.particles.velocity()[i] = {v[3], v[4], v[5]};
-    bed.particles.angular_velocity()[i] = {v[6], v[7], v[8]};
-  }
+  for (std::size_t k = 0; k < count; ++k)
+    read_particle(r, k, count, bed);
   if (r.line_start() + 0 > last)
     r.fail("particle lines run into the checksum");
   std::string_view line;
