@@ -40,8 +40,12 @@ void FacetGrid::build(const FacetMesh& mesh, double cell_size, double margin) {
   const double grow = margin + 1e-9 * std::max(norm(bounds.hi - bounds.lo), margin);
   const Vec3 pad{grow, grow, grow};
   domain_ = {bounds.lo - pad, bounds.hi + pad};
-  const Vec3 extent = domain_.hi - domain_.lo;
+  size_cells(cell_size);
+  list_facets(mesh, pad, cell_size);
+}
 
+void FacetGrid::size_cells(double cell_size) {
+  const Vec3 extent = domain_.hi - domain_.lo;
   double h = std::max(cell_size,
                       std::cbrt(extent.x * extent.y * extent.z / static_cast<double>(max_cells)));
   const auto cells_along = [&h](double length) { return std::max(1.0, std::ceil(length / h)); };
@@ -54,34 +58,22 @@ void FacetGrid::build(const FacetMesh& mesh, double cell_size, double margin) {
   nx_ = static_cast<std::size_t>(cells_along(extent.x));
   ny_ = static_cast<std::size_t>(cells_along(extent.y));
   nz_ = static_cast<std::size_t>(cells_along(extent.z));
+}
 
-  struct Range {
-    std::size_t lo[3];
-    std::size_t hi[3];
-  };
-  const auto range_of = [&](std::size_t facet) {
-    const FacetMesh::Box& b = mesh.bounds(facet);
-    const Vec3 lo = b.lo - pad;
-    const Vec3 hi = b.hi + pad;
-    return Range{{coordinate(lo.x, domain_.lo.x, nx_), coordinate(lo.y, domain_.lo.y, ny_),
-                  coordinate(lo.z, domain_.lo.z, nz_)},
-                 {coordinate(hi.x, domain_.lo.x, nx_), coordinate(hi.y, domain_.lo.y, ny_),
-                  coordinate(hi.z, domain_.lo.z, nz_)}};
-  };
-  const auto for_each_cell = [this](const Range& r, auto&& visit) {
-    for (std::size_t iz = r.lo[2]; iz <= r.hi[2]; ++iz) {
-      for (std::size_t iy = r.lo[1]; iy <= r.hi[1]; ++iy) {
-        for (std::size_t ix = r.lo[0]; ix <= r.hi[0]; ++ix) {
-          visit(cell_index(ix, iy, iz));
-        }
-      }
-    }
-  };
+FacetGrid::CellRange FacetGrid::range_of(const FacetMesh::Box& box, const Vec3& pad) const {
+  const Vec3 lo = box.lo - pad;
+  const Vec3 hi = box.hi + pad;
+  return CellRange{{coordinate(lo.x, domain_.lo.x, nx_), coordinate(lo.y, domain_.lo.y, ny_),
+                    coordinate(lo.z, domain_.lo.z, nz_)},
+                   {coordinate(hi.x, domain_.lo.x, nx_), coordinate(hi.y, domain_.lo.y, ny_),
+                    coordinate(hi.z, domain_.lo.z, nz_)}};
+}
 
+void FacetGrid::list_facets(const FacetMesh& mesh, const Vec3& pad, double requested_cell_size) {
   // Two passes (count, then fill) give the CSR arrays without per-cell vectors.
   std::vector<std::size_t> count(nx_ * ny_ * nz_ + 1, 0);
   for (std::size_t f = 0; f < mesh.size(); ++f) {
-    for_each_cell(range_of(f), [&count](std::size_t cell) { ++count[cell + 1]; });
+    for_each_cell(range_of(mesh.bounds(f), pad), [&count](std::size_t cell) { ++count[cell + 1]; });
   }
   for (std::size_t c = 1; c < count.size(); ++c) {
     count[c] += count[c - 1];
@@ -90,12 +82,12 @@ void FacetGrid::build(const FacetMesh& mesh, double cell_size, double margin) {
     *this = FacetGrid{};
     throw Error(fmt::format("FacetGrid: {} (cell, facet) entries are too many; use a larger "
                             "cell_size than {} m",
-                            count.back(), cell_size));
+                            count.back(), requested_cell_size));
   }
   cell_start_.assign(count.begin(), count.end());
   cell_facets_.resize(count.back());
   for (std::size_t f = 0; f < mesh.size(); ++f) {
-    for_each_cell(range_of(f), [&](std::size_t cell) {
+    for_each_cell(range_of(mesh.bounds(f), pad), [&](std::size_t cell) {
       cell_facets_[count[cell]++] = static_cast<std::uint32_t>(f);
     });
   }

@@ -44,6 +44,24 @@ private:
     return (iz * ny_ + iy) * nx_ + ix;
   }
   void append_cell(std::size_t cell, std::vector<std::uint32_t>& out) const;
+  // build()'s steps: the cell size and counts over domain_, then the lists of each cell.
+  void size_cells(double cell_size);
+  void list_facets(const FacetMesh& mesh, const Vec3& pad, double requested_cell_size);
+  // The cells a box grown by pad touches, inclusive on both ends.
+  struct CellRange {
+    std::size_t lo[3];
+    std::size_t hi[3];
+  };
+  CellRange range_of(const FacetMesh::Box& box, const Vec3& pad) const;
+  template <class Visit>
+  void for_each_cell(const CellRange& r, Visit&& visit) const {
+    for (std::size_t iz = r.lo[2]; iz <= r.hi[2]; ++iz) {
+      for (std::size_t iy = r.lo[1]; iy <= r.hi[1]; ++iy) {
+        for (std::size_t ix = r.lo[0]; ix <= r.hi[0]; ++ix)
+          visit(cell_index(ix, iy, iz));
+      }
+    }
+  }
 
   static constexpr double inf_ = std::numeric_limits<double>::infinity();
   // An empty box until build(), so that queries on an unbuilt grid find nothing.
