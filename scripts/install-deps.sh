@@ -3,8 +3,9 @@
 # every stage of scripts/test.sh: GCC's ASan/UBSan/LSan runtimes (libasan8, libubsan1) come with
 # build-essential's g++; clang and libclang-rt-14-dev (libFuzzer and clang's sanitizer runtimes)
 # are for the fuzz stage (scripts/fuzz.sh); clang-format for the style test
-# (scripts/check-format.sh); openmpi-bin and libopenmpi-dev are for the MPI
-# build (GRANUDRUM_MPI, docs/mpi.md) and its mpiexec-launched tests; zlib1g-dev compresses the
+# (scripts/check-format.sh); clang-tidy for scripts/check-function-size.sh; openmpi-bin and
+# libopenmpi-dev are for the MPI build (GRANUDRUM_MPI, docs/mpi.md) and its mpiexec-launched
+# tests; zlib1g-dev compresses the
 # binary_zlib snapshots (output.vtk_format); libeigen3-dev is the kinetic fit's
 # Levenberg-Marquardt (header-only); python3-vtk9 is VTK's own reader, which
 # tests/io/check_vtu_with_vtk.py opens the snapshots with; pybind11-dev and python3-dev build the
@@ -16,7 +17,7 @@ set -euo pipefail
 packages=(build-essential cmake ninja-build pkg-config git
           libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
           libgtest-dev libgmock-dev libbenchmark-dev
-          clang libclang-rt-14-dev clang-format
+          clang libclang-rt-14-dev clang-format clang-tidy
           openmpi-bin libopenmpi-dev zlib1g-dev libeigen3-dev
           python3 python3-matplotlib python3-numpy python3-vtk9
           pybind11-dev python3-dev python3-pandas python3-pytest python3-nbclient
