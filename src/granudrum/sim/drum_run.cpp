@@ -16,6 +16,7 @@
 #include "granudrum/liquid/spray.hpp"
 #include "granudrum/liquid/wetting.hpp"
 #include "granudrum/sim/drum_engine.hpp"
+#include "granudrum/sim/run/pictures.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
 
 #include <algorithm>
@@ -1487,16 +1488,10 @@ private:
   }
 
   bool make_pictures() {
-    if (!config_.output.picture || options_.tools_dir.empty())
+    if (!config_.output.picture || options_.tools_dir.empty() ||
+        !std::filesystem::exists(plot_script(options_.tools_dir)))
       return false;
-    namespace fs = std::filesystem;
-    const fs::path script = options_.tools_dir / "plot_drum.py";
-    if (!fs::exists(script))
-      return false;
-    const std::string cmd =
-        fmt::format("python3 '{}' '{}' --all > '{}' 2>&1", script.string(),
-                    options_.outdir.string(), (options_.outdir / "plot.log").string());
-    const bool ok = std::system(cmd.c_str()) == 0;
+    const bool ok = draw_pictures(options_.tools_dir, options_.outdir);
     if (!ok)
       log(fmt::format("note: the pictures were not made; see {}",
                       (options_.outdir / "plot.log").string()));
