@@ -16,7 +16,11 @@
 #include "granudrum/liquid/spray.hpp"
 #include "granudrum/liquid/wetting.hpp"
 #include "granudrum/sim/drum_engine.hpp"
+#include "granudrum/sim/run/checkpoint_writer.hpp"
 #include "granudrum/sim/run/pictures.hpp"
+#include "granudrum/sim/run/snapshot_writer.hpp"
+#include "granudrum/sim/run/summary_writer.hpp"
+#include "granudrum/sim/run/trigger.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
 
 #include <algorithm>
@@ -227,147 +231,6 @@ void check_output_folder(const std::filesystem::path& dir, bool force,
 }
 
 namespace {
-
-constexpr std::string_view checkpoint_magic = "GRANUDRUM-CHECKPOINT\n";
-// Version 3: the contact history holds the exact normal step's drift offset and the rolling
-// torque, and the file ends with the folder identity (below) instead of the wall-clock time of
-// version 1, so that its bytes depend on the state alone. Version 4: the contact history also
-// holds the exact tangential step's offset. Version 5: the run's state holds the liquid added by
-// the spray and the drops (RunState). Older versions are refused.
-constexpr std::uint32_t checkpoint_version = 5;
-constexpr std::string_view wall_time_file = ".granudrum-wall-time";
-
-// What a checkpoint belongs to, so that a resume can check that the folder's other files are
-// the ones it was written with: the resolved configuration (run.threads aside, which may change
-// between segments), the bed and the time series up to the checkpoint's step.
-struct FolderIdentity {
-  std::string config;
-  std::uint64_t bed_hash = 0;
-  std::uint64_t step = 0;
-  std::uint64_t series_rows = 0, series_bytes = 0, series_hash = 0;
-
-  // Written last in the payload, followed by its own size, so that a resume finds it before
-  // it parses the rest.
-  void append_to(BinaryWriter& w) const {
-    BinaryWriter block;
-    block.put_string(config);
-    block.put(bed_hash);
-    block.put(step);
-    block.put(series_rows);
-    block.put(series_bytes);
-    block.put(series_hash);
-    w.put_string(block.bytes());
-    w.put<std::uint64_t>(block.bytes().size());
-  }
-  // Splits the identity off the end of `payload`.
-  static FolderIdentity split_from(std::string& payload, const std::string& what) {
-    if (payload.size() < 16)
-      throw Error(what + " is truncated (no folder identity)");
-    std::uint64_t size = 0;
-    std::memcpy(&size, payload.data() + payload.size() - 8, 8);
-    if (size > payload.size() - 16)
-      throw Error(what + " has a malformed folder identity");
-    const std::size_t start = payload.size() - 16 - size;
-    BinaryReader in(std::string_view(payload).substr(start, size + 8), what);
-    if (in.get<std::uint64_t>() != size) // the block's length prefix repeats its size
-      in.fail("malformed folder identity");
-    FolderIdentity id;
-    id.config = in.get_string();
-    id.bed_hash = in.get<std::uint64_t>();
-    id.step = in.get<std::uint64_t>();
-    id.series_rows = in.get<std::uint64_t>();
-    id.series_bytes = in.get<std::uint64_t>();
-    id.series_hash = in.get<std::uint64_t>();
-    if (!in.at_end())
-      in.fail("malformed folder identity");
-    payload.resize(start);
-    return id;
-  }
-};
-
-std::string canonical_config(const Config& config) {
-  Config c = config;
-  c.run.threads = 0;
-  return to_toml(c);
-}
-
-struct SeriesText {
-  std::string text;
-  std::uint64_t rows = 0;
-};
-
-// The rows of a series file up to and including `step` (all of them when step is the largest
-// value), as whole lines; nullopt when the file is missing.
-std::optional<SeriesText> series_up_to(const std::filesystem::path& path, std::uint64_t step) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    return std::nullopt;
-  SeriesText kept;
-  std::string line;
-  bool header = true;
-  while (std::getline(in, line)) {
-    if (in.eof())
-      break; // a partial last line (a run killed mid-row)
-    if (header) {
-      kept.text += line + "\n";
-      header = false;
-      continue;
-    }
-    const auto comma = line.find(',');
-    if (comma == std::string::npos)
-      break;
-    double s = 0.0;
-    try {
-      s = std::stod(line.substr(0, comma));
-    } catch (const std::exception&) {
-      break;
-    }
-    if (s > static_cast<double>(step))
-      break;
-    kept.text += line + "\n";
-    ++kept.rows;
-  }
-  return kept;
-}
-
-// The keys whose lines differ between two resolved configurations ("granulation.enabled = false
-// here, true in the checkpoint").
-std::string config_differences(const std::string& saved, const std::string& here) {
-  const auto lines = [](const std::string& t) {
-    std::vector<std::string> out;
-    std::istringstream in(t);
-    std::string l;
-    while (std::getline(in, l))
-      out.push_back(l);
-    return out;
-  };
-  const auto a = lines(saved), b = lines(here);
-  if (a.size() != b.size())
-    return "its keys differ";
-  std::string section, out;
-  int shown = 0;
-  for (std::size_t k = 0; k < a.size(); ++k) {
-    if (a[k].starts_with('['))
-      section = a[k].substr(1, a[k].find(']') - 1);
-    if (a[k] == b[k])
-      continue;
-    if (shown++ == 6) {
-      out += "; and more";
-      break;
-    }
-    const auto eq_a = a[k].find(" = "), eq_b = b[k].find(" = ");
-    if (eq_a != std::string::npos && eq_b != std::string::npos &&
-        a[k].substr(0, eq_a) == b[k].substr(0, eq_b)) {
-      out += fmt::format("{}{}.{} = {} in config.toml, {} when the checkpoint was written",
-                         out.empty() ? "" : "; ", section, a[k].substr(0, eq_a),
-                         b[k].substr(eq_b + 3), a[k].substr(eq_a + 3));
-    } else {
-      out += fmt::format("{}[{}] '{}' in config.toml, '{}' when the checkpoint was written",
-                         out.empty() ? "" : "; ", section, b[k], a[k]);
-    }
-  }
-  return out;
-}
 
 const std::vector<std::string>& series_columns() {
   static const std::vector<std::string> columns = {"step",
@@ -606,13 +469,9 @@ private:
 
 // Everything of a run that a checkpoint must restore, besides the simulation itself.
 struct RunState {
-  int frame = 0;
-  std::uint64_t next_snapshot = 0;
-  std::uint64_t next_checkpoint = 0;
   bool wetted = false;
   double beta_sum = 0.0, speed_sum = 0.0;
   std::uint64_t late_samples = 0;
-  std::vector<double> frame_times;
   VelocityProfile profile;
   // The liquid added during the run ([spray], [drip]), on the writer: what reached the
   // particles, and what found none under it (a zone or a drop over no particle).
@@ -641,8 +500,6 @@ struct RunState {
   }
 };
 
-constexpr double max_steps = 9007199254740992.0; // 2^53
-
 class DrumRun {
 public:
   DrumRun(const Config& config, const Bed& bed, const RunOptions& options, RunComm& comm)
@@ -651,10 +508,10 @@ public:
     period_s_ = 2.0 * pi / std::abs(drum_.omega_rad_s);
     // Beyond 2^53 steps the step count is no longer exact in a double (and llround overflows).
     const double steps = config_.run.rotations * period_s_ / params_.dt;
-    if (!(steps < max_steps)) {
+    if (!(steps < max_run_steps)) {
       throw Error(fmt::format("run.rotations = {} takes {:.3g} steps of dt = {:.3g} s, more than "
                               "a run can count ({:.3g}); give fewer rotations",
-                              config_.run.rotations, steps, params_.dt, max_steps));
+                              config_.run.rotations, steps, params_.dt, max_run_steps));
     }
     check_bed_geometry(bed, options_.bed_name);
     if (comm_.ranks() == 1) {
@@ -664,8 +521,10 @@ public:
     engine_ = comm_.make_engine(bed.particles, params_, make_drum_wall(drum_));
     total_steps_ = static_cast<std::uint64_t>(std::llround(steps));
     sample_every_ = std::max<std::uint64_t>(1, config_.run.sample_every_steps);
-    snapshot_every_ = steps_for(config_.run.snapshot_every_rotations);
-    checkpoint_every_ = steps_for(config_.run.checkpoint_every_rotations);
+    snapshots_.trigger = PeriodicTrigger(steps_for(config_.run.snapshot_every_rotations));
+    checkpoints_.trigger = PeriodicTrigger(steps_for(config_.run.checkpoint_every_rotations));
+    summary_.emplace(options_.outdir, config_, bed_, drum_, params_.dt, total_steps_,
+                     comm_.ranks());
     state_.profile.configure(0.5 * drum_.diameter_m, 0.5 * config_.particles.d_min_m);
     configure_liquid_addition();
   }
@@ -685,8 +544,6 @@ public:
       open_population_files(false);
     });
     engine_->prepare();
-    state_.next_snapshot = snapshot_every_;
-    state_.next_checkpoint = checkpoint_every_;
     add_liquid();
     sample(false);
     snapshot();
@@ -705,19 +562,18 @@ public:
       if (!inspect_only)
         lock_ = RunFolderLock(options_.outdir);
       payload = read_checkpoint_file(path, nullptr);
-      series = check_folder(FolderIdentity::split_from(payload, describe(path)));
+      series = checkpoints_.check_folder(FolderIdentity::split_from(payload, describe(path)));
     });
     comm_.broadcast(payload);
     BinaryReader r(payload, describe(path));
     engine_->load_state(r);
-    state_.frame = r.get<int>();
-    state_.next_snapshot = r.get<std::uint64_t>();
-    state_.next_checkpoint = r.get<std::uint64_t>();
+    snapshots_.load_counters(r);
+    checkpoints_.trigger.set_next(r.get<std::uint64_t>());
     state_.wetted = r.get<std::uint8_t>() != 0;
     state_.beta_sum = r.get<double>();
     state_.speed_sum = r.get<double>();
     state_.late_samples = r.get<std::uint64_t>();
-    state_.frame_times = r.get_vector<double>();
+    snapshots_.load_times(r);
     // The granule analysis's restart text (granule_restart_text()).
     const std::string granule_text = r.get_string();
     state_.profile.load(r);
@@ -735,8 +591,7 @@ public:
     if (inspect_only)
       return;
     comm_.on_writer([&] {
-      for (std::size_t k = 0; k < state_.frame_times.size(); ++k)
-        add_frame_to_pvd(static_cast<int>(k), state_.frame_times[k]);
+      snapshots_.restore_series();
       // The samples written after the checkpoint are dropped, so that the series continues as
       // if the run had never stopped.
       const std::filesystem::path csv = options_.outdir / "timeseries.csv";
@@ -759,7 +614,7 @@ public:
         }
         open_population_files(true);
       }
-      wall_before_ = read_wall_time();
+      wall_before_ = checkpoints_.read_wall_time();
     });
     log(fmt::format("resumed from step {} (N_r = {:.4f}){}", engine_->step_count(),
                     rotations(drum_.omega_rad_s, engine_->time()),
@@ -874,13 +729,12 @@ private:
         add_liquid();
         sample(true);
       }
-      if (snapshot_every_ > 0 && engine_->step_count() >= state_.next_snapshot) {
+      if (snapshots_.trigger.due(engine_->step_count())) {
         snapshot();
-        state_.next_snapshot += snapshot_every_;
+        snapshots_.trigger.advance();
       }
-      if (checkpoint_every_ > 0 && engine_->step_count() >= state_.next_checkpoint &&
-          engine_->step_count() < total_steps_) {
-        state_.next_checkpoint += checkpoint_every_;
+      if (checkpoints_.trigger.due(engine_->step_count()) && engine_->step_count() < total_steps_) {
+        checkpoints_.trigger.advance();
         checkpoint();
       }
       const auto now = std::chrono::steady_clock::now();
@@ -897,8 +751,8 @@ private:
     }
     if (result.completed) {
       end_segment();
-      if (snapshot_every_ == 0 || state_.frame_times.empty() ||
-          state_.frame_times.back() != engine_->time())
+      if (!snapshots_.trigger.enabled() || snapshots_.frame_times().empty() ||
+          snapshots_.frame_times().back() != engine_->time())
         snapshot();
       comm_.on_writer([&] { state_.profile.write(options_.outdir / "velocity_profile.csv"); });
       checkpoint();
@@ -1016,10 +870,7 @@ private:
   }
 
   std::uint64_t steps_for(double rotations_count) const {
-    if (!(rotations_count > 0.0))
-      return 0;
-    const double steps = std::min(rotations_count * period_s_ / params_.dt, max_steps);
-    return std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::llround(steps)));
+    return steps_for_rotations(rotations_count, period_s_, params_.dt);
   }
   static double seconds_since(std::chrono::steady_clock::time_point t) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
@@ -1035,57 +886,8 @@ private:
   }
   void end_segment() { segment_seconds_ = seconds_since(segment_start_); }
   double wall_seconds() const { return wall_before_ + segment_seconds(); }
-  double read_wall_time() const {
-    std::ifstream in(options_.outdir / wall_time_file);
-    double s = 0.0;
-    return in >> s && std::isfinite(s) && s >= 0.0 ? s : 0.0;
-  }
-  std::uint64_t bed_hash() {
-    if (!bed_hash_)
-      bed_hash_ = fnv1a64(format_bed(bed_));
-    return *bed_hash_;
-  }
   static std::string describe(const std::filesystem::path& checkpoint) {
     return fmt::format("checkpoint '{}'", checkpoint.string());
-  }
-
-  // The writer's check, at a resume, that the folder's configuration, bed and time series are
-  // the ones the checkpoint was written with; returns the series up to the checkpoint.
-  SeriesText check_folder(const FolderIdentity& id) {
-    const std::string dir = options_.outdir.string();
-    const std::string config_here = canonical_config(config_);
-    if (id.config != config_here) {
-      throw Error(fmt::format(
-          "cannot resume '{}': its config.toml is not the configuration the checkpoint was "
-          "written with ({}). A resumed run goes on with the configuration it started with: put "
-          "the values back, or start a new run with the changed configuration (granudrum run "
-          "CONFIG --bed {} -o NEW)",
-          dir, config_differences(id.config, config_here), (options_.outdir / "bed.txt").string()));
-    }
-    if (id.bed_hash != bed_hash()) {
-      throw Error(fmt::format(
-          "cannot resume '{}': its bed.txt is not the bed the checkpoint was written from (it was "
-          "replaced or edited); put the run's own bed.txt back, or start the run again in a new "
-          "folder (-o NEW)",
-          dir));
-    }
-    std::optional<SeriesText> series = series_up_to(options_.outdir / "timeseries.csv", id.step);
-    if (!series) {
-      throw Error(fmt::format("cannot resume '{}': its timeseries.csv is missing, and the series "
-                              "cannot go on without a gap; put it back, or start the run again "
-                              "in a new folder (-o NEW)",
-                              dir));
-    }
-    if (series->text.size() != id.series_bytes || fnv1a64(series->text) != id.series_hash) {
-      throw Error(fmt::format(
-          "cannot resume '{}': its timeseries.csv holds {} rows up to the checkpoint's step {}, "
-          "but the checkpoint was written after {} rows{}: the file was trimmed, edited or "
-          "replaced, and the series would have a gap. Put the run's own timeseries.csv back, or "
-          "start the run again in a new folder (-o NEW)",
-          dir, series->rows, id.step, id.series_rows,
-          series->rows == id.series_rows ? " with other values" : ""));
-    }
-    return *series;
   }
 
   double ns_per_particle_step() const {
@@ -1336,33 +1138,12 @@ private:
     });
   }
 
-  void add_frame_to_pvd(int frame, double time) {
-    if (!config_.output.vtk)
-      return;
-    const std::string stem = fmt::format("frame_{:06d}", frame);
-    particles_pvd_.add(time, std::filesystem::path("snapshots") / (stem + ".vtu"));
-    drum_pvd_.add(time, std::filesystem::path("snapshots") / ("drum_" + stem + ".vtu"));
-  }
-
   // Collective.
   void snapshot() {
     const ParticleStore* all = engine_->gather_particles();
-    comm_.on_writer([&] {
-      const std::string stem = fmt::format("frame_{:06d}", state_.frame);
-      const std::vector<std::int32_t> labels = labels_of(*all);
-      write_snapshot_csv(options_.outdir / "snapshots" / (stem + ".csv"), *all, labels);
-      if (config_.output.vtk) {
-        const Wall& wall = engine_->drum_wall();
-        const VtkFormat format = config_.output.vtk_format;
-        write_particles_vtu(options_.outdir / "snapshots" / (stem + ".vtu"), *all, format, labels,
-                            "granule");
-        write_mesh_vtu(options_.outdir / "snapshots" / ("drum_" + stem + ".vtu"), wall.mesh,
-                       wall.motion, format);
-      }
-      add_frame_to_pvd(state_.frame, engine_->time());
-    });
-    state_.frame_times.push_back(engine_->time());
-    ++state_.frame;
+    comm_.on_writer(
+        [&] { snapshots_.write(*all, labels_of(*all), engine_->drum_wall(), engine_->time()); });
+    snapshots_.count(engine_->time());
   }
 
   // Collective.
@@ -1371,49 +1152,21 @@ private:
     BinaryWriter w;
     engine_->save_state(w);
     comm_.on_writer([&] {
-      w.put(state_.frame);
-      w.put(state_.next_snapshot);
-      w.put(state_.next_checkpoint);
+      snapshots_.save_counters(w);
+      w.put(checkpoints_.trigger.next());
       w.put<std::uint8_t>(state_.wetted ? 1 : 0);
       w.put(state_.beta_sum);
       w.put(state_.speed_sum);
       w.put(state_.late_samples);
-      w.put_vector(state_.frame_times);
+      snapshots_.save_times(w);
       w.put_string(granule_restart_text());
       state_.profile.save(w);
       state_.save_liquid_added(w);
-      folder_identity().append_to(w);
-      const std::string payload = w.take();
-      BinaryWriter head;
-      head.put(checkpoint_version);
-      head.put<std::uint64_t>(payload.size());
-      head.put(fnv1a64(payload));
-      std::string file(checkpoint_magic);
-      file += head.bytes();
-      file += payload;
-      write_file_atomic(options_.outdir / "checkpoint.bin", file);
-      // Beside the checkpoint, not in it: its bytes depend on the state alone.
-      write_file_atomic(options_.outdir / wall_time_file, fmt::format("{}\n", wall_seconds()));
+      checkpoints_.write(w, engine_->step_count(), wall_seconds());
     });
     last_checkpoint_step_ = engine_->step_count();
     last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, engine_->time());
     checkpoint_seconds_ += seconds_since(scope_start);
-  }
-
-  // The writer's identity of the folder at a checkpoint: the series file holds exactly the rows
-  // up to this step (each sample is flushed whole).
-  FolderIdentity folder_identity() {
-    FolderIdentity id;
-    id.config = canonical_config(config_);
-    id.bed_hash = bed_hash();
-    id.step = engine_->step_count();
-    std::ifstream in(options_.outdir / "timeseries.csv", std::ios::binary);
-    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    id.series_rows = static_cast<std::uint64_t>(std::count(text.begin(), text.end(), '\n'));
-    id.series_rows -= std::min<std::uint64_t>(id.series_rows, 1); // the header
-    id.series_bytes = text.size();
-    id.series_hash = fnv1a64(text);
-    return id;
   }
 
   // Collective when refresh_stability (the stability report of the current state); else the
@@ -1422,64 +1175,29 @@ private:
     if (refresh_stability)
       stability_ = engine_->stability();
     const auto write = [&] {
-      nlohmann::json summary;
-      summary["version"] = GRANUDRUM_VERSION;
-      summary["config"] = to_json(config_);
-      summary["seed"] = config_.run.seed;
-      summary["bed"] = {{"fill_level", bed_.fill_level},
-                        {"packing_fraction", bed_.packing_fraction},
-                        {"seed", bed_.seed},
-                        {"particles", bed_.particles.size()}};
-      summary["drum"] = {{"diameter_m", drum_.diameter_m},
-                         {"length_m", drum_.length_m},
-                         {"n_facets", drum_.n_facets},
-                         {"omega_rad_s", drum_.omega_rad_s},
-                         {"angle_rad", engine_->drum_wall().motion.angle()}};
-      summary["steps"] = engine_->step_count();
-      summary["completed"] = engine_->step_count() >= total_steps_;
-      summary["dt_s"] = params_.dt;
-      summary["rotations"] = rotations(drum_.omega_rad_s, engine_->time());
-      summary["wall_time_s"] = wall_seconds();
-      summary["ns_per_particle_step"] = ns_per_particle_step();
-      summary["checkpoint_seconds"] = checkpoint_seconds_;
+      RunTimes times;
+      times.wall_s = wall_seconds();
+      times.ns_per_particle_step = ns_per_particle_step();
+      times.checkpoint_s = checkpoint_seconds_;
       if (population_mode())
-        summary["population_seconds"] = population_seconds_;
+        times.population_s = population_seconds_;
+      nlohmann::json parts;
       // Run means over the second half of the run: null (not 0) until it has started.
       if (state_.late_samples > 0) {
-        summary["beta_deg"] = state_.beta_sum / static_cast<double>(state_.late_samples);
-        summary["mean_speed_m_s"] = state_.speed_sum / static_cast<double>(state_.late_samples);
+        parts["beta_deg"] = state_.beta_sum / static_cast<double>(state_.late_samples);
+        parts["mean_speed_m_s"] = state_.speed_sum / static_cast<double>(state_.late_samples);
       } else {
-        summary["beta_deg"] = nullptr;
-        summary["mean_speed_m_s"] = nullptr;
+        parts["beta_deg"] = nullptr;
+        parts["mean_speed_m_s"] = nullptr;
       }
-      nlohmann::json frames = nlohmann::json::array();
-      for (std::size_t k = 0; k < state_.frame_times.size(); ++k) {
-        frames.push_back(
-            {{"file", fmt::format("snapshots/frame_{:06d}.csv", k)},
-             {"N_r", rotations(drum_.omega_rad_s, state_.frame_times[k])},
-             {"angle_rad", std::remainder(drum_.omega_rad_s * state_.frame_times[k], 2.0 * pi)}});
-      }
-      summary["snapshots"] = frames;
-      nlohmann::json entries = nlohmann::json::array();
-      for (const auto& e : stability_.entries)
-        entries.push_back({{"name", e.name}, {"measure", e.measure}, {"value", e.value}});
-      summary["stability"] = {{"dt_s", stability_.dt}, {"entries", entries}};
-      nlohmann::json phases;
-      for (std::size_t k = 0; k < phase_names.size(); ++k) {
-        phases[std::string(phase_names[k])] = engine_->phase_seconds(static_cast<Phase>(k));
-      }
-      summary["phase_seconds"] = phases;
-      summary["neighbor_builds"] = engine_->neighbor_builds();
-      summary["granulation_enabled"] = config_.granulation.enabled;
-      summary["liquid_added"] = {{"spray_m3", state_.sprayed_m3},
-                                 {"droplets", state_.droplets_fallen},
-                                 {"spray_pending_m3", state_.spray_pending_m3},
-                                 {"drops", state_.drops_fallen},
-                                 {"drops_m3", state_.dropped_m3},
-                                 {"missed_m3", state_.missed_m3}};
-      summary["ranks"] = comm_.ranks();
-      engine_->describe(summary);
-      write_json_atomic(options_.outdir / "summary.json", summary);
+      parts["snapshots"] = snapshots_.summary_frames(drum_.omega_rad_s);
+      parts["liquid_added"] = {{"spray_m3", state_.sprayed_m3},
+                               {"droplets", state_.droplets_fallen},
+                               {"spray_pending_m3", state_.spray_pending_m3},
+                               {"drops", state_.drops_fallen},
+                               {"drops_m3", state_.dropped_m3},
+                               {"missed_m3", state_.missed_m3}};
+      summary_->write(*engine_, stability_, times, parts);
     };
     if (refresh_stability)
       comm_.on_writer(write);
@@ -1612,8 +1330,11 @@ private:
   SimulationParameters params_;
   std::unique_ptr<DrumEngine> engine_;
   Bed bed_;
+  SnapshotWriter snapshots_{options_.outdir, config_.output};
+  CheckpointWriter checkpoints_{options_.outdir, config_, bed_};
+  std::optional<SummaryWriter> summary_; ///< made once the step count is known
   double period_s_ = 0.0;
-  std::uint64_t total_steps_ = 0, sample_every_ = 1, snapshot_every_ = 0, checkpoint_every_ = 0;
+  std::uint64_t total_steps_ = 0, sample_every_ = 1;
   std::uint64_t start_step_ = 0;
   double start_time_ = 0.0;
   double checkpoint_seconds_ = 0.0;
@@ -1623,7 +1344,6 @@ private:
   StabilityReport stability_;
   RunState state_;
   std::optional<RunFolderLock> lock_; ///< held by the writer while it works in OUTDIR
-  std::optional<std::uint64_t> bed_hash_;
   std::chrono::steady_clock::time_point segment_start_ = std::chrono::steady_clock::now();
   std::optional<double> segment_seconds_; ///< set when the segment ended
   std::uint64_t piece_steps_ = 16;        ///< steps between two looks at a stop request
@@ -1641,49 +1361,11 @@ private:
   std::optional<CsvWriter> granules_csv_, events_csv_, psd_csv_; ///< mode "population"
   std::vector<PopulationParticle> pop_particles_;
   std::vector<GranulePopulation::Bond> pop_bonds_;
-  PvdWriter particles_pvd_{options_.outdir / "particles.pvd"};
-  PvdWriter drum_pvd_{options_.outdir / "drum.pvd"};
   std::vector<ParticleId> wet_ids_;
   std::vector<GranuleTracker::Bond> bonds_;
 };
 
 } // namespace
-
-std::string read_checkpoint_file(const std::filesystem::path& path, std::uint32_t* version_out) {
-  require_readable_regular_file(path, "checkpoint");
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    throw Error(fmt::format("cannot resume: no checkpoint '{}'", path.string()));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  const std::string bytes = ss.str();
-  const std::string what = fmt::format("checkpoint '{}'", path.string());
-  if (!bytes.starts_with(checkpoint_magic))
-    throw Error(what + " is not a granudrum checkpoint");
-  BinaryReader header(std::string_view(bytes).substr(checkpoint_magic.size()), what);
-  const auto version = header.get<std::uint32_t>();
-  if (version != checkpoint_version) {
-    throw Error(fmt::format("{} has format version {}; this granudrum reads version {} (a "
-                            "checkpoint of another granudrum version: resume it with that "
-                            "version, or start the run again from its bed)",
-                            what, version, checkpoint_version));
-  }
-  const auto size = header.get<std::uint64_t>();
-  const auto sum = header.get<std::uint64_t>();
-  const std::size_t offset = checkpoint_magic.size() + 4 + 8 + 8;
-  if (bytes.size() != offset + size)
-    throw Error(what + " is truncated or has trailing bytes");
-  std::string payload = bytes.substr(offset);
-  if (fnv1a64(payload) != sum)
-    throw Error(what + ": checksum mismatch; the file is corrupted");
-  if (version_out)
-    *version_out = version;
-  return payload;
-}
-
-std::string read_checkpoint_payload(const std::filesystem::path& path) {
-  return read_checkpoint_file(path, nullptr);
-}
 
 void check_config_matches_bed(const Config& config, const Bed& bed, std::string_view name) {
   std::vector<std::string> differ;

@@ -6,6 +6,7 @@
 #include "granudrum/io/bed_file.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/sim/drum_setup.hpp"
+#include "granudrum/sim/run/checkpoint_writer.hpp" // read_checkpoint_payload
 
 #include <atomic>
 #include <cstdint>
@@ -161,13 +162,6 @@ private:
   explicit SteppedDrumRun(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
-
-/// Reads a checkpoint file and checks its framing (magic, version, size, checksum); returns the
-/// payload. Throws Error naming the file and the problem (missing, truncated, corrupted, version).
-std::string read_checkpoint_payload(const std::filesystem::path& path);
-/// The same, and the file's format version in *version (1: ends with the wall time; 2: ends
-/// with the folder identity that a resume checks).
-std::string read_checkpoint_file(const std::filesystem::path& path, std::uint32_t* version);
 
 /// Fits the kinetic model to OUTDIR/timeseries.csv, writes the fit into OUTDIR/summary.json and
 /// OUTDIR/fit.json, and returns it (granudrum fit).
