@@ -17,10 +17,14 @@
 #include "granudrum/liquid/wetting.hpp"
 #include "granudrum/sim/drum_engine.hpp"
 #include "granudrum/sim/run/checkpoint_writer.hpp"
+#include "granudrum/sim/run/granule_analysis.hpp"
+#include "granudrum/sim/run/liquid_addition.hpp"
 #include "granudrum/sim/run/pictures.hpp"
+#include "granudrum/sim/run/sampler.hpp"
 #include "granudrum/sim/run/snapshot_writer.hpp"
 #include "granudrum/sim/run/summary_writer.hpp"
 #include "granudrum/sim/run/trigger.hpp"
+#include "granudrum/sim/run/velocity_profile.hpp"
 #include "granudrum/walls/drum_mesh.hpp"
 
 #include <algorithm>
@@ -232,138 +236,6 @@ void check_output_folder(const std::filesystem::path& dir, bool force,
 
 namespace {
 
-const std::vector<std::string>& series_columns() {
-  static const std::vector<std::string> columns = {"step",
-                                                   "t_s",
-                                                   "N_r",
-                                                   "kinetic_energy_J",
-                                                   "mean_speed_m_s",
-                                                   "beta_deg",
-                                                   "contacts",
-                                                   "wall_contacts",
-                                                   "bridges",
-                                                   "liquid_total_m3",
-                                                   "liquid_added_m3",
-                                                   "N_g",
-                                                   "N_g_plus",
-                                                   "N_g_minus",
-                                                   "granule_volume_m3",
-                                                   "granule_x_m",
-                                                   "granule_y_m",
-                                                   "granule_z_m",
-                                                   "granule_rg_m",
-                                                   "free_wet",
-                                                   "clusters"};
-  return columns;
-}
-
-// granulation.mode = "population" (docs/population.md, docs/outputs.md): the three files, one
-// row per granule, per event part and per sample, each starting with the step so that a resume
-// trims them like timeseries.csv.
-constexpr std::string_view granules_file = "granules.csv";
-constexpr std::string_view events_file = "events.csv";
-constexpr std::string_view psd_file = "granule_psd.csv";
-constexpr std::array<std::string_view, 3> population_files = {granules_file, events_file, psd_file};
-
-const std::vector<std::string>& granules_columns() {
-  static const std::vector<std::string> columns = {"step",  "t_s",       "N_r",       "granule",
-                                                   "count", "volume_m3", "liquid_m3", "x_m",
-                                                   "y_m",   "z_m",       "rg_m",      "born_s"};
-  return columns;
-}
-
-const std::vector<std::string>& events_columns() {
-  static const std::vector<std::string> columns = {
-      "step",  "t_s",       "previous_t_s", "event",        "kind",       "granule",
-      "count", "volume_m3", "particle",     "part_granule", "part_count", "part_volume_m3"};
-  return columns;
-}
-
-// The count classes of a population run: [m, 2m), [2m, 4m), ... up to the bed's particle count
-// (Hounslow et al. 1988's doubling grid), the last class open above.
-SizeClasses population_classes(std::size_t min_granule_size, std::size_t particles) {
-  std::size_t n = 1;
-  while (static_cast<double>(min_granule_size) * std::pow(2.0, static_cast<double>(n)) <=
-         static_cast<double>(particles))
-    ++n;
-  return SizeClasses(static_cast<double>(min_granule_size), 2.0, n);
-}
-
-std::vector<std::string> psd_columns(const SizeClasses& classes) {
-  std::vector<std::string> columns = {"step",    "t_s",   "N_r",   "granules", "free_wet",
-                                      "largest", "d10_m", "d50_m", "d90_m"};
-  const auto edges = [&](std::size_t k) {
-    return k + 1 < classes.count() ? fmt::format("{}_{}", classes.edge(k), classes.edge(k + 1))
-                                   : fmt::format("{}_inf", classes.edge(k));
-  };
-  for (std::size_t k = 0; k < classes.count(); ++k)
-    columns.push_back("number_" + edges(k));
-  for (std::size_t k = 0; k < classes.count(); ++k)
-    columns.push_back("volume_m3_" + edges(k));
-  return columns;
-}
-
-// The kernel estimate of a population run from its files: the samples of granule_psd.csv, the
-// granule sizes of granules.csv and the coalescences and breakages of events.csv, so that a
-// resumed run (whose files were trimmed to its checkpoint) gives the same estimate as an
-// uninterrupted one and `granudrum fit` can redo it.
-nlohmann::json population_estimate(const std::filesystem::path& outdir,
-                                   const SizeClasses& classes) {
-  std::vector<std::string> psd_header;
-  const auto psd = read_csv_numeric(outdir / std::string(psd_file), &psd_header);
-  const auto granules = read_csv_numeric(outdir / std::string(granules_file));
-  const auto events = read_csv_numeric(outdir / std::string(events_file));
-  // Columns by position: the headers are this file's own (granules_columns, events_columns).
-  KernelEstimator estimator(classes, SizeMeasure::Count);
-  std::size_t g = 0, e = 0;
-  std::array<std::uint64_t, 6> kinds{};
-  std::vector<double> sizes, parts;
-  for (const auto& row : psd) {
-    const double step = row[0];
-    sizes.clear();
-    while (g < granules.size() && granules[g][0] < step)
-      ++g;
-    for (; g < granules.size() && granules[g][0] == step; ++g)
-      sizes.push_back(granules[g][4]);
-    estimator.add_sample(row[1], sizes);
-    while (e < events.size() && events[e][0] < step)
-      ++e;
-    while (e < events.size() && events[e][0] == step) {
-      const double event = events[e][3];
-      const auto kind = static_cast<std::size_t>(events[e][4]);
-      if (kind >= kinds.size())
-        throw Error(fmt::format("'{}' has an event of unknown kind {}",
-                                (outdir / std::string(events_file)).string(), events[e][4]));
-      ++kinds[kind];
-      const double parent = events[e][6];
-      parts.clear();
-      for (; e < events.size() && events[e][0] == step && events[e][3] == event; ++e)
-        parts.push_back(events[e][10]);
-      if (kind == static_cast<std::size_t>(PopulationEventKind::Coalescence))
-        estimator.add_coalescence(parts);
-      else if (kind == static_cast<std::size_t>(PopulationEventKind::Breakage))
-        estimator.add_breakage(parent);
-    }
-  }
-  nlohmann::json j =
-      psd.empty() ? nlohmann::json::object() : to_json(estimator.estimate(), classes);
-  j["size_measure"] = "count";
-  j["samples"] = psd.size();
-  // The population at the last sample (psd_columns: step, t_s, N_r, granules, free_wet,
-  // largest, d10_m, d50_m, d90_m), so that a sweep tables where the run ended.
-  if (!psd.empty()) {
-    const auto& last = psd.back();
-    j["final"] = {{"N_r", last[2]},     {"granules", last[3]}, {"free_wet", last[4]},
-                  {"largest", last[5]}, {"d10_m", last[6]},    {"d50_m", last[7]},
-                  {"d90_m", last[8]}};
-  }
-  nlohmann::json counts = nlohmann::json::object();
-  for (std::size_t k = 0; k < kinds.size(); ++k)
-    counts[std::string(to_string(static_cast<PopulationEventKind>(k)))] = kinds[k];
-  j["events"] = counts;
-  return j;
-}
-
 // Makes the run folder, with its marker, and locks it. --force deletes an existing folder only
 // when granudrum made it and it holds neither the current folder nor an input of the run.
 RunFolderLock prepare_outdir(const std::filesystem::path& dir, bool force,
@@ -404,108 +276,11 @@ DrumGeometry run_drum_geometry(const Config& config, const Bed& bed) {
   return drum;
 }
 
-// Velocity profile across the flowing layer: along the line through the drum axis perpendicular
-// to the free surface, accumulated over the second half of the run.
-class VelocityProfile {
-public:
-  void configure(double drum_radius, double bin_width) {
-    radius_ = drum_radius;
-    bin_ = bin_width;
-    const auto n = static_cast<std::size_t>(std::ceil(2.0 * radius_ / bin_)) + 1;
-    sum_v_.assign(n, 0.0);
-    sum_speed_.assign(n, 0.0);
-    count_.assign(n, 0.0);
-  }
-  void add(const ParticleStore& p, double beta_rad, double band_half_width) {
-    // n_in points from the axis into the bed (the centroid direction), t along the surface.
-    const Vec3 n_in{std::sin(beta_rad), -std::cos(beta_rad), 0.0};
-    const Vec3 t_dir{std::cos(beta_rad), std::sin(beta_rad), 0.0};
-    const auto x = p.position();
-    const auto v = p.velocity();
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      const Vec3 xy{x[i].x, x[i].y, 0.0};
-      if (std::abs(dot(xy, t_dir)) > band_half_width)
-        continue;
-      const double s = dot(xy, n_in) + radius_; // 0 at the far wall above, 2R at the bed's wall
-      const auto b = static_cast<std::size_t>(
-          std::clamp(s / bin_, 0.0, static_cast<double>(count_.size() - 1)));
-      sum_v_[b] += dot(v[i], t_dir);
-      sum_speed_[b] += norm(v[i]);
-      count_[b] += 1.0;
-    }
-  }
-  void save(BinaryWriter& out) const {
-    out.put(radius_);
-    out.put(bin_);
-    out.put_vector(sum_v_);
-    out.put_vector(sum_speed_);
-    out.put_vector(count_);
-  }
-  void load(BinaryReader& in) {
-    radius_ = in.get<double>();
-    bin_ = in.get<double>();
-    sum_v_ = in.get_vector<double>();
-    sum_speed_ = in.get_vector<double>();
-    count_ = in.get_vector<double>();
-    if (sum_v_.size() != count_.size() || sum_speed_.size() != count_.size())
-      in.fail("malformed velocity profile");
-  }
-  void write(const std::filesystem::path& path) const {
-    std::string text = "distance_from_axis_m,v_along_surface_m_s,speed_m_s,samples\n";
-    for (std::size_t b = 0; b < count_.size(); ++b) {
-      if (count_[b] == 0.0)
-        continue;
-      // Signed distance from the axis along the normal into the bed (negative: above the axis).
-      text += fmt::format("{},{},{},{}\n", (static_cast<double>(b) + 0.5) * bin_ - radius_,
-                          sum_v_[b] / count_[b], sum_speed_[b] / count_[b], count_[b]);
-    }
-    write_file_atomic(path, text);
-  }
-
-private:
-  double radius_ = 0.0, bin_ = 1.0;
-  std::vector<double> sum_v_, sum_speed_, count_;
-};
-
-// Everything of a run that a checkpoint must restore, besides the simulation itself.
-struct RunState {
-  bool wetted = false;
-  double beta_sum = 0.0, speed_sum = 0.0;
-  std::uint64_t late_samples = 0;
-  VelocityProfile profile;
-  // The liquid added during the run ([spray], [drip]), on the writer: what reached the
-  // particles, and what found none under it (a zone or a drop over no particle).
-  double sprayed_m3 = 0.0, dropped_m3 = 0.0, missed_m3 = 0.0;
-  double sprayed_until_s = 0.0;  ///< the spray's liquid is added up to this time
-  double spray_pending_m3 = 0.0; ///< droplets: sprayed, short of a whole droplet
-  std::uint64_t drops_fallen = 0, droplets_fallen = 0;
-
-  void save_liquid_added(BinaryWriter& w) const {
-    w.put(sprayed_m3);
-    w.put(dropped_m3);
-    w.put(missed_m3);
-    w.put(sprayed_until_s);
-    w.put(spray_pending_m3);
-    w.put(drops_fallen);
-    w.put(droplets_fallen);
-  }
-  void load_liquid_added(BinaryReader& r) {
-    sprayed_m3 = r.get<double>();
-    dropped_m3 = r.get<double>();
-    missed_m3 = r.get<double>();
-    sprayed_until_s = r.get<double>();
-    spray_pending_m3 = r.get<double>();
-    drops_fallen = r.get<std::uint64_t>();
-    droplets_fallen = r.get<std::uint64_t>();
-  }
-};
-
 class DrumRun {
 public:
   DrumRun(const Config& config, const Bed& bed, const RunOptions& options, RunComm& comm)
       : config_(config), options_(options), comm_(comm), drum_(run_drum_geometry(config, bed)),
         params_(contained(simulation_parameters(config, bed.particles), drum_)), bed_(bed) {
-    period_s_ = 2.0 * pi / std::abs(drum_.omega_rad_s);
     // Beyond 2^53 steps the step count is no longer exact in a double (and llround overflows).
     const double steps = config_.run.rotations * period_s_ / params_.dt;
     if (!(steps < max_run_steps)) {
@@ -525,8 +300,6 @@ public:
     checkpoints_.trigger = PeriodicTrigger(steps_for(config_.run.checkpoint_every_rotations));
     summary_.emplace(options_.outdir, config_, bed_, drum_, params_.dt, total_steps_,
                      comm_.ranks());
-    state_.profile.configure(0.5 * drum_.diameter_m, 0.5 * config_.particles.d_min_m);
-    configure_liquid_addition();
   }
 
   void start_fresh() {
@@ -540,11 +313,12 @@ public:
     report_start();
     check_particles_inside(bed_.particles, drum_); // the engine's particles, on every process
     comm_.on_writer([&] {
-      series_.emplace(options_.outdir / "timeseries.csv", series_columns(), false);
-      open_population_files(false);
+      sampler_.open();
+      granules_.open_files(false);
     });
     engine_->prepare();
-    add_liquid();
+    if (wetted_ && liquid_.active())
+      liquid_.add(*engine_, params_.dt);
     sample(false);
     snapshot();
     // A checkpoint at step 0: a run whose output fails before its first periodic checkpoint
@@ -569,51 +343,24 @@ public:
     engine_->load_state(r);
     snapshots_.load_counters(r);
     checkpoints_.trigger.set_next(r.get<std::uint64_t>());
-    state_.wetted = r.get<std::uint8_t>() != 0;
-    state_.beta_sum = r.get<double>();
-    state_.speed_sum = r.get<double>();
-    state_.late_samples = r.get<std::uint64_t>();
+    wetted_ = r.get<std::uint8_t>() != 0;
+    sampler_.load_means(r);
     snapshots_.load_times(r);
     // The granule analysis's restart text (granule_restart_text()).
     const std::string granule_text = r.get_string();
-    state_.profile.load(r);
-    state_.load_liquid_added(r);
+    sampler_.load_profile(r);
+    liquid_.load(r);
     if (!r.at_end())
       r.fail("trailing data");
-    if (!granule_text.empty()) {
-      if (population_mode())
-        population_ = GranulePopulation::deserialize(granule_text);
-      else
-        tracker_ = GranuleTracker::deserialize(granule_text);
-    }
+    granules_.restore(granule_text);
     last_checkpoint_step_ = engine_->step_count();
     last_checkpoint_rotations_ = rotations(drum_.omega_rad_s, engine_->time());
     if (inspect_only)
       return;
     comm_.on_writer([&] {
       snapshots_.restore_series();
-      // The samples written after the checkpoint are dropped, so that the series continues as
-      // if the run had never stopped.
-      const std::filesystem::path csv = options_.outdir / "timeseries.csv";
-      if (!series)
-        series = series_up_to(csv, engine_->step_count());
-      if (series)
-        write_file_atomic(csv, series->text);
-      series_.emplace(csv, series_columns(), true);
-      if (follows_population()) {
-        for (const std::string_view name : population_files) {
-          const std::filesystem::path file = options_.outdir / std::string(name);
-          const std::optional<SeriesText> kept = series_up_to(file, engine_->step_count());
-          if (!kept) {
-            throw Error(fmt::format("cannot resume '{}': its {} is missing, and the population's "
-                                    "records cannot go on without a gap; put it back, or start "
-                                    "the run again in a new folder (-o NEW)",
-                                    options_.outdir.string(), name));
-          }
-          write_file_atomic(file, kept->text);
-        }
-        open_population_files(true);
-      }
+      sampler_.resume(std::move(series), engine_->step_count());
+      granules_.resume_files(engine_->step_count());
       wall_before_ = checkpoints_.read_wall_time();
     });
     log(fmt::format("resumed from step {} (N_r = {:.4f}){}", engine_->step_count(),
@@ -649,24 +396,9 @@ public:
   const std::filesystem::path& output_folder() const { return options_.outdir; }
 
   // The granule label of each particle by storage index, as the snapshots write it (from the
-  // granule analysis of the last sample): 0 for a member of the seed granule, the granule's id
-  // in mode "population", -1 otherwise.
+  // granule analysis of the last sample).
   std::vector<std::int32_t> labels_of(const ParticleStore& particles) const {
-    std::vector<std::int32_t> labels(particles.size(), -1);
-    if (tracker_) {
-      for (ParticleId id : tracker_->members())
-        labels[particles.index_of(id)] = 0;
-    }
-    if (population_) {
-      // Capped at int32's largest value, far beyond the ids of a run.
-      for (const Granule& g : population_->granules()) {
-        const auto label = static_cast<std::int32_t>(
-            std::min<GranuleId>(g.id, std::numeric_limits<std::int32_t>::max()));
-        for (ParticleId id : g.members)
-          labels[particles.index_of(id)] = label;
-      }
-    }
-    return labels;
+    return granules_.labels_of(particles);
   }
 
 private:
@@ -720,13 +452,14 @@ private:
           engine_->step_count() % sample_every_ == 0 || engine_->step_count() == total_steps_;
       if (!chunk_ended_)
         continue;
-      if (config_.granulation.enabled && !state_.wetted &&
+      if (config_.granulation.enabled && !wetted_ &&
           rotations(drum_.omega_rad_s, engine_->time()) >=
               config_.granulation.wet_after_rotations) {
         wet_now();
       }
       if (engine_->step_count() % sample_every_ == 0 || engine_->step_count() == total_steps_) {
-        add_liquid();
+        if (wetted_ && liquid_.active())
+          liquid_.add(*engine_, params_.dt);
         sample(true);
       }
       if (snapshots_.trigger.due(engine_->step_count())) {
@@ -754,12 +487,12 @@ private:
       if (!snapshots_.trigger.enabled() || snapshots_.frame_times().empty() ||
           snapshots_.frame_times().back() != engine_->time())
         snapshot();
-      comm_.on_writer([&] { state_.profile.write(options_.outdir / "velocity_profile.csv"); });
+      comm_.on_writer([&] { sampler_.write_profile(); });
       checkpoint();
       write_summary(true);
       comm_.on_writer([&] {
         // Without the population followed there are no files to estimate its rates from.
-        if (follows_granules()) {
+        if (granules_.follows_granules()) {
           const KineticFit fit = fit_outdir(options_.outdir);
           (void)fit;
         }
@@ -909,233 +642,61 @@ private:
         drum_.diameter_m, drum_.length_m, drum_.n_facets, drum_.omega_rad_s, period_s_,
         engine_->particle_count(), params_.dt, total_steps_, config_.run.rotations,
         comm_.ranks() > 1 ? fmt::format("; {} MPI ranks", comm_.ranks()) : ""));
-    report_liquid_addition();
+    for (const std::string& line : liquid_.report(sample_every_, params_.dt))
+      log(line);
   }
 
   // Collective. Before the first step every process wets its own copy of the whole bed (the
   // same set: wet_particles depends on ids, positions and the seed only); later the writer
   // wets the gathered particles. The tracker lives where the wetting ran (the writer at least).
   void wet_now() {
-    const GranulationConfig& gc = config_.granulation;
     std::optional<WettingResult> wetting;
     // Mode "population": no seed granule, the wet particles drawn at random among all.
-    const std::size_t n_granule = population_mode() ? 0 : gc.n_granule;
-    const std::size_t n_wet = population_mode() ? population_wet_count() : gc.n_wet;
+    const std::size_t n_granule = granules_.seed_size();
+    const std::size_t n_wet = granules_.wet_count(engine_->particle_count());
     engine_->modify_particles([&](ParticleStore& particles) {
       wetting = wet_particles(particles, n_granule, n_wet, config_.liquid.liquid_content,
                               config_.run.seed);
     });
-    state_.wetted = true;
-    if (!wetting)
-      return;
-    const WettingResult& w = *wetting;
-    if (population_mode()) {
-      if (options_.follow_population)
-        population_.emplace(gc.min_granule_size);
-      log(fmt::format("wetting: {} random wet particles ({} of the bed), {:.4g} m^3 of liquid; "
-                      "granules of {} particles or more",
-                      w.free_wet.size(), gc.wet_fraction, w.total_liquid_m3, gc.min_granule_size));
-      return;
-    }
-    tracker_ = GranuleTracker(w.granule, gc.disappear_threshold);
-    log(fmt::format(
-        "wetting: {} granule particles (probe radius {:.4g} m) and {} free wet particles, "
-        "{:.4g} m^3 of liquid",
-        w.granule.size(), w.probe_radius_m, w.free_wet.size(), w.total_liquid_m3));
-  }
-
-  // The spray zone and the drip of [spray] and [drip] in the drum's own size (R, L), their rays
-  // d_min/8 apart: the smallest particle's disc holds about 50 of them.
-  void configure_liquid_addition() {
-    const double radius = 0.5 * drum_.diameter_m, length = drum_.length_m;
-    ray_spacing_m_ = 0.25 * bed_.particles.min_radius();
-    const double spacing = ray_spacing_m_;
-    const SprayConfig& sc = config_.spray;
-    if (sc.rate_m3_s > 0.0) {
-      SprayZone z;
-      z.x_min_m = (sc.x_over_radius - 0.5 * sc.width_over_radius) * radius;
-      z.x_max_m = (sc.x_over_radius + 0.5 * sc.width_over_radius) * radius;
-      z.z_min_m = sc.axial_start_fraction * length;
-      z.z_max_m = sc.axial_end_fraction * length;
-      z.rate_m3_s = sc.rate_m3_s;
-      z.start_s = sc.start_rotations * period_s_;
-      z.stop_s = sc.stop_rotations * period_s_;
-      z.droplet_volume_m3 = sc.droplet_volume_m3;
-      spray_ = z;
-      spray_region_ = FallRegion::band(z.x_min_m, z.x_max_m, z.z_min_m, z.z_max_m, spacing);
-    }
-    const DripConfig& dc = config_.drip;
-    if (dc.drops > 0) {
-      DripSchedule d;
-      d.x_m = dc.x_over_radius * radius;
-      d.z_m = dc.axial_fraction * length;
-      d.drop_volume_m3 = dc.drop_volume_m3;
-      d.drops = dc.drops;
-      d.start_s = dc.start_rotations * period_s_;
-      d.interval_s = dc.interval_rotations * period_s_;
-      drip_ = d;
-      drop_region_ =
-          FallRegion::disc(d.x_m, d.z_m, 0.5 * drop_diameter_m(d.drop_volume_m3), spacing);
-    }
-  }
-
-  void report_liquid_addition() const {
-    if (spray_) {
-      const SprayZone& z = *spray_;
-      const double per_sample = z.rate_m3_s * static_cast<double>(sample_every_) * params_.dt;
-      const std::string how =
-          z.droplet_volume_m3 > 0.0
-              ? fmt::format("as droplets of {:.4g} m^3 (diameter {:.4g} m, {:.3g} a sample)",
-                            z.droplet_volume_m3, drop_diameter_m(z.droplet_volume_m3),
-                            per_sample / z.droplet_volume_m3)
-              : fmt::format("as a film ({} x {} rays)", spray_region_.nx(), spray_region_.nz());
-      log(fmt::format("spray: {:.4g} m^3/s onto x in [{:.4g}, {:.4g}] m, z in [{:.4g}, {:.4g}] m "
-                      "{}, from N_r = {}{}, added at every sample",
-                      z.rate_m3_s, z.x_min_m, z.x_max_m, z.z_min_m, z.z_max_m, how,
-                      config_.spray.start_rotations,
-                      z.stop_s > z.start_s
-                          ? fmt::format(" to N_r = {}", config_.spray.stop_rotations)
-                          : std::string()));
-    }
-    if (drip_) {
-      const DripSchedule& d = *drip_;
-      log(fmt::format(
-          "drip: {} drops of {:.4g} m^3 (diameter {:.4g} m, {} rays) at x = {:.4g} m, "
-          "z = {:.4g} m, from N_r = {} every {} rotations, each at the first sample at or "
-          "after its time",
-          d.drops, d.drop_volume_m3, drop_diameter_m(d.drop_volume_m3), drop_region_.ray_count(),
-          d.x_m, d.z_m, config_.drip.start_rotations, config_.drip.interval_rotations));
-    }
-  }
-
-  // Collective: the liquid the spray and the drops add since the last call, onto the particles
-  // that it meets first (liquid/spray.hpp), on the writer; the engine then rebuilds its lists
-  // and shares the new liquid among the bridges as the liquid model does.
-  void add_liquid() {
-    if (!state_.wetted || (!spray_ && !drip_))
-      return;
-    const double t = engine_->time();
-    double film = spray_ ? spray_->volume_between(state_.sprayed_until_s, t) : 0.0;
-    state_.sprayed_until_s = t;
-    std::uint64_t droplets = 0;
-    if (spray_ && spray_->droplet_volume_m3 > 0.0) {
-      // The spray's liquid lands as whole droplets; the rest waits for the next sample.
-      droplets = spray_->whole_droplets(state_.spray_pending_m3, film);
-      film = 0.0;
-    }
-    const std::uint64_t due = drip_ ? drip_->due_by(t, params_.dt) : 0;
-    const std::uint64_t drops = due - state_.drops_fallen;
-    state_.drops_fallen = due;
-    if (!(film > 0.0) && droplets == 0 && drops == 0)
-      return;
-    const std::uint64_t first_droplet = state_.droplets_fallen;
-    state_.droplets_fallen += droplets;
-    engine_->modify_particles([&](ParticleStore& p) {
-      const auto fall = [&](const FallRegion& region, double volume) {
-        const double added = deposit_liquid(
-            p, catch_falling_liquid(p.position(), p.radius(), p.id(), region), volume);
-        if (added == 0.0)
-          state_.missed_m3 += volume;
-        return added;
-      };
-      if (film > 0.0)
-        state_.sprayed_m3 += fall(spray_region_, film);
-      const double droplet_radius =
-          droplets > 0 ? 0.5 * drop_diameter_m(spray_->droplet_volume_m3) : 0.0;
-      for (std::uint64_t k = first_droplet; k < first_droplet + droplets; ++k) {
-        const auto [x, z] = spray_->droplet_landing(config_.run.seed, k);
-        state_.sprayed_m3 +=
-            fall(FallRegion::disc(x, z, droplet_radius, ray_spacing_m_), spray_->droplet_volume_m3);
-      }
-      for (std::uint64_t k = 0; k < drops; ++k)
-        state_.dropped_m3 += fall(drop_region_, drip_->drop_volume_m3);
-    });
+    wetted_ = true;
+    if (wetting)
+      log(granules_.start(*wetting));
   }
 
   // Collective: the sums and the gathered particles and bridges, then the writer's analysis.
   void sample(bool check_inside) {
     const ParticleStore* all = engine_->gather_particles();
-    const Energies e = engine_->energies();
-    const LiquidBalance liquid = engine_->liquid_balance();
-    const std::size_t contacts = engine_->pair_contacts();
-    const std::size_t wall_contacts = engine_->wall_contacts();
+    const EngineSums sums{engine_->energies(), engine_->liquid_balance(), engine_->pair_contacts(),
+                          engine_->wall_contacts()};
     // The population analysis's time: the bridges gathered for it, then the writer's part.
     const auto analysis_start = std::chrono::steady_clock::now();
-    if (state_.wetted && follows_granules())
-      engine_->gather_bonds(bonds_);
-    if (population_mode())
+    if (wetted_ && granules_.follows_granules())
+      engine_->gather_bonds(granules_.bonds());
+    if (granules_.population_mode())
       population_seconds_ += seconds_since(analysis_start);
-    comm_.on_writer([&] {
-      const ParticleStore& p = *all;
-      if (check_inside)
-        check_particles_inside(p, drum_);
-      const double speed = mean_speed(p.velocity());
-      const double beta = free_surface_angle(p.position(), p.radius());
-      GranuleSample g{};
-      double volume = 0.0, rg = 0.0;
-      Vec3 centre{};
-      if (tracker_) {
-        wet_ids_.clear();
-        const auto wet = p.wet();
-        for (std::size_t i = 0; i < p.size(); ++i) {
-          if (wet[i])
-            wet_ids_.push_back(p.id()[i]);
-        }
-        g = tracker_->update(wet_ids_, bonds_);
-        // Volume, centre and radius of gyration of the granule's particles.
-        double total = 0.0;
-        for (ParticleId id : tracker_->members()) {
-          const std::size_t i = p.index_of(id);
-          const double v = 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3);
-          volume += v;
-          centre += p.position()[i] * v;
-          total += v;
-        }
-        if (total > 0.0) {
-          centre = centre / total;
-          for (ParticleId id : tracker_->members()) {
-            const std::size_t i = p.index_of(id);
-            rg += 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3) * norm2(p.position()[i] - centre);
-          }
-          rg = std::sqrt(rg / total);
-        }
-      }
-      const double n_r = rotations(drum_.omega_rad_s, engine_->time());
-      const double row[] = {static_cast<double>(engine_->step_count()),
-                            engine_->time(),
-                            n_r,
-                            e.translational + e.rotational,
-                            speed,
-                            beta * 180.0 / pi,
-                            static_cast<double>(contacts),
-                            static_cast<double>(wall_contacts),
-                            static_cast<double>(liquid.bridges),
-                            liquid.total(),
-                            state_.sprayed_m3 + state_.dropped_m3,
-                            static_cast<double>(g.size),
-                            static_cast<double>(g.accreted_total),
-                            static_cast<double>(g.eroded_total),
-                            volume,
-                            centre.x,
-                            centre.y,
-                            centre.z,
-                            rg,
-                            static_cast<double>(g.free_wet),
-                            static_cast<double>(g.clusters)};
-      series_->row(row);
-      series_->flush();
-      if (population_) {
-        const auto start = std::chrono::steady_clock::now();
-        sample_population(p, n_r);
-        population_seconds_ += seconds_since(start);
-      }
-      if (n_r >= 0.5 * config_.run.rotations) {
-        state_.beta_sum += beta * 180.0 / pi;
-        state_.speed_sum += speed;
-        ++state_.late_samples;
-        state_.profile.add(p, beta, 0.25 * drum_.diameter_m * 0.5);
-      }
-    });
+    comm_.on_writer([&] { analyse_sample(*all, sums, check_inside); });
+  }
+
+  // The writer's part of a sample, in this order: the check that every particle is inside, the
+  // seed granule, the time series row, the population, the late means and profile.
+  void analyse_sample(const ParticleStore& p, const EngineSums& sums, bool check_inside) {
+    if (check_inside)
+      check_particles_inside(p, drum_);
+    SampleRow row;
+    row.speed_m_s = mean_speed(p.velocity());
+    row.beta_rad = free_surface_angle(p.position(), p.radius());
+    row.granule = granules_.sample_seed(p);
+    row.step = engine_->step_count();
+    row.time_s = engine_->time();
+    row.n_r = rotations(drum_.omega_rad_s, row.time_s);
+    row.liquid_added_m3 = liquid_.added_m3();
+    sampler_.write_row(sums, row);
+    if (granules_.has_population()) {
+      const auto start = std::chrono::steady_clock::now();
+      granules_.sample_population(p, row.time_s, row.step, row.n_r);
+      population_seconds_ += seconds_since(start);
+    }
+    sampler_.add_late(p, row, 0.25 * drum_.diameter_m * 0.5);
   }
 
   // Collective.
@@ -1154,14 +715,12 @@ private:
     comm_.on_writer([&] {
       snapshots_.save_counters(w);
       w.put(checkpoints_.trigger.next());
-      w.put<std::uint8_t>(state_.wetted ? 1 : 0);
-      w.put(state_.beta_sum);
-      w.put(state_.speed_sum);
-      w.put(state_.late_samples);
+      w.put<std::uint8_t>(wetted_ ? 1 : 0);
+      sampler_.save_means(w);
       snapshots_.save_times(w);
-      w.put_string(granule_restart_text());
-      state_.profile.save(w);
-      state_.save_liquid_added(w);
+      w.put_string(granules_.restart_text());
+      sampler_.save_profile(w);
+      liquid_.save(w);
       checkpoints_.write(w, engine_->step_count(), wall_seconds());
     });
     last_checkpoint_step_ = engine_->step_count();
@@ -1179,24 +738,11 @@ private:
       times.wall_s = wall_seconds();
       times.ns_per_particle_step = ns_per_particle_step();
       times.checkpoint_s = checkpoint_seconds_;
-      if (population_mode())
+      if (granules_.population_mode())
         times.population_s = population_seconds_;
-      nlohmann::json parts;
-      // Run means over the second half of the run: null (not 0) until it has started.
-      if (state_.late_samples > 0) {
-        parts["beta_deg"] = state_.beta_sum / static_cast<double>(state_.late_samples);
-        parts["mean_speed_m_s"] = state_.speed_sum / static_cast<double>(state_.late_samples);
-      } else {
-        parts["beta_deg"] = nullptr;
-        parts["mean_speed_m_s"] = nullptr;
-      }
+      nlohmann::json parts = sampler_.summary();
       parts["snapshots"] = snapshots_.summary_frames(drum_.omega_rad_s);
-      parts["liquid_added"] = {{"spray_m3", state_.sprayed_m3},
-                               {"droplets", state_.droplets_fallen},
-                               {"spray_pending_m3", state_.spray_pending_m3},
-                               {"drops", state_.drops_fallen},
-                               {"drops_m3", state_.dropped_m3},
-                               {"missed_m3", state_.missed_m3}};
+      parts["liquid_added"] = liquid_.summary();
       summary_->write(*engine_, stability_, times, parts);
     };
     if (refresh_stability)
@@ -1216,113 +762,6 @@ private:
     return ok;
   }
 
-  bool population_mode() const {
-    return config_.granulation.enabled && config_.granulation.mode == GranulationMode::population;
-  }
-
-  // The population's analysis and files: mode "population", and not switched off by the caller
-  // (RunOptions::follow_population, for a run that only steps the bed).
-  bool follows_population() const { return population_mode() && options_.follow_population; }
-
-  // Granules are analysed at all: the seeded granule always, the population when followed.
-  bool follows_granules() const { return !population_mode() || options_.follow_population; }
-
-  // The granule analysis's restart text for a checkpoint, empty before wetting:
-  // GranuleTracker::serialize() in mode "seed", GranulePopulation::serialize() in mode
-  // "population" (its first line says which). Made only here: the population's
-  // state is about 0.9 MB of text in a 20 000-particle bed, too dear to build every sample.
-  std::string granule_restart_text() const {
-    if (population_)
-      return population_->serialize();
-    if (tracker_)
-      return tracker_->serialize();
-    return {};
-  }
-
-  // The wet particles of mode "population": wet_fraction of the bed, rounded, at least one;
-  // none at wet_fraction = 0 (a bed that only the spray or the drops wet).
-  std::size_t population_wet_count() const {
-    const double fraction = config_.granulation.wet_fraction;
-    const auto n = static_cast<std::size_t>(
-        std::llround(fraction * static_cast<double>(engine_->particle_count())));
-    return fraction > 0.0 ? std::max<std::size_t>(1, n) : 0;
-  }
-
-  SizeClasses population_size_classes() const {
-    return population_classes(config_.granulation.min_granule_size, bed_.particles.size());
-  }
-
-  // The writer's population files; append: go on with the files of a resumed run.
-  void open_population_files(bool append) {
-    if (!follows_population())
-      return;
-    const auto& dir = options_.outdir;
-    granules_csv_.emplace(dir / std::string(granules_file), granules_columns(), append);
-    events_csv_.emplace(dir / std::string(events_file), events_columns(), append);
-    psd_csv_.emplace(dir / std::string(psd_file), psd_columns(population_size_classes()), append);
-  }
-
-  // The writer's population sample: the wet particles and bridges into GranulePopulation, then
-  // one row per granule, per event part, and the size distribution.
-  void sample_population(const ParticleStore& p, double n_r) {
-    pop_particles_.clear();
-    const auto wet = p.wet();
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      if (wet[i]) {
-        pop_particles_.push_back({p.id()[i], 4.0 / 3.0 * pi * std::pow(p.radius()[i], 3),
-                                  p.liquid_volume()[i], p.position()[i]});
-      }
-    }
-    pop_bonds_.clear();
-    for (const GranuleTracker::Bond& b : bonds_)
-      pop_bonds_.push_back({b.a, b.b});
-    const double t = engine_->time();
-    const auto step = static_cast<double>(engine_->step_count());
-    const auto& events = population_->update(t, pop_particles_, pop_bonds_);
-    std::size_t in_granules = 0, largest = 0;
-    for (const Granule& g : population_->granules()) {
-      in_granules += g.count;
-      largest = std::max(largest, g.count);
-      granules_csv_->row({step, t, n_r, static_cast<double>(g.id), static_cast<double>(g.count),
-                          g.volume_m3, g.liquid_m3, g.centre_m.x, g.centre_m.y, g.centre_m.z,
-                          g.radius_of_gyration_m, g.born_s});
-    }
-    for (std::size_t k = 0; k < events.size(); ++k) {
-      const PopulationEvent& e = events[k];
-      const double particle = e.particle == invalid_particle_id ? -1.0 : e.particle;
-      const auto row = [&](double part_granule, double part_count, double part_volume) {
-        events_csv_->row({step, t, e.previous_time_s, static_cast<double>(k),
-                          static_cast<double>(static_cast<int>(e.kind)),
-                          static_cast<double>(e.granule), static_cast<double>(e.count), e.volume_m3,
-                          particle, part_granule, part_count, part_volume});
-      };
-      if (e.parts.empty())
-        row(-1.0, -1.0, -1.0);
-      for (const GranulePart& part : e.parts)
-        row(static_cast<double>(part.granule), static_cast<double>(part.count), part.volume_m3);
-    }
-    const SizeClasses classes = population_size_classes();
-    const GranuleSizeDistribution d =
-        size_distribution(population_->granules(), classes, SizeMeasure::Count);
-    std::vector<double> psd = {step,
-                               t,
-                               n_r,
-                               static_cast<double>(d.granules),
-                               static_cast<double>(pop_particles_.size() - in_granules),
-                               static_cast<double>(largest),
-                               d.d10_m,
-                               d.d50_m,
-                               d.d90_m};
-    for (std::size_t n : d.number)
-      psd.push_back(static_cast<double>(n));
-    for (double v : d.volume_m3)
-      psd.push_back(v);
-    psd_csv_->row(psd);
-    granules_csv_->flush();
-    events_csv_->flush();
-    psd_csv_->flush();
-  }
-
   Config config_;
   RunOptions options_;
   RunComm& comm_;
@@ -1333,7 +772,8 @@ private:
   SnapshotWriter snapshots_{options_.outdir, config_.output};
   CheckpointWriter checkpoints_{options_.outdir, config_, bed_};
   std::optional<SummaryWriter> summary_; ///< made once the step count is known
-  double period_s_ = 0.0;
+  double period_s_ = 2.0 * pi / std::abs(drum_.omega_rad_s);
+  LiquidAddition liquid_{config_, drum_, period_s_, bed_.particles.min_radius()};
   std::uint64_t total_steps_ = 0, sample_every_ = 1;
   std::uint64_t start_step_ = 0;
   double start_time_ = 0.0;
@@ -1342,7 +782,7 @@ private:
   std::optional<std::uint64_t> last_checkpoint_step_; ///< of the checkpoint.bin on disk, if any
   double last_checkpoint_rotations_ = 0.0;
   StabilityReport stability_;
-  RunState state_;
+  bool wetted_ = false;
   std::optional<RunFolderLock> lock_; ///< held by the writer while it works in OUTDIR
   std::chrono::steady_clock::time_point segment_start_ = std::chrono::steady_clock::now();
   std::optional<double> segment_seconds_; ///< set when the segment ended
@@ -1351,18 +791,10 @@ private:
   bool entered_ = false;    ///< run() was called (SteppedDrumRun calls it again)
   bool chunk_ended_ = true; ///< the last step ends a chunk (or the run starts here)
   bool stopped_ = false;    ///< stopped on request or at --stop-at-rotations
-  std::optional<GranuleTracker> tracker_;
-  std::optional<GranulePopulation> population_; ///< mode "population", after wetting
-  std::optional<SprayZone> spray_;              ///< [spray], when on
-  std::optional<DripSchedule> drip_;            ///< [drip], when on
-  FallRegion spray_region_, drop_region_;
-  double ray_spacing_m_ = 0.0; ///< of the falling liquid's rays: d_min / 8
-  std::optional<CsvWriter> series_;
-  std::optional<CsvWriter> granules_csv_, events_csv_, psd_csv_; ///< mode "population"
-  std::vector<PopulationParticle> pop_particles_;
-  std::vector<GranulePopulation::Bond> pop_bonds_;
-  std::vector<ParticleId> wet_ids_;
-  std::vector<GranuleTracker::Bond> bonds_;
+  GranuleAnalysis granules_{config_, options_.outdir, options_.follow_population,
+                            bed_.particles.size()};
+  Sampler sampler_{options_.outdir, 0.5 * config_.run.rotations, 0.5 * drum_.diameter_m,
+                   0.5 * config_.particles.d_min_m};
 };
 
 } // namespace
