@@ -295,7 +295,8 @@ public:
     }
     engine_ = comm_.make_engine(bed.particles, params_, make_drum_wall(drum_));
     total_steps_ = static_cast<std::uint64_t>(std::llround(steps));
-    sample_every_ = std::max<std::uint64_t>(1, config_.run.sample_every_steps);
+    samples_ = EveryNSteps(config_.run.sample_every_steps, total_steps_);
+    sample_every_ = samples_.period();
     snapshots_.trigger = PeriodicTrigger(steps_for(config_.run.snapshot_every_rotations));
     checkpoints_.trigger = PeriodicTrigger(steps_for(config_.run.checkpoint_every_rotations));
     summary_.emplace(options_.outdir, config_, bed_, drum_, params_.dt, total_steps_,
@@ -405,25 +406,12 @@ private:
   RunResult run_on(std::uint64_t pause_at, std::chrono::steady_clock::time_point wall_start) {
     auto last_report = wall_start;
     RunResult result;
-    const double stop_at = options_.stop_at_rotations;
-    const auto stop_here = [&](bool signalled) {
-      end_segment();
-      checkpoint();
-      log(fmt::format("stopped {} at step {} (N_r = {:.4f}); continue with: granudrum run "
-                      "--resume {}",
-                      signalled ? "on request" : "at --stop-at-rotations", engine_->step_count(),
-                      rotations(drum_.omega_rad_s, engine_->time()), options_.outdir.string()));
-      result.completed = false;
-      stopped_ = true;
-    };
     while (engine_->step_count() < total_steps_) {
       // Every process stops at the same chunk: a signal may reach them at different moments;
       // the simulated time is the same on all of them.
       const bool signalled = comm_.any(options_.stop_requested && options_.stop_requested->load());
-      const bool at_stop =
-          chunk_ended_ && stop_at > 0.0 && rotations(drum_.omega_rad_s, engine_->time()) >= stop_at;
-      if (signalled || at_stop) {
-        stop_here(signalled);
+      if (signalled || at_stop_rotations()) {
+        stop_here(signalled, result);
         break;
       }
       if (engine_->step_count() >= pause_at) {
@@ -433,79 +421,118 @@ private:
         return result;
       }
       const std::uint64_t chunk =
-          std::min({sample_every_ - engine_->step_count() % sample_every_,
+          std::min({samples_.steps_to_next(engine_->step_count()),
                     total_steps_ - engine_->step_count(), pause_at - engine_->step_count()});
-      std::uint64_t steps_done = 0;
-      try {
-        steps_done = run_chunk(chunk);
-      } catch (const SimulationError& e) {
-        end_segment();
-        record_failure(e);
-        throw;
-      }
-      if (steps_done < chunk) { // a stop request within the chunk (one process)
-        stop_here(true);
+      if (run_chunk_checked(chunk) < chunk) { // a stop request within the chunk (one process)
+        stop_here(true, result);
         break;
       }
       // A pause inside a sample interval: what follows happens at the interval's end only.
-      chunk_ended_ =
-          engine_->step_count() % sample_every_ == 0 || engine_->step_count() == total_steps_;
+      chunk_ended_ = samples_(engine_->step_count());
       if (!chunk_ended_)
         continue;
-      if (config_.granulation.enabled && !wetted_ &&
-          rotations(drum_.omega_rad_s, engine_->time()) >=
-              config_.granulation.wet_after_rotations) {
-        wet_now();
-      }
-      if (engine_->step_count() % sample_every_ == 0 || engine_->step_count() == total_steps_) {
-        if (wetted_ && liquid_.active())
-          liquid_.add(*engine_, params_.dt);
-        sample(true);
-      }
-      if (snapshots_.trigger.due(engine_->step_count())) {
-        snapshot();
-        snapshots_.trigger.advance();
-      }
-      if (checkpoints_.trigger.due(engine_->step_count()) && engine_->step_count() < total_steps_) {
-        checkpoints_.trigger.advance();
-        checkpoint();
-      }
-      const auto now = std::chrono::steady_clock::now();
-      if (options_.progress && (now - last_report > std::chrono::milliseconds(250) ||
-                                engine_->step_count() == total_steps_)) {
-        last_report = now;
-        const double wall = seconds_since(wall_start);
-        const double done = rotations(drum_.omega_rad_s, engine_->time());
-        const double start_rot = rotations(drum_.omega_rad_s, start_time_);
-        const double rate = wall > 0.0 ? (done - start_rot) / wall * 3600.0 : 0.0;
-        options_.progress({"run", done, config_.run.rotations, rate,
-                           rate > 0.0 ? (config_.run.rotations - done) / rate * 3600.0 : 0.0});
-      }
+      at_chunk_end();
+      report_progress(last_report, wall_start);
     }
-    if (result.completed) {
-      end_segment();
-      if (!snapshots_.trigger.enabled() || snapshots_.frame_times().empty() ||
-          snapshots_.frame_times().back() != engine_->time())
-        snapshot();
-      comm_.on_writer([&] { sampler_.write_profile(); });
-      checkpoint();
+    if (result.completed)
+      finish(result);
+    else
       write_summary(true);
-      comm_.on_writer([&] {
-        // Without the population followed there are no files to estimate its rates from.
-        if (granules_.follows_granules()) {
-          const KineticFit fit = fit_outdir(options_.outdir);
-          (void)fit;
-        }
-        result.picture_written = make_pictures();
-      });
-    } else {
-      write_summary(true);
-    }
     result.steps = engine_->step_count();
     result.simulated_rotations = rotations(drum_.omega_rad_s, engine_->time());
     result.wall_seconds = wall_seconds();
     result.ns_per_particle_step = ns_per_particle_step();
     return result;
+  }
+
+  // The schedule at each chunk end (a sample step, or the last), in this fixed order, which is
+  // the order of the bytes in the files: (1) the wetting, once, at
+  // granulation.wet_after_rotations; (2) the liquid addition (spray, drops) and the sample: the
+  // time series row, the granule analysis, the late means and the velocity profile; (3) the
+  // snapshot, every run.snapshot_every_rotations; (4) the checkpoint, every
+  // run.checkpoint_every_rotations short of the last step (the run's end writes its own).
+  // Each is collective: every process calls it, the writer alone writes (comm_.on_writer).
+  void at_chunk_end() {
+    const std::uint64_t step = engine_->step_count();
+    if (config_.granulation.enabled && !wetted_ &&
+        rotations(drum_.omega_rad_s, engine_->time()) >= config_.granulation.wet_after_rotations)
+      wet_now();
+    if (wetted_ && liquid_.active())
+      liquid_.add(*engine_, params_.dt);
+    sample(true);
+    if (snapshots_.trigger.due(step)) {
+      snapshot();
+      snapshots_.trigger.advance();
+    }
+    if (checkpoints_.trigger.due(step) && step < total_steps_) {
+      checkpoints_.trigger.advance(); // before the checkpoint, which saves it
+      checkpoint();
+    }
+  }
+
+  // The run's end, collective: the last snapshot (unless the trigger just wrote it), the
+  // velocity profile, the checkpoint, the summary, then on the writer the fit and pictures.
+  void finish(RunResult& result) {
+    end_segment();
+    if (!snapshots_.trigger.enabled() || snapshots_.frame_times().empty() ||
+        snapshots_.frame_times().back() != engine_->time())
+      snapshot();
+    comm_.on_writer([&] { sampler_.write_profile(); });
+    checkpoint();
+    write_summary(true);
+    comm_.on_writer([&] {
+      // Without the population followed there are no files to estimate its rates from.
+      if (granules_.follows_granules()) {
+        const KineticFit fit = fit_outdir(options_.outdir);
+        (void)fit;
+      }
+      result.picture_written = make_pictures();
+    });
+  }
+
+  // At a chunk's end: the simulated rotations reached --stop-at-rotations.
+  bool at_stop_rotations() const {
+    const double stop_at = options_.stop_at_rotations;
+    return chunk_ended_ && stop_at > 0.0 &&
+           rotations(drum_.omega_rad_s, engine_->time()) >= stop_at;
+  }
+
+  // Collective: a stop on request or at --stop-at-rotations, with a checkpoint.
+  void stop_here(bool signalled, RunResult& result) {
+    end_segment();
+    checkpoint();
+    log(fmt::format("stopped {} at step {} (N_r = {:.4f}); continue with: granudrum run "
+                    "--resume {}",
+                    signalled ? "on request" : "at --stop-at-rotations", engine_->step_count(),
+                    rotations(drum_.omega_rad_s, engine_->time()), options_.outdir.string()));
+    result.completed = false;
+    stopped_ = true;
+  }
+
+  // run_chunk, and after a SimulationError the diagnostic and failed state (record_failure).
+  std::uint64_t run_chunk_checked(std::uint64_t chunk) {
+    try {
+      return run_chunk(chunk);
+    } catch (const SimulationError& e) {
+      end_segment();
+      record_failure(e);
+      throw;
+    }
+  }
+
+  void report_progress(std::chrono::steady_clock::time_point& last_report,
+                       std::chrono::steady_clock::time_point wall_start) {
+    const auto now = std::chrono::steady_clock::now();
+    if (!options_.progress || (now - last_report <= std::chrono::milliseconds(250) &&
+                               engine_->step_count() != total_steps_))
+      return;
+    last_report = now;
+    const double wall = seconds_since(wall_start);
+    const double done = rotations(drum_.omega_rad_s, engine_->time());
+    const double start_rot = rotations(drum_.omega_rad_s, start_time_);
+    const double rate = wall > 0.0 ? (done - start_rot) / wall * 3600.0 : 0.0;
+    options_.progress({"run", done, config_.run.rotations, rate,
+                       rate > 0.0 ? (config_.run.rotations - done) / rate * 3600.0 : 0.0});
   }
 
 public:
@@ -775,6 +802,7 @@ private:
   double period_s_ = 2.0 * pi / std::abs(drum_.omega_rad_s);
   LiquidAddition liquid_{config_, drum_, period_s_, bed_.particles.min_radius()};
   std::uint64_t total_steps_ = 0, sample_every_ = 1;
+  EveryNSteps samples_{1, 0}; ///< the chunk ends: every run.sample_every_steps and the last step
   std::uint64_t start_step_ = 0;
   double start_time_ = 0.0;
   double checkpoint_seconds_ = 0.0;
@@ -1029,6 +1057,53 @@ std::vector<std::int32_t> SteppedDrumRun::granule_labels() const {
   return impl_->run->labels_of(simulation().particles());
 }
 
+namespace {
+// The population's fit: population.json from its files, and the seed model's message.
+KineticFit fit_population_outdir(const std::filesystem::path& outdir, const Config& config,
+                                 nlohmann::json& summary) {
+  KineticFit fit;
+  fit.message = "granulation.mode = \"population\": the kinetic model is that of the seed "
+                "granule (mode \"seed\"); the population's rates are in population.json";
+  const nlohmann::json population = population_estimate(
+      outdir, population_classes(config.granulation.min_granule_size, config.particles.count));
+  write_json_atomic(outdir / "population.json", population);
+  summary["population"] = population;
+  summary["fit"] = to_json(fit);
+  write_json_atomic(outdir / "fit.json", to_json(fit));
+  write_json_atomic(outdir / "summary.json", summary);
+  return fit;
+}
+
+// The series from the wetting on, N_r counted from the wetting's sample and the counts as the
+// tracker gave them: the fit starts after that sample (whose counts are the wetting's
+// bookkeeping: a probe particle touching no other counts as eroded there and rejoins soon
+// after) and fits only the changes of N_g+ and N_g-, so the offsets this leaves in both do not
+// enter (fit_kinetic_model). The model holds while the granule exists: the series is cut where
+// it disappears. Columns: N_r, N_g, N_g_plus, N_g_minus.
+KineticData kinetic_data(const std::vector<std::vector<double>>& rows,
+                         const std::array<std::size_t, 4>& c, const GranulationConfig& gc) {
+  KineticData data;
+  data.n_wet = static_cast<double>(gc.n_wet);
+  const double wet_after = gc.wet_after_rotations;
+  const std::vector<double>* first = nullptr;
+  for (const auto& row : rows) {
+    if (row[c[0]] < wet_after || (first == nullptr && row[c[1]] == 0.0 && row[c[2]] == 0.0 &&
+                                  row[c[3]] == 0.0 && wet_after > 0.0)) {
+      continue;
+    }
+    if (first == nullptr)
+      first = &row;
+    data.rotations.push_back(row[c[0]] - (*first)[c[0]]);
+    data.granule_size.push_back(row[c[1]]);
+    data.accreted.push_back(row[c[2]]);
+    data.eroded.push_back(row[c[3]]);
+    if (row[c[1]] <= static_cast<double>(gc.disappear_threshold))
+      break;
+  }
+  return data;
+}
+} // namespace
+
 KineticFit fit_outdir(const std::filesystem::path& outdir) {
   std::vector<std::string> header;
   const auto rows = read_csv_numeric(outdir / "timeseries.csv", &header);
@@ -1039,55 +1114,20 @@ KineticFit fit_outdir(const std::filesystem::path& outdir) {
           fmt::format("'{}' has no column '{}'", (outdir / "timeseries.csv").string(), name));
     return static_cast<std::size_t>(it - header.begin());
   };
-  const std::size_t c_nr = column("N_r"), c_ng = column("N_g"), c_plus = column("N_g_plus"),
-                    c_minus = column("N_g_minus");
+  const std::array<std::size_t, 4> columns = {column("N_r"), column("N_g"), column("N_g_plus"),
+                                              column("N_g_minus")};
   const Config config = load_config(outdir / "config.toml", {});
   nlohmann::json summary = std::filesystem::exists(outdir / "summary.json")
                                ? read_json(outdir / "summary.json")
                                : nlohmann::json::object();
+  if (config.granulation.enabled && config.granulation.mode == GranulationMode::population)
+    return fit_population_outdir(outdir, config, summary);
   KineticFit fit;
-  if (config.granulation.enabled && config.granulation.mode == GranulationMode::population) {
-    fit.message = "granulation.mode = \"population\": the kinetic model is that of the seed "
-                  "granule (mode \"seed\"); the population's rates are in population.json";
-    const nlohmann::json population = population_estimate(
-        outdir, population_classes(config.granulation.min_granule_size, config.particles.count));
-    write_json_atomic(outdir / "population.json", population);
-    summary["population"] = population;
-    summary["fit"] = to_json(fit);
-    write_json_atomic(outdir / "fit.json", to_json(fit));
-    write_json_atomic(outdir / "summary.json", summary);
-    return fit;
-  }
-  if (!config.granulation.enabled) {
+  if (!config.granulation.enabled)
     fit.message = "granulation is disabled in this run: nothing to fit";
-  } else {
-    // The series from the wetting on, N_r counted from the wetting's sample and the counts as
-    // the tracker gave them: the fit starts after that sample (whose counts are the wetting's
-    // bookkeeping: a probe particle touching no other counts as eroded there and rejoins soon
-    // after) and fits only the changes of N_g+ and N_g-, so the offsets this leaves in both do
-    // not enter (fit_kinetic_model). The model holds while the granule exists: the series is
-    // cut where it disappears.
-    KineticData data;
-    data.n_wet = static_cast<double>(config.granulation.n_wet);
-    const double wet_after = config.granulation.wet_after_rotations;
-    const std::vector<double>* first = nullptr;
-    for (const auto& row : rows) {
-      if (row[c_nr] < wet_after || (first == nullptr && row[c_ng] == 0.0 && row[c_plus] == 0.0 &&
-                                    row[c_minus] == 0.0 && wet_after > 0.0)) {
-        continue;
-      }
-      if (first == nullptr)
-        first = &row;
-      data.rotations.push_back(row[c_nr] - (*first)[c_nr]);
-      data.granule_size.push_back(row[c_ng]);
-      data.accreted.push_back(row[c_plus]);
-      data.eroded.push_back(row[c_minus]);
-      if (row[c_ng] <= static_cast<double>(config.granulation.disappear_threshold))
-        break;
-    }
-    fit = fit_kinetic_model(data);
-  }
-  const double final_size = rows.empty() ? 0.0 : rows.back()[c_ng];
+  else
+    fit = fit_kinetic_model(kinetic_data(rows, columns, config.granulation));
+  const double final_size = rows.empty() ? 0.0 : rows.back()[columns[1]];
   const bool survived = config.granulation.enabled &&
                         final_size > static_cast<double>(config.granulation.disappear_threshold);
   nlohmann::json j = to_json(fit);
