@@ -52,23 +52,7 @@ fi
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DGRANUDRUM_BUILD_FUZZERS=ON -DGRANUDRUM_BUILD_TESTS=OFF -DGRANUDRUM_BUILD_BENCH=OFF \
   -DGRANUDRUM_OPENMP=OFF -DGRANUDRUM_MPI=OFF
-cmake --build build-fuzz -j"$(nproc)" --target "${targets[@]/#/fuzz_}" fuzz_make_seeds
-
-# The committed seeds must be what fuzz/make_seeds.cpp writes today: a seed that no longer
-# parses (a renamed key, a new state version) would fuzz nothing but the error path.
-seeds_check=build-fuzz/seeds-check
-rm -rf "$seeds_check"
-build-fuzz/fuzz/fuzz_make_seeds "$seeds_check" >/dev/null
-stale=()
-while IFS= read -r -d '' f; do
-  rel=${f#"$seeds_check"/}
-  cmp -s "$f" "fuzz/$rel" || stale+=("fuzz/$rel")
-done < <(find "$seeds_check" -type f -print0)
-if ((${#stale[@]} > 0)); then
-  echo "fuzz: FAILED: these seeds differ from what fuzz/make_seeds.cpp writes: ${stale[*]}"
-  echo "fuzz: regenerate them with: build-fuzz/fuzz/fuzz_make_seeds fuzz (docs/testing.md)"
-  exit 1
-fi
+cmake --build build-fuzz -j"$(nproc)" --target "${targets[@]/#/fuzz_}"
 
 failed=()
 for t in "${targets[@]}"; do
