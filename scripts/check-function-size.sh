@@ -15,15 +15,9 @@ jobs=${JOBS:-1}
 # an entry here is a function still to split, not a permanent licence.
 # These were in files being rewritten (issue #19) when the check came: split them there.
 exceptions=(
-  "src/granudrum/analysis/kinetic_fit.cpp fit_kinetic_model"
   "src/granudrum/integrate/dissipative_step.cpp exact_normal"
   "src/granudrum/parallel/local_domain.cpp pack_emigrants"
   "src/granudrum/parallel/mpi/distributed_simulation.cpp prepare"
-  "src/granudrum/sim/drum_run.cpp run_on"
-  "src/granudrum/sim/drum_run.cpp sample"
-  "src/granudrum/sim/simulation.cpp compute_forces"
-  "src/granudrum/sim/simulation.cpp pair_forces"
-  "src/granudrum/sim/simulation.cpp wall_forces"
 )
 
 if ! command -v clang-tidy > /dev/null; then
