@@ -202,15 +202,29 @@ private:
   std::string out_;
 };
 
+namespace {
+
+// One key of an alternative pair as given, the other as a derived comment (read back, it is
+// derived again): `a` when `a_given`, else `b`.
+struct PairKey {
+  std::string_view key;
+  double value;
+  std::string_view why; ///< how it follows from the other when derived
+};
+void write_pair(TomlWriter& w, bool a_given, const PairKey& a, const PairKey& b) {
+  const PairKey& given = a_given ? a : b;
+  const PairKey& derived = a_given ? b : a;
+  w.value(given.key, given.value);
+  w.derived(derived.key, derived.value, derived.why);
+}
+
+} // namespace
+
 void write_particle_size(TomlWriter& w, const Config& c) {
   const auto& p = c.particles;
-  if (p.size_input == SizeInput::d_min) {
-    w.value("d_min_m", p.d_min_m);
-    w.derived("mean_diameter_m", p.mean_diameter_m, "number-mean <d> of the distribution");
-  } else {
-    w.value("mean_diameter_m", p.mean_diameter_m);
-    w.derived("d_min_m", p.d_min_m, "from mean_diameter_m, alpha and the distribution");
-  }
+  write_pair(w, p.size_input == SizeInput::d_min,
+             {"d_min_m", p.d_min_m, "from mean_diameter_m, alpha and the distribution"},
+             {"mean_diameter_m", p.mean_diameter_m, "number-mean <d> of the distribution"});
 }
 
 void write_alpha(TomlWriter& w, const Config& c) {
@@ -229,14 +243,10 @@ void write_asperity(TomlWriter& w, const Config& c) {
 
 void write_drum_size(TomlWriter& w, const Config& c) {
   const auto& dr = c.drum;
-  if (dr.size_input == DrumSizeInput::diameter) {
-    w.value("diameter_m", dr.diameter_m);
-    w.derived("fill_level", dr.fill_level, "expected from fill.packing_fraction_guess");
-  } else {
-    w.value("fill_level", dr.fill_level);
-    w.derived("diameter_m", dr.diameter_m,
-              "sized from the particles, fill_level and fill.packing_fraction_guess");
-  }
+  write_pair(w, dr.size_input == DrumSizeInput::diameter,
+             {"diameter_m", dr.diameter_m,
+              "sized from the particles, fill_level and fill.packing_fraction_guess"},
+             {"fill_level", dr.fill_level, "expected from fill.packing_fraction_guess"});
 }
 
 void write_drum_length(TomlWriter& w, const Config& c) {
@@ -249,13 +259,9 @@ void write_drum_length(TomlWriter& w, const Config& c) {
 
 void write_rotation(TomlWriter& w, const Config& c) {
   const auto& dr = c.drum;
-  if (dr.rotation_input == RotationInput::froude) {
-    w.value("froude", dr.froude);
-    w.derived("omega_rad_s", dr.omega_rad_s, "sqrt(2 g Fr / d_c)");
-  } else {
-    w.value("omega_rad_s", dr.omega_rad_s);
-    w.derived("froude", dr.froude, "omega^2 d_c / (2 g)");
-  }
+  write_pair(w, dr.rotation_input == RotationInput::froude,
+             {"froude", dr.froude, "omega^2 d_c / (2 g)"},
+             {"omega_rad_s", dr.omega_rad_s, "sqrt(2 g Fr / d_c)"});
 }
 
 namespace {
