@@ -5,6 +5,7 @@
 // the lattice turned about the axis and for a lattice cut by a tilted chord, and the circular
 // segment area/height pair against closed forms.
 #include "granudrum/analysis/bed_measures.hpp"
+#include "granudrum/core/circular_segment.hpp"
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/error.hpp"
 #include "granudrum/core/vec3.hpp"
@@ -227,6 +228,27 @@ TEST(BedMeasures, CircularSegmentClosedForms) {
   // Heights beyond [0, 2R] are clamped.
   EXPECT_NEAR(circular_segment_area(r, -0.1), 0.0, 1e-15);
   EXPECT_NEAR(circular_segment_area(r, 3 * r), pi * r * r, 1e-15);
+}
+
+TEST(BedMeasures, ThinSegmentsKeepTheirDigits) {
+  // A(s)/R^2 = acos(1 - s) - (1 - s) sqrt(s (2 - s)), evaluated to 50 digits (mpmath): at
+  // s = 1e-9 the two terms of the closed form agree in all but their last digits, which gave a
+  // negative area and a negative drum diameter before the series took over.
+  const double cases[][2] = {{1e-9, 5.9628479391050119993e-14},
+                             {1e-4, 1.8855897986403362231e-6},
+                             {0.0299, 0.0097051683016865068052},
+                             {0.0301, 0.0098024102215345384595}};
+  // The series (below thin_segment_limit) to 2e-15; the closed form above it to 1e-14, what its
+  // cancellation leaves there (7e-15 measured at s = 0.0301).
+  for (const auto& [s, area] : cases) {
+    const double tolerance = (s < thin_segment_limit ? 2e-15 : 1e-14) * area;
+    EXPECT_NEAR(circular_segment_area(1.0, s), area, tolerance) << s;
+    EXPECT_NEAR(circular_segment_area(2.0, 2.0 * s), 4.0 * area, 4.0 * tolerance) << s;
+  }
+  // The series and the closed form meet at the limit within round-off.
+  const double s = thin_segment_limit;
+  EXPECT_NEAR(thin_segment_area_ratio(s), std::acos(1.0 - s) - (1.0 - s) * std::sqrt(s * (2.0 - s)),
+              1e-15);
 }
 
 TEST(BedMeasures, CircularSegmentHeightInvertsArea) {

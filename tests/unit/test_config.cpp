@@ -135,6 +135,24 @@ TEST(Config, DrumSizedFromFillLevel) {
   EXPECT_EQ(l.drum.length_m, 2e-3);
 }
 
+TEST(Config, AFillLevelThinnerThanAParticleIsRefused) {
+  // s_f = 1e-9: A(s_f) = 5.9628479391050120e-14 (50-digit value; the closed form's two terms
+  // cancel there and gave a negative diameter and a NaN rotation rate). The drum it asks for is
+  // metres wide, its bed nanometres deep: refused, naming the smallest level that holds a
+  // particle (d_max = 50 um).
+  expect_error("[drum]\nfill_level = 1e-9\n",
+               {"drum.fill_level = 1e-09", "thinner than its largest particle", "5e-05 m",
+                "drum.fill_level >="});
+  // The level the message names is admissible, a thinner one is not: the depth of the bed is
+  // sqrt(s_f)-like, and the default's 5000 particles need s_f >= 0.0549.
+  expect_error("[drum]\nfill_level = 0.0548\n", {"drum.fill_level >= 0.0549"});
+  const Config c = parse("[drum]\nfill_level = 0.0549\n");
+  const double bed = 5000.0 * pi / 6.0 * (2.0 * 25.0 / 6.0) * 1e-15 / 0.6;
+  const double diameter = 2.0 * std::cbrt(bed / (2.0 * segment_ratio(0.0549)));
+  EXPECT_NEAR(c.drum.diameter_m, diameter, 1e-12 * diameter);
+  EXPECT_GE(0.5 * 0.0549 * diameter, 50e-6);
+}
+
 TEST(Config, FillLevelExpectedFromAGivenDiameter) {
   const Config c = parse("[drum]\ndiameter_m = 1e-3\n");
   EXPECT_EQ(c.drum.size_input, DrumSizeInput::diameter);

@@ -1,6 +1,7 @@
 // Bed measures in the drum cross-section.
 #include "granudrum/analysis/bed_measures.hpp"
 
+#include "granudrum/core/circular_segment.hpp"
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/error.hpp"
 
@@ -104,6 +105,8 @@ double bed_height(std::span<const Vec3> positions, std::span<const double> radii
 
 double circular_segment_area(double radius, double height) {
   const double h = std::clamp(height, 0.0, 2.0 * radius);
+  if (h < thin_segment_limit * radius)
+    return radius * radius * thin_segment_area_ratio(h / radius);
   const double c = 1.0 - h / radius;
   return radius * radius * std::acos(c) -
          (radius - h) * std::sqrt(std::max(0.0, 2.0 * radius * h - h * h));

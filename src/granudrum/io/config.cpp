@@ -5,6 +5,7 @@
 #include "granudrum/io/config_schema.hpp"
 #include "granudrum/io/run_folder.hpp"
 
+#include "granudrum/core/circular_segment.hpp"
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/error.hpp"
 
@@ -495,6 +496,8 @@ Config read(Reader& r) {
 
 // The bed's cross-section over R^2 at fill level s = 2h/d_c = h/R: a circular segment.
 double segment_area_ratio(double s) {
+  if (s < thin_segment_limit)
+    return thin_segment_area_ratio(s);
   const double c = 1.0 - s;
   return std::acos(c) - c * std::sqrt(s * (2.0 - s));
 }
@@ -581,14 +584,33 @@ void derive_drum_size(Config& c, Reader& r) {
            "drum.stl_file is given but drum.diameter_m is not: give drum.diameter_m (the d_c "
            "of the Froude number); drum.fill_level sizes the built-in cylinder only");
   }
-  const double area_ratio = segment_area_ratio(dr.fill_level);
-  if (length_given) {
-    // V_bed = R^2 A(s_f) L.
-    dr.diameter_m = 2.0 * std::sqrt(bed_volume / (area_ratio * dr.length_m));
-  } else {
-    // V_bed = R^2 A(s_f) 2R with L = d_c.
-    dr.diameter_m = 2.0 * std::cbrt(bed_volume / (2.0 * area_ratio));
+  const auto diameter_for = [&](double fill_level) {
+    const double area_ratio = segment_area_ratio(fill_level);
+    if (length_given)
+      return 2.0 * std::sqrt(bed_volume / (area_ratio * dr.length_m)); // V_bed = R^2 A(s_f) L
+    return 2.0 * std::cbrt(bed_volume / (2.0 * area_ratio)); // V_bed = R^2 A(s_f) 2R, L = d_c
+  };
+  dr.diameter_m = diameter_for(dr.fill_level);
+  if (!length_given)
     dr.length_m = dr.diameter_m;
+  // The bed's depth h = s_f d_c / 2 grows with s_f (as sqrt(s_f) for a thin bed). One thinner
+  // than its largest particle cannot be poured: a fill level of 1e-9 asks for a drum of metres
+  // whose fill never ends.
+  const double d_max = p.alpha * p.d_min_m;
+  const auto depth_for = [&](double fill_level) {
+    return 0.5 * fill_level * diameter_for(fill_level);
+  };
+  if (depth_for(dr.fill_level) < d_max) {
+    double lo = dr.fill_level, hi = 2.0;
+    for (int k = 0; k < 100; ++k)
+      (depth_for(0.5 * (lo + hi)) < d_max ? lo : hi) = 0.5 * (lo + hi);
+    const double unit = std::pow(10.0, std::floor(std::log10(hi)) - 2.0); // three digits, up
+    hi = std::ceil(hi / unit) * unit;
+    r.fail("drum.fill_level",
+           fmt::format("drum.fill_level = {} makes a bed {:.3g} m deep in a drum of {:.3g} m, "
+                       "thinner than its largest particle ({:.3g} m): give drum.fill_level >= "
+                       "{:.3g} (or drum.diameter_m)",
+                       dr.fill_level, depth_for(dr.fill_level), dr.diameter_m, d_max, hi));
   }
 }
 
