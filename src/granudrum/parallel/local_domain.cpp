@@ -74,7 +74,17 @@ std::size_t LocalDomain::pack_emigrants(const SlabDecomposition& slabs, int rank
   drop_ghosts();
   sent_ids_below_.clear();
   sent_ids_above_.clear();
-  // Destinations first, every check before anything is written or removed.
+  const std::size_t leaving = emigrant_destinations(slabs, rank);
+  if (leaving == 0)
+    return 0;
+  write_emigrants(below, rank, true);
+  write_emigrants(above, rank, false);
+  remove_emigrants(rank);
+  return leaving;
+}
+
+std::size_t LocalDomain::emigrant_destinations(const SlabDecomposition& slabs, int rank) {
+  // Every check before anything is written or removed.
   const auto position = particles_.position();
   const auto id = particles_.id();
   destination_.resize(owned_);
@@ -111,41 +121,40 @@ std::size_t LocalDomain::pack_emigrants(const SlabDecomposition& slabs, int rank
     }
     wall_destination_[k] = destination_[i];
   }
-  if (leaving == 0)
-    return 0;
+  return leaving;
+}
 
-  const auto write = [&](BinaryWriter& out, bool to_below) {
-    const auto goes = [rank, to_below](int d) { return to_below ? d < rank : d > rank; };
-    std::size_t n = 0, n_pairs = 0, n_walls = 0;
-    for (int d : destination_)
-      n += goes(d) ? 1 : 0;
-    if (n == 0)
-      return;
-    for (int d : pair_destination_)
-      n_pairs += goes(d) ? 1 : 0;
-    for (int d : wall_destination_)
-      n_walls += goes(d) ? 1 : 0;
-    put_pack_header(out, PackKind::migration);
-    put_pack_count(out, n);
-    for (std::size_t i = 0; i < owned_; ++i) {
-      if (goes(destination_[i]))
-        pack_particle(out, particles_, i);
-    }
-    put_pack_count(out, n_pairs);
-    for (std::size_t k = 0; k < pair_history_.size(); ++k) {
-      if (goes(pair_destination_[k]))
-        pack_record(out, pair_history_[k]);
-    }
-    put_pack_count(out, n_walls);
-    for (std::size_t k = 0; k < wall_history_.size(); ++k) {
-      if (goes(wall_destination_[k]))
-        pack_record(out, wall_history_[k]);
-    }
-  };
-  write(below, true);
-  write(above, false);
+void LocalDomain::write_emigrants(BinaryWriter& out, int rank, bool to_below) const {
+  const auto goes = [rank, to_below](int d) { return to_below ? d < rank : d > rank; };
+  std::size_t n = 0, n_pairs = 0, n_walls = 0;
+  for (int d : destination_)
+    n += goes(d) ? 1 : 0;
+  if (n == 0)
+    return; // an empty buffer: nothing for that neighbour
+  for (int d : pair_destination_)
+    n_pairs += goes(d) ? 1 : 0;
+  for (int d : wall_destination_)
+    n_walls += goes(d) ? 1 : 0;
+  put_pack_header(out, PackKind::migration);
+  put_pack_count(out, n);
+  for (std::size_t i = 0; i < owned_; ++i) {
+    if (goes(destination_[i]))
+      pack_particle(out, particles_, i);
+  }
+  put_pack_count(out, n_pairs);
+  for (std::size_t k = 0; k < pair_history_.size(); ++k) {
+    if (goes(pair_destination_[k]))
+      pack_record(out, pair_history_[k]);
+  }
+  put_pack_count(out, n_walls);
+  for (std::size_t k = 0; k < wall_history_.size(); ++k) {
+    if (goes(wall_destination_[k]))
+      pack_record(out, wall_history_[k]);
+  }
+}
 
-  // Remove the emigrants: the particles that stay first, in their order, then truncate.
+void LocalDomain::remove_emigrants(int rank) {
+  // The particles that stay first, in their order, then truncate.
   order_.clear();
   for (std::size_t i = 0; i < owned_; ++i) {
     if (destination_[i] == rank)
@@ -171,7 +180,6 @@ std::size_t LocalDomain::pack_emigrants(const SlabDecomposition& slabs, int rank
       wall_history_[w++] = wall_history_[k];
   }
   wall_history_.resize(w);
-  return leaving;
 }
 
 std::size_t LocalDomain::unpack_immigrants(std::string_view bytes) {

@@ -106,6 +106,14 @@ public:
   const std::vector<PairHistoryRecord>& ghost_pair_history() const { return ghost_pair_history_; }
 
 private:
+  // The three parts of pack_emigrants.
+  /// Each owned particle's and record's destination rank (destination_, pair_destination_,
+  /// wall_destination_) after every check; returns how many particles leave.
+  std::size_t emigrant_destinations(const SlabDecomposition& slabs, int rank);
+  /// The migration buffer of the particles (and their records) bound below or above `rank`.
+  void write_emigrants(BinaryWriter& out, int rank, bool to_below) const;
+  /// Keeps the particles and records staying on `rank`, in their order.
+  void remove_emigrants(int rank);
   void append_ghosts(std::string_view bytes, std::vector<ParticleId>& ids);
   void pack_ghost_list(std::span<const ParticleId> ids, BinaryWriter& out) const;
   void apply_ghost_update(std::string_view bytes, std::span<const ParticleId> ids);
