@@ -123,30 +123,20 @@ void Simulation::set_local_bridge_volumes(std::span<const double> counts) {
 }
 
 void Simulation::prepare() {
-  if (distributed_)
-    throw Error("a simulation with ghosts is prepared by its DistributedSimulation");
-  if (particles_.empty())
-    throw Error("the simulation has no particles");
-  stability().require_stable();
-  rebuild_lists();
-  compute_forces(0.0); // springs are not advanced by a force evaluation that is not a step
+  const bool forces_saved = halo_->distribute(*this);
+  halo_->stability(*this).require_stable(); // before any bridge of the new lists exists
+  halo_->rebuild_lists(*this, false);
+  if (!forces_saved) {
+    // Springs are not advanced by a force evaluation that is not a step.
+    halo_->agree("prepare", [this] { compute_forces(0.0); });
+  }
+  halo_->prepared(*this);
   prepared_ = true;
 }
 
 void Simulation::run(std::uint64_t steps) {
   for (std::uint64_t s = 0; s < steps; ++s)
     step();
-}
-
-void Simulation::set_owned_count(std::size_t owned) {
-  if (owned > particles_.size()) {
-    throw Error(fmt::format("set_owned_count: {} owned particles of {}", owned, particles_.size()));
-  }
-  if (params_.scheme != DissipationScheme::Implicit)
-    throw Error("a simulation with ghosts needs the implicit dissipative scheme");
-  distributed_ = true;
-  owned_ = owned;
-  lists_.invalidate();
 }
 
 void Simulation::kick(double half_dt) {
@@ -158,26 +148,43 @@ void Simulation::kick(double half_dt) {
 }
 
 void Simulation::step() {
-  if (distributed_)
-    throw Error("a simulation with ghosts is stepped by its DistributedSimulation");
   if (!prepared_ || !lists_.valid())
     prepare();
-  const double dt = params_.dt;
   const double max_displacement = kick_and_drift();
+  bool rebuild = false;
   {
     auto scope = timers_.scope(Phase::Neighbor);
-    if (needs_rebuild(max_displacement))
-      rebuild_lists();
+    rebuild = needs_rebuild(max_displacement);
   }
-  compute_forces(dt);
-  if (params_.scheme == DissipationScheme::Implicit) {
+  // Ranks: the ghosts' new positions, and one decision for all (every displacement counts).
+  if (halo_->after_drift(*this, rebuild))
+    halo_->rebuild_lists(*this, true);
+  compute_forces(params_.dt);
+  second_kick_and_sweep();
+  halo_->end_step(*this); // the state checks; ranks: agreed, then the liquid
+}
+
+void Simulation::second_kick_and_sweep() {
+  const double dt = params_.dt;
+  if (params_.scheme != DissipationScheme::Implicit) {
+    auto scope = timers_.scope(Phase::Integrate);
+    kick(0.5 * dt);
+    return;
+  }
+  if (!halo_->exchanges()) {
     auto scope = timers_.scope(Phase::Dissipative);
     forces_.kick_and_dissipate(particles_, 0.5 * dt, dt); // the second half-kick, then the sweep
-  } else {
+    return;
+  }
+  // With ghosts the sweep of an owned-ghost pair needs the ghost's velocity after its owner's
+  // second half-kick, and the ghost's contact count (the exact pair step, docs/models.md).
+  {
     auto scope = timers_.scope(Phase::Integrate);
     kick(0.5 * dt);
   }
-  check_state();
+  halo_->after_second_kick(*this);
+  auto scope = timers_.scope(Phase::Dissipative);
+  forces_.dissipate(particles_, dt);
 }
 
 double Simulation::kick_and_drift() {
@@ -208,16 +215,6 @@ double Simulation::kick_and_drift() {
 
 bool Simulation::needs_rebuild(double max_displacement_m) const {
   return lists_.needs_rebuild(particles_.size(), max_displacement_m, walls_, time_);
-}
-
-void Simulation::second_kick() {
-  auto scope = timers_.scope(Phase::Integrate);
-  kick(0.5 * params_.dt);
-}
-
-void Simulation::dissipate() {
-  auto scope = timers_.scope(Phase::Dissipative);
-  forces_.dissipate(particles_, params_.dt);
 }
 
 void Simulation::check_state() {
@@ -332,6 +329,7 @@ ListSettings Simulation::list_settings() const {
 }
 
 void Simulation::rebuild_lists() {
+  auto scope = timers_.scope(Phase::Neighbor);
   lists_.rebuild(particles_, walls_, list_settings());
   lists_rebuilt();
 }
@@ -399,7 +397,7 @@ void Simulation::set_clock(const RunClock& c) {
 }
 
 PortableState Simulation::export_state() const {
-  if (distributed_)
+  if (halo_->exchanges())
     throw Error("the portable state of a distributed run is gathered by DistributedSimulation");
   PortableState s;
   s.clock = clock();
@@ -410,7 +408,7 @@ PortableState Simulation::export_state() const {
 }
 
 void Simulation::restore(PortableState state) {
-  if (distributed_)
+  if (halo_->exchanges())
     throw Error("a simulation with ghosts is restored by its DistributedSimulation");
   if (state.particles.empty())
     throw Error("the state to restore has no particles");
@@ -439,8 +437,8 @@ int Simulation::thread_count() const {
 void Simulation::compute_forces(double spring_dt) {
   const ForceFrame frame{particles_,    lists_,         walls_,          timers_,
                          owned_count(), params_.scheme, params_.gravity, thread_count()};
-  // With ghosts the driver redistributes the liquid (collective), after the step.
-  forces_.compute(frame, spring_dt, liquid_, !distributed_);
+  // With other processes the halo redistributes the liquid (collective), at the step's end.
+  forces_.compute(frame, spring_dt, liquid_, !halo_->exchanges());
   bridges_formed_ += forces_.bridges_formed();
   bridges_ruptured_ += forces_.bridges_ruptured();
   pair_contacts_ = forces_.pair_contacts();

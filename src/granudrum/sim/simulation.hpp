@@ -16,12 +16,15 @@
 #include "granudrum/particles/particle_store.hpp"
 #include "granudrum/sim/contact_forces.hpp"
 #include "granudrum/sim/contact_lists.hpp"
+#include "granudrum/sim/halo.hpp"
 #include "granudrum/walls/wall.hpp"
 
 #include <algorithm>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace granudrum {
@@ -115,7 +118,8 @@ public:
   const PhaseTimers& timers() const { return timers_; }
   /// Forces a neighbour rebuild before the next force evaluation (particles added, wetted, moved).
   void invalidate_lists() { lists_.invalidate(); }
-  /// Computes the forces at the current positions without stepping (done before the first step).
+  /// Computes the forces at the current positions without stepping (done before the first step):
+  /// the halo spreads the particles, the run's stability is checked, the lists are built.
   void prepare();
 
   /// The diagnostic of the last SimulationError thrown by step(), if any.
@@ -158,31 +162,36 @@ public:
   /// Largest gap at which the neighbour list keeps a wet-wet pair beyond contact (m).
   double wet_range() const;
 
-  // ---- Ghosts: one MPI rank's part of a distributed run (docs/mpi.md) --------------------------
-  // Without a call to set_owned_count every particle is owned and none of this is used: step()
-  // is the one-process step. DistributedSimulation (parallel/mpi/) drives the phases below and
-  // does the communication between them.
+  // ---- The halo: the other processes of the run (sim/halo.hpp, docs/ARCHITECTURE.md) -----------
+  // The step and prepare call the halo at their exchange points. The default LocalHalo is one
+  // process; a SlabHalo (parallel/mpi/, set by DistributedSimulation) makes this simulation one
+  // MPI rank's part: particles [0, owned_count()) owned here, the rest ghosts (copies of other
+  // ranks' particles, refreshed by the halo). Then the integration, the state checks, the wall
+  // list and the counters see the owned particles only; the neighbour list leaves out pairs of
+  // two ghosts; a pair of an owned particle and a ghost is computed on both ranks, each keeping
+  // the force on its own particle; the liquid is redistributed by the halo.
+  // The public calls below are what a halo needs of the simulation between its messages.
 
-  /// Particles [0, owned) are owned here, [owned, size) are ghosts (copies of other ranks'
-  /// particles, refreshed by the driver). From this call on: the integration, the state checks,
-  /// the wall list and the counters see the owned particles only; the neighbour list leaves out
-  /// pairs of two ghosts; a pair of an owned particle and a ghost is computed on both ranks,
-  /// each keeping the force on its own particle; the liquid is redistributed by the driver.
-  /// step() then refuses to run (the driver steps). Invalidates the lists.
-  void set_owned_count(std::size_t owned);
-  std::size_t owned_count() const { return distributed_ ? owned_ : particles_.size(); }
-  bool distributed() const { return distributed_; }
+  /// Puts a halo of type H in place (before the first step); returns it. Invalidates the lists.
+  template <class H, class... Args>
+  H& emplace_halo(Args&&... args) {
+    auto halo = std::make_unique<H>(std::forward<Args>(args)...);
+    H& h = *halo;
+    halo_ = std::move(halo);
+    lists_.invalidate();
+    prepared_ = false;
+    return h;
+  }
+  std::size_t owned_count() const { return halo_->owned_count(particles_.size()); }
+  /// Whether the halo exchanges with other processes (MPI ranks).
+  bool distributed() const { return halo_->exchanges(); }
   /// Fixes the wet range of the neighbour list (m) instead of deriving it from the particles
   /// here: every rank must use the same one.
   void set_wet_range(double wet_range_m) { liquid_.fix_wet_range(wet_range_m); }
 
-  /// Phase 1 of a step: first half-kick and drift of the owned particles, wall motion, time.
-  /// Returns the largest displacement of an owned particle since the last build (m; infinite
-  /// when the list does not match the particles).
-  double kick_and_drift();
-  /// Whether the lists must be rebuilt before the forces, given the largest displacement of
-  /// any particle since the last build (m).
-  bool needs_rebuild(double max_displacement_m) const;
+  /// Rebuilds the lists of the current particles, the history carried over from the old lists
+  /// by particle ids (one process).
+  void rebuild_lists();
   /// The active history of the pairs owned here (owner particle owned) and of the owned
   /// particles' facet contacts, keyed by particle ids; `pairs` and `walls` are replaced.
   void collect_history(std::vector<PairHistoryRecord>& pairs,
@@ -193,17 +202,6 @@ public:
   void rebuild_lists_from(std::span<const PairHistoryRecord> pairs,
                           std::span<const PairHistoryRecord> ghost_pairs,
                           std::span<const WallHistoryRecord> walls);
-  /// The forces of a step (spring_dt = dt) or of a preparation (0: springs not advanced).
-  void compute_step_forces(double spring_dt) { compute_forces(spring_dt); }
-  /// Marks the simulation prepared (the driver built the lists and computed the forces).
-  void mark_prepared() { prepared_ = true; }
-  /// Second half-kick of the owned particles.
-  void second_kick();
-  /// The dissipative sweep with ghosts: the pairs of an owned particle and a ghost first, in
-  /// the order of their particle ids (the same order, inputs and results on both ranks, the
-  /// ghost's velocity updated locally), then the pairs of owned particles. Needs the ghosts'
-  /// velocities after their owner's second half-kick.
-  void dissipate();
   /// Stops the run (SimulationError, with a diagnostic) when the state is invalid.
   void check_state();
 
@@ -227,7 +225,17 @@ public:
   std::span<const std::uint32_t> bridge_counts() const { return liquid_.bridge_counts(); }
 
 private:
-  void rebuild_lists();
+  /// The step's phases (step() calls the halo between them).
+  /// First half-kick and drift of the owned particles, wall motion, time. Returns the largest
+  /// displacement of an owned particle since the last build (m; infinite when the list does
+  /// not match the particles).
+  double kick_and_drift();
+  /// Whether the lists must be rebuilt before the forces, given the largest displacement of
+  /// any particle here since the last build (m).
+  bool needs_rebuild(double max_displacement_m) const;
+  /// The second half-kick and the dissipative sweep: one pass on one process; with ghosts the
+  /// kick, the halo's ghost velocities, then the sweep (owned-ghost pairs first, in id order).
+  void second_kick_and_sweep();
   /// What a rebuild of the lists needs of the run now.
   ListSettings list_settings() const;
   /// After the lists changed: the wet slots, the wall scratch and the threads' rows follow.
@@ -249,9 +257,8 @@ private:
   double time_ = 0.0;
   std::uint64_t step_ = 0;
   bool prepared_ = false;
-  bool distributed_ = false; ///< set_owned_count was called: particles [owned_, size) are ghosts
-  std::size_t owned_ = 0;
   PhaseTimers timers_;
+  std::unique_ptr<Halo> halo_ = std::make_unique<LocalHalo>();
 };
 
 } // namespace granudrum

@@ -1,11 +1,9 @@
 // DistributedSimulation: one MPI rank's part of a run cut into slabs along the drum axis: a
-// Simulation of its owned particles and their ghosts, stepped with the messages between ranks.
+// Simulation of its owned particles and their ghosts with a SlabHalo; the gathers and states.
 #pragma once
 
 #include "granudrum/io/portable_state.hpp"
-#include "granudrum/parallel/local_domain.hpp"
-#include "granudrum/parallel/mpi/slab_exchange.hpp"
-#include "granudrum/parallel/slab_decomposition.hpp"
+#include "granudrum/parallel/mpi/slab_halo.hpp"
 #include "granudrum/sim/simulation.hpp"
 
 #include <cstddef>
@@ -19,30 +17,14 @@
 
 namespace granudrum {
 
-struct DistributedSettings {
-  SlabAxis axis = SlabAxis::z;      ///< the drum axis
-  double rebalance_threshold = 1.1; ///< rebalance at a rebuild when max / mean owned exceeds it
-  /// The starting cuts (m, ranks - 1 of them); empty: balanced by particle count.
-  std::vector<double> initial_cuts_m;
-};
-
-/// What the distributed run did, as seen from this rank.
-struct DistributedStats {
-  std::uint64_t rebuilds = 0;   ///< collective neighbour rebuilds (each with a migration)
-  std::uint64_t sent = 0;       ///< particles this rank sent in migrations
-  std::uint64_t rebalances = 0; ///< rebuilds at which the cuts were moved
-  double imbalance = 1.0;       ///< max owned / mean owned after the last rebuild
-  double max_imbalance = 1.0;   ///< the largest imbalance met at a rebuild, before rebalancing
-  double comm_seconds = 0.0;    ///< wall time of this rank in messages and collectives (s)
-};
-
 /// Every call but the accessors and add_wall is collective: every rank calls it, in the same
 /// order. The step is the one-process step (docs/models.md) with ghosts, LAMMPS-style "newton
 /// off" (docs/mpi.md): a pair of an owned particle and a ghost is computed on both ranks, each
 /// keeping the force on its own particle; the dissipative sweep handles such pairs first, in id
 /// order, identically on both ranks, so that their history (tangential spring, bridge) stays
 /// the same bits on both and the whole is one Gauss-Seidel sweep of all pairs in another order
-/// than one process's. A failure on one rank becomes an error on every rank.
+/// than one process's. A failure on one rank becomes an error on every rank. The step is
+/// Simulation::step itself: its SlabHalo does the messages at the step's exchange points.
 class DistributedSimulation {
 public:
   /// `particles`: this rank's starting share, any split (all on rank 0 and none elsewhere is
@@ -70,13 +52,13 @@ public:
   /// This rank's simulation: particles [0, owned()) are owned here, the rest are ghosts.
   const Simulation& simulation() const { return sim_; }
   std::size_t owned() const { return sim_.owned_count(); }
-  int rank() const { return exchange_.rank(); }
-  int size() const { return exchange_.size(); }
+  int rank() const { return halo_.rank(); }
+  int size() const { return halo_.size(); }
   /// The decomposition (after prepare).
-  const SlabDecomposition& slabs() const;
+  const SlabDecomposition& slabs() const { return halo_.slabs(); }
   /// The halo width (m): the largest interaction reach, fixed at prepare.
-  double halo_width_m() const { return halo_m_; }
-  const DistributedStats& stats() const { return stats_; }
+  double halo_width_m() const { return halo_.halo_width_m(); }
+  const DistributedStats& stats() const { return halo_.stats(); }
 
   /// Collective: the whole run's portable state on rank 0 (in canonical order); the other ranks
   /// get its clock only.
@@ -108,34 +90,14 @@ public:
   std::size_t wall_contacts();
 
 private:
-  /// Runs `f` with the particle store lent to the domain (a swap of vectors, no copy).
-  template <class F>
-  void with_domain(F&& f);
-  /// Runs `f` on every rank; a throw on any rank becomes an error on all (the thrower's own).
-  template <class F>
-  void agreed(const char* what, F&& f);
-  void rebuild();
-  void redistribute_liquid();
-  /// The state checks of the end of a step, agreed with the liquid redistribution decision.
-  void finish_step();
-  std::vector<double> gather_sum(std::span<const double> mine);
   /// Every rank's bytes, concatenated in rank order, on rank 0 (empty elsewhere); timed as
   /// communication.
   std::string gather_bytes(const std::string& mine);
 
   MPI_Comm comm_;
-  SlabExchange exchange_;
   Simulation sim_;
-  LocalDomain domain_;
-  DistributedSettings settings_;
-  std::optional<SlabDecomposition> slabs_;
-  double halo_m_ = 0.0;
-  bool prepared_ = false;
-  std::optional<RunClock> restored_clock_; ///< set on the simulation at prepare (walls known)
-  bool forces_from_state_ = false;
+  SlabHalo& halo_; ///< sim_'s halo
   bool released_ = false;
-  DistributedStats stats_;
-  std::vector<double> values_; ///< scratch of the ghost value exchange
 };
 
 } // namespace granudrum
