@@ -16,8 +16,6 @@ jobs=${JOBS:-1}
 # These were in files being rewritten (issue #19) when the check came: split them there.
 exceptions=(
   "src/granudrum/integrate/dissipative_step.cpp exact_normal"
-  "src/granudrum/parallel/local_domain.cpp pack_emigrants"
-  "src/granudrum/parallel/mpi/distributed_simulation.cpp prepare"
 )
 
 if ! command -v clang-tidy > /dev/null; then
