@@ -76,11 +76,8 @@ public:
   std::size_t owned_count(std::size_t /*particle_count*/) const override { return owned_; }
 
   // ---- For DistributedSimulation's gathers and portable states --------------------------------
-  MPI_Comm comm() const { return comm_; }
   int rank() const { return exchange_.rank(); }
   int size() const { return exchange_.size(); }
-  /// Whether the first prepare made the decomposition.
-  bool decomposed() const { return slabs_.has_value(); }
   /// The decomposition (after the first prepare).
   const SlabDecomposition& slabs() const;
   /// The halo width (m): the largest interaction reach, fixed at the first prepare.
