@@ -13,10 +13,7 @@ jobs=${JOBS:-1}
 
 # Functions allowed above the threshold, one "path function" a line, each with why. Keep it short:
 # an entry here is a function still to split, not a permanent licence.
-# These were in files being rewritten (issue #19) when the check came: split them there.
-exceptions=(
-  "src/granudrum/integrate/dissipative_step.cpp exact_normal"
-)
+exceptions=()
 
 if ! command -v clang-tidy > /dev/null; then
   echo "check-function-size: clang-tidy not found (scripts/install-deps.sh)" >&2

@@ -141,3 +141,16 @@ else()
   message(WARNING "clang-format not found: no Style.SourcesFollowClangFormat test "
                   "(run scripts/install-deps.sh)")
 endif()
+
+# No function of src/ or apps/ above 80 lines (scripts/check-function-size.sh: clang-tidy's
+# readability-function-size over this build's compile_commands.json, which CMakeLists.txt always
+# exports). About 3 min of one core: it runs beside the other tests.
+find_program(CLANG_TIDY_EXECUTABLE clang-tidy)
+if(CLANG_TIDY_EXECUTABLE)
+  add_test(NAME Style.NoFunctionAbove80Lines
+           COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-function-size.sh ${PROJECT_BINARY_DIR})
+  set_tests_properties(Style.NoFunctionAbove80Lines PROPERTIES LABELS style TIMEOUT 1800)
+else()
+  message(WARNING "clang-tidy not found: no Style.NoFunctionAbove80Lines test "
+                  "(run scripts/install-deps.sh)")
+endif()

@@ -190,6 +190,65 @@ NormalFlow::Outcome advance_contact(const NormalFlow& flow, double x, double u, 
   return whole;
 }
 
+// What exact_normal knows of a pair's approach when it starts: the rate the last drift used (s,
+// m/s), the relative acceleration of the force arrays along the approach (A^w, m/s^2), 1/m_eff
+// and the step (s).
+struct Approach {
+  double drift_rate = 0.0;
+  double a_shared = 0.0;
+  double inv_m = 0.0;
+  double dt = 0.0;
+};
+
+// The exact overlap and rate (x, u) at t_n of a touching contact, and whether it is new.
+struct ExactStart {
+  double x = 0.0, u = 0.0;
+  bool fresh = false;
+};
+
+// The exact state at t_n of a touching pair, from what its history says of the last step
+// (docs/models.md, "The exact pair step", item 2): the kept offset after a regime change, the
+// redone step of a new contact, free motion when clamped, or the two positions when pressed.
+ExactStart exact_start(const DissipativePair& p, const NormalFlow& flow, const Approach& a,
+                       const OscillatorPropagator& over_dt, ExactTangential* tangential) {
+  ContactState& h = *p.history;
+  const ContactSweepState& e = *p.sweep;
+  const double drift_rate = a.drift_rate, dt = a.dt;
+  ExactStart start{p.overlap, 0.0, false};
+  if ((h.flags & ContactState::offset_valid) != 0) {
+    start.u = drift_rate + e.drift_offset;
+  } else if ((h.flags & ContactState::swept) == 0) {
+    // A new contact: the last step drifted the pair from x0 = x - s dt at the rate s, after a
+    // kick of the load it had there (its own spring included if it overlapped already, at the
+    // start of a run). Redo that step exactly, which places the moment of contact inside it.
+    const double x0 = p.overlap - drift_rate * dt;
+    const double spring0 = x0 > 0.0 ? p.k_n * x0 * a.inv_m : 0.0;
+    const double u0 = drift_rate - 0.5 * (flow.a - spring0) * dt;
+    NormalFlow::Outcome last;
+    if (tangential != nullptr) {
+      // The tangential contact too, from a spring of zero and the free flight's velocity at
+      // the start of the last step.
+      tangential->state = {Vec3{}, tangential->kicked - tangential->flow.a * dt};
+      last = advance_contact(flow, x0, u0, dt, over_dt, *tangential);
+      h.tangential_spring = tangential->state.spring; // the spring at t_n the redo gave
+    } else {
+      last = flow.advance(x0, u0, dt, over_dt);
+      // The tangential spring grew over the whole drift; the contact lasted only part of it.
+      if (x0 < 0.0)
+        h.tangential_spring *= std::clamp(last.contact_time / dt, 0.0, 1.0);
+    }
+    start = {last.x, last.u, true};
+  } else if ((h.flags & ContactState::clamped) != 0) {
+    start.u = drift_rate + 0.5 * flow.a * dt; // free motion under the load over the last step
+  } else {
+    // Pressed over the whole last step: the exact rate follows from the two positions,
+    // u = (det s dt + (Phi22 - det) xi) / Phi12 with xi = x - m a_L / k = -m A^w / k.
+    const double xi = -a.a_shared * (1.0 / a.inv_m) / p.k_n;
+    start.u = (over_dt.det * drift_rate * dt + (over_dt.p22 - over_dt.det) * xi) / over_dt.p12;
+  }
+  return start;
+}
+
 // The normal part of an isolated (or just separated) pair: its overlap x follows the exact
 // clamped spring-dashpot over the step under its load (integrate/normal_flow.hpp), written in the
 // drift form of velocity-Verlet (docs/models.md, "The exact pair step"). Returns the contact's
@@ -222,41 +281,10 @@ double exact_normal(const DissipativePair& p, const DissipativeState& s, const P
   } else {
     const OscillatorPropagator over_dt =
         OscillatorPropagator::over(0.5 * (p.gamma_n + p.gamma_lub) * inv_m, p.k_n * inv_m, dt);
-    double x = p.overlap, u = 0.0;
-    bool fresh = false;
-    if ((h.flags & ContactState::offset_valid) != 0) {
-      u = drift_rate + e.drift_offset;
-    } else if ((h.flags & ContactState::swept) == 0) {
-      // A new contact: the last step drifted the pair from x0 = x - s dt at the rate s, after a
-      // kick of the load it had there (its own spring included if it overlapped already, at the
-      // start of a run). Redo that step exactly, which places the moment of contact inside it.
-      const double x0 = p.overlap - drift_rate * dt;
-      const double spring0 = x0 > 0.0 ? p.k_n * x0 * inv_m : 0.0;
-      const double u0 = drift_rate - 0.5 * (flow.a - spring0) * dt;
-      NormalFlow::Outcome last;
-      if (tangential != nullptr) {
-        // The tangential contact too, from a spring of zero and the free flight's velocity at
-        // the start of the last step.
-        tangential->state = {Vec3{}, tangential->kicked - tangential->flow.a * dt};
-        last = advance_contact(flow, x0, u0, dt, over_dt, *tangential);
-        h.tangential_spring = tangential->state.spring; // the spring at t_n the redo gave
-      } else {
-        last = flow.advance(x0, u0, dt, over_dt);
-        // The tangential spring grew over the whole drift; the contact lasted only part of it.
-        if (x0 < 0.0)
-          h.tangential_spring *= std::clamp(last.contact_time / dt, 0.0, 1.0);
-      }
-      x = last.x;
-      u = last.u;
-      fresh = true;
-    } else if ((h.flags & ContactState::clamped) != 0) {
-      u = drift_rate + 0.5 * flow.a * dt; // free motion under the load over the last step
-    } else {
-      // Pressed over the whole last step: the exact rate follows from the two positions,
-      // u = (det s dt + (Phi22 - det) xi) / Phi12 with xi = x - m a_L / k = -m A^w / k.
-      const double xi = -a_shared * m / p.k_n;
-      u = (over_dt.det * drift_rate * dt + (over_dt.p22 - over_dt.det) * xi) / over_dt.p12;
-    }
+    const ExactStart start =
+        exact_start(p, flow, {drift_rate, a_shared, inv_m, dt}, over_dt, tangential);
+    const double x = start.x, u = start.u;
+    const bool fresh = start.fresh;
     const NormalFlow::Outcome next = tangential != nullptr
                                          ? advance_contact(flow, x, u, dt, over_dt, *tangential)
                                          : flow.advance(x, u, dt, over_dt);
