@@ -176,14 +176,6 @@ double FacetMesh::max_distance_from(const Vec3& point) const {
   return std::sqrt(d2);
 }
 
-SurfacePoint FacetMesh::closest_point_within(std::size_t facet, const Vec3& p, double reach) const {
-  const Facet& f = facets_[facet];
-  const double height = dot(p - vertices_[f.first], f.normal);
-  if (std::abs(height) >= reach)
-    return {p, height >= 0.0 ? f.normal : -f.normal, std::abs(height), FacetFeature::Face};
-  return closest_point(facet, p);
-}
-
 SurfacePoint FacetMesh::closest_point(std::size_t facet, const Vec3& p) const {
   const Facet& f = facets_[facet];
   const Vec3* v = vertices_.data() + f.first;

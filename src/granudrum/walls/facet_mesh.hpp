@@ -4,6 +4,7 @@
 
 #include "granudrum/core/vec3.hpp"
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -77,7 +78,15 @@ public:
   /// The closest point when it may lie within `reach` of p; otherwise (p is at least `reach`
   /// from the facet's plane, hence from the facet) only a lower bound: distance = the plane
   /// distance, which is >= reach. The contact loop's cheap rejection of far facets.
-  SurfacePoint closest_point_within(std::size_t facet, const Vec3& p, double reach) const;
+  /// Inline: the contact loop calls it for every wall slot at every step, and a call returning
+  /// the point through the stack stalled on the copy that followed it.
+  SurfacePoint closest_point_within(std::size_t facet, const Vec3& p, double reach) const {
+    const Facet& f = facets_[facet];
+    const double height = dot(p - vertices_[f.first], f.normal);
+    if (std::abs(height) >= reach)
+      return {p, height >= 0.0 ? f.normal : -f.normal, std::abs(height), FacetFeature::Face};
+    return closest_point(facet, p);
+  }
 
 private:
   struct Facet {
