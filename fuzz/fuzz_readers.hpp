@@ -7,9 +7,9 @@
 // exactly what the fuzzer ran.
 #pragma once
 
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/core/error.hpp"
 #include "granudrum/io/bed_file.hpp"
-#include "granudrum/io/binary_io.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/io/simulation_state.hpp"
 #include "granudrum/particles/particle_store.hpp"

@@ -142,6 +142,11 @@ else()
                   "(run scripts/install-deps.sh)")
 endif()
 
+# The library's folders include each other only downwards (scripts/check-layering.sh,
+# docs/ARCHITECTURE.md "Which folder may include which").
+add_test(NAME Style.FoldersIncludeDownwards COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-layering.sh)
+set_tests_properties(Style.FoldersIncludeDownwards PROPERTIES LABELS style)
+
 # No function of src/ or apps/ above 80 lines (scripts/check-function-size.sh: clang-tidy's
 # readability-function-size over this build's compile_commands.json, which CMakeLists.txt always
 # exports). About 3 min of one core: it runs beside the other tests.

@@ -3,8 +3,8 @@
 #include "harness/distributed_bench.hpp"
 
 #include "granudrum/analysis/bed_measures.hpp"
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/core/error.hpp"
-#include "granudrum/io/binary_io.hpp"
 #include "granudrum/parallel/local_domain.hpp"
 #include "granudrum/parallel/mpi/distributed_simulation.hpp"
 #include "granudrum/parallel/mpi/mpi_context.hpp"

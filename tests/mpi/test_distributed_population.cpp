@@ -3,8 +3,8 @@
 // state, with the same ids and the same events from sample to sample, and a population run on
 // two ranks writes the one-process run's first granules and balanced events.
 #include "granudrum/analysis/granule_population.hpp"
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/core/constants.hpp"
-#include "granudrum/io/binary_io.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/io/csv_writer.hpp"
 #include "granudrum/io/json_file.hpp"

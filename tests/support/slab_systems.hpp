@@ -2,11 +2,11 @@
 // volume per class, every particle field random), bitwise particle comparison, store subsets.
 #pragma once
 
+#include "granudrum/contact/history_record.hpp"
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/rng.hpp"
 #include "granudrum/core/vec3.hpp"
 #include "granudrum/neighbor/verlet_list.hpp"
-#include "granudrum/parallel/history_record.hpp"
 #include "granudrum/particles/particle_store.hpp"
 
 #include <array>

@@ -3,8 +3,8 @@
 // restart on another number of ranks (docs/mpi.md, docs/outputs.md).
 #pragma once
 
-#include "granudrum/io/binary_io.hpp"
-#include "granudrum/parallel/history_record.hpp"
+#include "granudrum/contact/history_record.hpp"
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/particles/particle_store.hpp"
 
 #include <cstdint>

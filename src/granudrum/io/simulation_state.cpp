@@ -1,4 +1,4 @@
-// The byte layout of the exact simulation state (little-endian, io/binary_io) and its checked
+// The byte layout of the exact simulation state (little-endian, core/binary_io) and its checked
 // reading.
 #include "granudrum/io/simulation_state.hpp"
 

@@ -2,7 +2,7 @@
 // histories, wall angles, time and counters, so that a resumed run continues bit for bit.
 #pragma once
 
-#include "granudrum/io/binary_io.hpp"
+#include "granudrum/core/binary_io.hpp"
 
 namespace granudrum {
 

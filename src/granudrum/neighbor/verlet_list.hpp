@@ -2,8 +2,8 @@
 // polydisperse spheres; rebuilt only when some particle has moved more than half the skin.
 #pragma once
 
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/core/vec3.hpp"
-#include "granudrum/io/binary_io.hpp"
 #include "granudrum/particles/particle_store.hpp"
 
 #include <cstddef>

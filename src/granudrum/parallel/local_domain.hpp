@@ -3,8 +3,8 @@
 // migration and ghost exchange: choosing, packing, removing and appending particles.
 #pragma once
 
-#include "granudrum/io/binary_io.hpp"
-#include "granudrum/parallel/history_record.hpp"
+#include "granudrum/contact/history_record.hpp"
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/parallel/slab_decomposition.hpp"
 #include "granudrum/particles/particle_store.hpp"
 

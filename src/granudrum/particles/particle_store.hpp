@@ -2,8 +2,8 @@
 // that survives reordering (spatial sorting, migration), and the id -> index map.
 #pragma once
 
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/core/vec3.hpp"
-#include "granudrum/io/binary_io.hpp"
 
 #include <cstddef>
 #include <cstdint>

@@ -3,8 +3,8 @@
 #pragma once
 
 #include "granudrum/contact/contact_table.hpp"
+#include "granudrum/contact/history_record.hpp"
 #include "granudrum/neighbor/verlet_list.hpp"
-#include "granudrum/parallel/history_record.hpp"
 #include "granudrum/particles/particle_store.hpp"
 #include "granudrum/walls/wall.hpp"
 

@@ -5,8 +5,8 @@
 #pragma once
 
 #include "granudrum/analysis/granule_tracker.hpp"
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/core/timer.hpp"
-#include "granudrum/io/binary_io.hpp"
 #include "granudrum/sim/simulation.hpp"
 
 #include <nlohmann/json_fwd.hpp>

@@ -2,7 +2,7 @@
 // exchange and the per-step ghost update) and the distributed balance; part of granudrum_mpi.
 #pragma once
 
-#include "granudrum/io/binary_io.hpp"
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/parallel/local_domain.hpp"
 #include "granudrum/parallel/slab_decomposition.hpp"
 

@@ -2,8 +2,8 @@
 // identity that a resume checks, and the writer of checkpoint.bin with its trigger.
 #pragma once
 
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/io/bed_file.hpp"
-#include "granudrum/io/binary_io.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/sim/run/trigger.hpp"
 

@@ -2,7 +2,7 @@
 // zone (a film or droplets) and drops at given times, onto the particles each ray meets first.
 #pragma once
 
-#include "granudrum/io/binary_io.hpp"
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/liquid/spray.hpp"
 #include "granudrum/sim/drum_setup.hpp"

@@ -3,7 +3,7 @@
 // second half of the run.
 #pragma once
 
-#include "granudrum/io/binary_io.hpp"
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/io/csv_writer.hpp"
 #include "granudrum/particles/particle_store.hpp"
 #include "granudrum/sim/run/checkpoint_writer.hpp"

@@ -2,7 +2,7 @@
 // (output.vtk) and their .pvd series, triggered every run.snapshot_every_rotations.
 #pragma once
 
-#include "granudrum/io/binary_io.hpp"
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/io/vtk_writer.hpp"
 #include "granudrum/particles/particle_store.hpp"

@@ -2,7 +2,7 @@
 // flowing layer, accumulated at the samples of the second half of the run.
 #pragma once
 
-#include "granudrum/io/binary_io.hpp"
+#include "granudrum/core/binary_io.hpp"
 #include "granudrum/particles/particle_store.hpp"
 
 #include <filesystem>
