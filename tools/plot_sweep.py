@@ -128,6 +128,15 @@ def x_of(rows, x_key):
     return x
 
 
+def rate_error_bars(y, yerr):
+    """The (lower, upper) bars of rates that cannot be negative: k+ and k- are fitted >= 0
+    (k- = 0 where the fit holds it at its bound), so a bar reaching below zero is cut at zero and
+    the one of a rate at zero shows only its upper bound."""
+    y = np.asarray(y, dtype=float)
+    yerr = np.asarray(yerr, dtype=float)
+    return np.vstack([np.minimum(yerr, np.maximum(y, 0.0)), yerr])
+
+
 def plot_rates(manifest, points, out):
     """k+ and k- against the first swept key, one line per value of the second."""
     x_key, group_key, groups = swept_groups(manifest, points)
@@ -142,7 +151,7 @@ def plot_rates(manifest, points, out):
             y = np.array([number(r[f"{name}_mean"]) for r in rows])
             spread = np.array([number(r[f"{name}_std"]) for r in rows])
             err = np.array([number(r[f"{name}_err_mean"]) for r in rows])
-            yerr = np.where(np.isnan(spread), err, spread)
+            yerr = rate_error_bars(y, np.where(np.isnan(spread), err, spread))
             label = f"{label_of(group_key)} = {g}" if group_key else None
             ax.errorbar(x, y, yerr=yerr, marker="o", capsize=3, lw=1.2, label=label,
                         color=None if group_key else colour)
@@ -156,7 +165,8 @@ def plot_rates(manifest, points, out):
             ax.set_xscale("log")
         if group_key:
             ax.legend(fontsize=8)
-    fig.suptitle("mean over beds; error bars: spread across beds (or the fit's error for one bed)")
+    fig.suptitle("mean over beds; error bars: spread across beds (or the fit's error for one bed), "
+                 "cut at zero")
     fig.savefig(os.path.join(out, "rates.png"), dpi=120)
     plt.close(fig)
     return True

@@ -76,3 +76,17 @@ def test_seed_sweeps_get_no_kernels_figure(tmp_path, repo):
     assert (folder / "plots" / "rates.png").exists()
     assert not (folder / "plots" / "kernels.png").exists()
     assert "kernels.png" not in done.stdout
+
+
+def test_rate_bars_stop_at_zero(repo):
+    # k+ and k- are fitted >= 0: a bar is cut at zero, and a rate held at its bound (k- = 0,
+    # bound 0.2) shows only its upper bound.
+    import importlib.util
+    sys.path.insert(0, str(repo / "tools"))  # the tool imports its neighbour plot_env
+    spec = importlib.util.spec_from_file_location("plot_sweep", repo / "tools" / "plot_sweep.py")
+    plot_sweep = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(plot_sweep)
+    bars = plot_sweep.rate_error_bars([0.0, 0.1, 30.0], [0.2, 0.3, 5.0])
+    assert bars.shape == (2, 3)
+    assert list(bars[0]) == [0.0, 0.1, 5.0]  # lower: to zero at most
+    assert list(bars[1]) == [0.2, 0.3, 5.0]  # upper: the error as it is
