@@ -103,11 +103,13 @@ std::string binary_stl(const FacetMesh& mesh, std::string header) {
 }
 
 std::string state(int steps) {
+  // Prepared even without steps: the state of an unprepared simulation has no lists, which the
+  // reader refuses ("the neighbour list does not match the particles"), so the seed would stop
+  // every mutation at the first check.
   Simulation sim = fuzzing::make_state_simulation();
-  if (steps > 0) {
-    sim.prepare();
+  sim.prepare();
+  if (steps > 0)
     sim.run(static_cast<std::uint64_t>(steps));
-  }
   BinaryWriter out;
   save_simulation_state(out, sim);
   return out.take();

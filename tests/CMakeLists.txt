@@ -30,6 +30,18 @@ target_link_libraries(unit_test_bench_results PRIVATE granudrum_bench_harness)
 # The binary .vtu test decompresses the binary_zlib blocks itself.
 target_link_libraries(unit_test_vtk_binary PRIVATE ZLIB::ZLIB)
 
+# The fuzz seeds' generator (fuzz/make_seeds.cpp) in the normal build too, so that the seeds
+# need no clang build to be rewritten, and a test that the committed ones are what it writes
+# (and are accepted): `build/tests/make_fuzz_seeds fuzz` from the source tree rewrites them.
+add_executable(make_fuzz_seeds ${PROJECT_SOURCE_DIR}/fuzz/make_seeds.cpp)
+target_link_libraries(make_fuzz_seeds PRIVATE granudrum_cli)
+granudrum_set_warnings(make_fuzz_seeds)
+add_test(NAME FuzzSeeds.CommittedSeedsAreCurrent
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/regression/check_fuzz_seeds.sh
+                 $<TARGET_FILE:make_fuzz_seeds> ${PROJECT_SOURCE_DIR}/fuzz
+                 ${CMAKE_CURRENT_BINARY_DIR}/fuzz-seeds-check)
+set_tests_properties(FuzzSeeds.CommittedSeedsAreCurrent PROPERTIES LABELS regression)
+
 # VTK's own reader (Debian's python3-vtk9, from scripts/install-deps.sh) opens the particles,
 # drum and .pvd series of a short run in each output.vtk_format and checks them against the
 # run's CSV snapshots (tests/io/check_vtu_with_vtk.py). Exit status 77, a skip, only when VTK for
