@@ -4,6 +4,8 @@
 
 #include "granudrum/core/error.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -45,6 +47,11 @@ CellGrid make_grid(std::span<const Vec3> pos, double min_radius, double skin) {
     hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
   }
   double cell = 2.0 * min_radius + skin;
+  if (!(std::isfinite(cell) && cell > 0.0)) {
+    throw SimulationError(fmt::format("neighbour build: a cell of {} m (smallest radius {} m, "
+                                      "skin {} m) is not a positive length",
+                                      cell, min_radius, skin));
+  }
   // Counted in double so that a stray particle far away cannot overflow the conversion.
   const auto cells_along = [&](double extent, double h) { return std::floor(extent / h) + 1.0; };
   // Never more than a few cells per particle (a stray particle must not blow up the grid).

@@ -5,6 +5,7 @@
 #include "granudrum/core/error.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <fmt/format.h>
 #include <numeric>
 
@@ -148,6 +149,21 @@ void ParticleStore::load(BinaryReader& in) {
   }
   if (s.wet_.size() != n)
     in.fail("particle fields of different lengths");
+  // What add() guarantees of every particle, so that a state is one the step can start from (a
+  // negative radius made the neighbour grid's cells negative and crashed the first rebuild).
+  for (std::size_t k = 0; k < n; ++k) {
+    if (!(std::isfinite(s.radius_[k]) && s.radius_[k] > 0.0 && std::isfinite(s.mass_[k]) &&
+          s.mass_[k] > 0.0))
+      in.fail("a particle's radius or mass is not a positive number");
+    if (!(std::isfinite(s.inv_mass_[k]) && s.inv_mass_[k] >= 0.0 &&
+          std::isfinite(s.inv_inertia_[k]) && s.inv_inertia_[k] >= 0.0 &&
+          std::isfinite(s.liquid_volume_[k]) && s.liquid_volume_[k] >= 0.0))
+      in.fail("a particle's inverse mass, inverse inertia or liquid is negative or not finite");
+    for (const auto* v : {&s.position_, &s.velocity_, &s.angular_velocity_}) {
+      if (!is_finite((*v)[k]))
+        in.fail("a particle's position or velocity is not finite");
+    }
+  }
   // The next id sizes the id table: bound it by the particle count (a hostile value would
   // otherwise ask for gigabytes).
   if (static_cast<std::uint64_t>(s.next_id_) >
