@@ -209,7 +209,13 @@ void ContactLists::sort_particles(ParticleStore& particles, std::size_t owned) {
     lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
     hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
   }
-  const double cell = std::max(4.0 * particles.min_radius(), 1e-300);
+  // Cells a few particles wide, but never more than 2^20 along an axis: a particle flung far
+  // away (a hostile checkpoint) must not overflow the keys. The order is only for the caches, so
+  // positions too far apart to subtract are left unsorted.
+  const double widest = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z});
+  if (!std::isfinite(widest))
+    return;
+  const double cell = std::max({4.0 * particles.min_radius(), 1e-300, widest / 1048576.0});
   const auto count = [&](double extent) { return static_cast<std::uint64_t>(extent / cell) + 1; };
   const std::uint64_t nx = count(hi.x - lo.x), ny = count(hi.y - lo.y);
   std::vector<std::pair<std::uint64_t, std::size_t>> keys(n);
