@@ -206,6 +206,8 @@ void ContactLists::sort_particles(ParticleStore& particles, std::size_t owned) {
     return;
   Vec3 lo = x[0], hi = x[0];
   for (const Vec3& p : x) {
+    if (!is_finite(p))
+      return; // the neighbour build that follows stops the run, naming it
     lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
     hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
   }
