@@ -9,11 +9,10 @@ source_dir=$2
 scratch=$3
 rm -rf "$scratch"
 mkdir -p "$scratch"
-# The generator checks every seed of each target's folder, the examples among them: copy those in.
-for target in config bed stl state sweep cli; do
-  mkdir -p "$scratch/corpus/$target"
-done
-cp "$source_dir"/corpus/config/quick-*.toml "$scratch/corpus/config/" 2> /dev/null || true
+# The generator makes each target's folder and checks every seed in it, the examples among them
+# (the only seeds it does not write): copy those in.
+mkdir -p "$scratch/corpus/config"
+cp "$source_dir"/corpus/config/quick-*.toml "$scratch/corpus/config/"
 "$generator" "$scratch"
 stale=0
 while IFS= read -r file; do
