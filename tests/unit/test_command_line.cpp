@@ -2,6 +2,7 @@
 // the checks of option combinations, the resume's among them, made before any file is read.
 #include "command_line.hpp"
 #include "granudrum/core/error.hpp"
+#include "support/files.hpp"
 
 #include <gtest/gtest.h>
 
@@ -22,7 +23,7 @@ namespace fs = std::filesystem;
 class CommandLineChecks : public ::testing::Test {
 protected:
   void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) / "command_line_checks";
+    dir_ = testing::own_test_folder("command_line_checks");
     fs::remove_all(dir_);
     fs::create_directories(dir_ / "out");
     std::ofstream(dir_ / "c.toml") << "";

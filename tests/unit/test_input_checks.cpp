@@ -33,9 +33,7 @@ namespace fs = std::filesystem;
 class InputChecks : public ::testing::Test {
 protected:
   void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           fmt::format("granudrum-input-checks-{}-{}", info->name(), ::getpid());
+    dir_ = testing::own_test_folder("granudrum-input-checks");
     fs::remove_all(dir_);
     fs::create_directories(dir_);
     cwd_ = fs::current_path();
