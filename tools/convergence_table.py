@@ -3,9 +3,10 @@
 
 For each run of the sweep folder: the means over the last rotation (N_r from rotations - 1 to
 rotations) of the mean speed, beta, contacts and bridges, and N_g+ and N_g- at the last sample.
-For each time step: the mean over its beds and their range. A quantity converges when the
-difference of the means of the two steps lies within the larger of the two ranges of the beds
-(docs/models.md, "Convergence of the drum"). Prints a Markdown table.
+For each time step: the mean over its beds and their range. The smallest step is the reference,
+and each larger step gets a table against it (largest first): a quantity converges when the
+difference of the two means lies within the larger of the two ranges of the beds (docs/models.md,
+"Convergence of the drum"). Prints Markdown tables.
 
     python3 tools/convergence_table.py SWEEP_DIR [--rotations R] [--runs-csv FILE]
 
@@ -47,6 +48,22 @@ def run_values(run_dir, rotations):
     return out
 
 
+def print_table(dt_a, runs_a, dt_b, runs_b):
+    """One Markdown table: the step dt_a against the reference dt_b."""
+    print(f"| quantity | dt = {dt_a:g} s ({len(runs_a)} beds) | dt = {dt_b:g} s ({len(runs_b)} beds)"
+          " | difference | bed range | within |")
+    print("|---|---|---|---|---|---|")
+    for label, column, _, _ in QUANTITIES:
+        a = [r[column] for r in runs_a]
+        b = [r[column] for r in runs_b]
+        mean_a, mean_b = sum(a) / len(a), sum(b) / len(b)
+        spread = max(max(a) - min(a), max(b) - min(b))
+        diff = mean_a - mean_b
+        verdict = "yes" if abs(diff) <= spread else "**no**"
+        print(f"| {label} | {mean_a:.4g} [{min(a):.4g}, {max(a):.4g}] | {mean_b:.4g} "
+              f"[{min(b):.4g}, {max(b):.4g}] | {diff:+.3g} | {spread:.3g} | {verdict} |")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweep", type=pathlib.Path, help="the sweep folder (granudrum sweep -o)")
@@ -82,22 +99,17 @@ def main():
             writer = csv.DictWriter(f, fieldnames=["run", "dt_s"] + [q[1] for q in QUANTITIES])
             writer.writeheader()
             writer.writerows(records)
-    if len(by_dt) != 2:
-        raise SystemExit(f"{args.sweep}: finished runs at {len(by_dt)} time steps, 2 needed"
+    if len(by_dt) < 2:
+        raise SystemExit(f"{args.sweep}: finished runs at {len(by_dt)} time steps, 2 or more needed"
                          f" (unfinished: {', '.join(unfinished) or 'none'})")
-    (dt_a, runs_a), (dt_b, runs_b) = sorted(by_dt.items(), reverse=True)
-    print(f"| quantity | dt = {dt_a:g} s ({len(runs_a)} beds) | dt = {dt_b:g} s ({len(runs_b)} beds)"
-          " | difference | bed range | within |")
-    print("|---|---|---|---|---|---|")
-    for label, column, _, _ in QUANTITIES:
-        a = [r[column] for r in runs_a]
-        b = [r[column] for r in runs_b]
-        mean_a, mean_b = sum(a) / len(a), sum(b) / len(b)
-        spread = max(max(a) - min(a), max(b) - min(b))
-        diff = mean_a - mean_b
-        verdict = "yes" if abs(diff) <= spread else "**no**"
-        print(f"| {label} | {mean_a:.4g} [{min(a):.4g}, {max(a):.4g}] | {mean_b:.4g} "
-              f"[{min(b):.4g}, {max(b):.4g}] | {diff:+.3g} | {spread:.3g} | {verdict} |")
+    # The smallest step is the reference; each larger one is compared with it, in a table of
+    # its own (largest first).
+    steps = sorted(by_dt.items(), reverse=True)
+    dt_ref, runs_ref = steps[-1]
+    for index, (dt, runs) in enumerate(steps[:-1]):
+        if index > 0:
+            print()
+        print_table(dt, runs, dt_ref, runs_ref)
     if unfinished:
         print(f"\nunfinished runs left out: {', '.join(unfinished)}", file=sys.stderr)
 
