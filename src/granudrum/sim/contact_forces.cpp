@@ -327,20 +327,34 @@ void ContactForces::dissipate(ParticleStore& particles, double dt) {
 template <class Model>
 void ContactForces::pair_forces(const Loop& loop, const Model& model, ThreadWork& work,
                                 ForceSink& sink) {
+  // What every slot reads, in locals: the history writes and calls of the rare slots could
+  // otherwise alias the loop's spans, which would be loaded again at every slot.
+  const Vec3* const x = loop.x.data();
+  const double* const r = loop.r.data();
+  const std::uint8_t* const wet = loop.wet.data();
+  const std::uint32_t* const nbr = loop.nbr.data();
+  ContactState* const states = loop.pair_history.states().data();
   std::size_t contacts = 0;
   for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
     // Counters count a pair once over the ranks: on the rank that owns its owner particle.
     const std::uint64_t counted = i < loop.owned ? 1 : 0;
-    for (std::uint32_t s = loop.offsets[i]; s < loop.offsets[i + 1]; ++s) {
-      const std::uint32_t j = loop.nbr[s];
-      ContactState& h = loop.pair_history.state(s);
-      const Vec3 d = loop.x[i] - loop.x[j];
+    const Vec3 x_i = x[i];
+    const double r_i = r[i];
+    const bool wet_i = Model::forms_bridges && wet[i] != 0;
+    const std::uint32_t end = loop.offsets[i + 1];
+    for (std::uint32_t s = loop.offsets[i]; s < end; ++s) {
+      const std::uint32_t j = nbr[s];
+      const Vec3 d = x_i - x[j];
       const double dist2 = norm2(d);
-      const double touch = loop.r[i] + loop.r[j];
+      const double touch = r_i + r[j];
       const bool touching = dist2 < touch * touch;
+      // A far slot with no history (most slots) needs nothing beyond its flags.
+      ContactState& h = states[s];
+      if (!touching && h.flags == 0)
+        continue;
       if (!touching && h.touching())
         h.end_contact(loop.pair_history.sweep(s));
-      const bool wet_pair = Model::forms_bridges && loop.wet[i] != 0 && loop.wet[j] != 0;
+      const bool wet_pair = wet_i && wet[j] != 0;
       if (!touching && !(wet_pair && h.bridged())) {
         if (h.separating())
           push_separating(loop, work, i, j, d, touch, h, loop.pair_history.sweep(s));
