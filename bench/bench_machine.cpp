@@ -1,0 +1,94 @@
+// What this machine can do at most, for docs/benchmarks.md's estimate of the step's limit: the
+// memory bandwidth of a streamed triad at working sets from L2 to DRAM, and the latency of a
+// dependent chain of double-precision multiply-adds (the shape of the dissipative sweep).
+//
+//   BM_Triad/bytes          a[k] = b[k] + s c[k] over three arrays of `bytes` in all, one
+//                           thread; bytes_per_second counts 24 bytes per element (two reads,
+//                           one write; the write-allocate read is not counted, as STREAM does)
+//   BM_DependentFma         x = x * y + z repeated: the latency of one FMA (ns per operation)
+//   BM_IndependentFma       eight independent chains: the throughput of scalar FMAs
+//   BM_GatheredRead/bytes   sum over an array read in a random order of 64-byte records: what
+//                           a neighbour slot's random access to its partner's data costs
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <numeric>
+#include <random>
+#include <vector>
+
+namespace {
+
+void BM_Triad(benchmark::State& state) {
+  const auto bytes = static_cast<std::size_t>(state.range(0));
+  const std::size_t n = bytes / (3 * sizeof(double));
+  std::vector<double> a(n, 0.0), b(n, 1.0), c(n, 2.0);
+  const double s = 0.5;
+  for (auto _ : state) {
+    for (std::size_t k = 0; k < n; ++k)
+      a[k] = b[k] + s * c[k];
+    benchmark::DoNotOptimize(a.data());
+    benchmark::ClobberMemory();
+  }
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) *
+                          static_cast<std::int64_t>(n * 3 * sizeof(double)));
+}
+// 768 KiB (L2), 24 MiB, 192 MiB, 1.5 GiB (beyond any cache the machine reports).
+BENCHMARK(BM_Triad)->Arg(768 << 10)->Arg(24 << 20)->Arg(192 << 20)->Arg(1536 << 20);
+
+constexpr int fma_chain = 1 << 16;
+
+void BM_DependentFma(benchmark::State& state) {
+  double x = 1.0;
+  const double y = 0.999999, z = 1e-6;
+  for (auto _ : state) {
+    for (int k = 0; k < fma_chain; ++k)
+      x = x * y + z;
+    benchmark::DoNotOptimize(x);
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()) * fma_chain);
+}
+BENCHMARK(BM_DependentFma);
+
+void BM_IndependentFma(benchmark::State& state) {
+  double x[8] = {1, 2, 3, 4, 5, 6, 7, 8};
+  const double y = 0.999999, z = 1e-6;
+  for (auto _ : state) {
+    for (int k = 0; k < fma_chain; ++k) {
+      for (double& v : x)
+        v = v * y + z;
+    }
+    benchmark::DoNotOptimize(x);
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()) * fma_chain * 8);
+}
+BENCHMARK(BM_IndependentFma);
+
+struct alignas(64) Record {
+  double value[8];
+};
+
+void BM_GatheredRead(benchmark::State& state) {
+  const auto bytes = static_cast<std::size_t>(state.range(0));
+  const std::size_t n = bytes / sizeof(Record);
+  std::vector<Record> records(n);
+  for (std::size_t k = 0; k < n; ++k)
+    records[k].value[0] = static_cast<double>(k);
+  std::vector<std::uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::shuffle(order.begin(), order.end(), std::mt19937(1));
+  for (auto _ : state) {
+    double sum = 0.0;
+    for (const std::uint32_t k : order)
+      sum += records[k].value[0];
+    benchmark::DoNotOptimize(sum);
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()) *
+                          static_cast<std::int64_t>(n));
+}
+BENCHMARK(BM_GatheredRead)->Arg(512 << 10)->Arg(8 << 20)->Arg(64 << 20)->Arg(1024 << 20);
+
+} // namespace
+
+BENCHMARK_MAIN();
