@@ -13,7 +13,6 @@
 #include "granudrum/sweep/sweep_spec.hpp"
 
 #include "support/files.hpp"
-#include <fmt/format.h>
 
 #include <gtest/gtest.h>
 
@@ -22,7 +21,6 @@
 #include <fstream>
 #include <string>
 #include <sys/stat.h>
-#include <unistd.h>
 #include <vector>
 
 namespace granudrum {
