@@ -1,12 +1,16 @@
 // What this machine can do at most, for docs/benchmarks.md's estimate of the step's limit: the
-// memory bandwidth of a streamed triad at working sets from L2 to DRAM, and the latency of a
-// dependent chain of double-precision multiply-adds (the shape of the dissipative sweep).
+// memory bandwidth of a streamed triad at working sets from L2 to DRAM, a random read, and the
+// latency of a dependent chain of double-precision multiply-adds (the shape of the dissipative
+// sweep).
 //
 //   BM_Triad/bytes          a[k] = b[k] + s c[k] over three arrays of `bytes` in all, one
 //                           thread; bytes_per_second counts 24 bytes per element (two reads,
 //                           one write; the write-allocate read is not counted, as STREAM does)
-//   BM_DependentFma         x = x * y + z repeated: the latency of one FMA (ns per operation)
-//   BM_IndependentFma       eight independent chains: the throughput of scalar FMAs
+//   BM_DependentFma         x = x * y + z repeated: the latency of one multiply-add (ns per
+//                           operation; a multiply then an add in the project's generic x86-64
+//                           build, which has no FMA instruction)
+//   BM_IndependentFma       eight independent chains: how many multiply-adds the core overlaps
+//                           (eight times the dependent rate where it overlaps them all)
 //   BM_GatheredRead/bytes   sum over an array read in a random order of 64-byte records: what
 //                           a neighbour slot's random access to its partner's data costs
 #include <benchmark/benchmark.h>
