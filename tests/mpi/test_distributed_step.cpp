@@ -415,9 +415,9 @@ TEST_F(DistributedStep, TheRollingTorqueKeepsItsHistoryAcrossTheCut) {
     if (sim.particles().index_of(a) < d.owned()) {
       std::array<Vec3, 2> t{};
       if (const auto slot = testing::pair_slot(sim, a, b))
-        t[0] = sim.pair_sweep()[*slot].rolling_torque;
+        t[0] = sim.pair_sweep(*slot).rolling_torque;
       if (const auto ws = testing::wall_slot(sim, a, 0, 0))
-        t[1] = sim.wall_sweep()[*ws].rolling_torque;
+        t[1] = sim.wall_sweep(*ws).rolling_torque;
       mine.push_back(t);
     }
     const auto all = allgather(mine);
@@ -438,9 +438,9 @@ TEST_F(DistributedStep, TheRollingTorqueKeepsItsHistoryAcrossTheCut) {
     const auto got = distributed_torques();
     Vec3 want_pair{}, want_wall{};
     if (const auto slot = testing::pair_slot(ref, a, b))
-      want_pair = ref.pair_sweep()[*slot].rolling_torque;
+      want_pair = ref.pair_sweep(*slot).rolling_torque;
     if (const auto ws = testing::wall_slot(ref, a, 0, 0))
-      want_wall = ref.wall_sweep()[*ws].rolling_torque;
+      want_wall = ref.wall_sweep(*ws).rolling_torque;
     worst = std::max({worst, norm(got[0] - want_pair), norm(got[1] - want_wall)});
     scale = std::max({scale, norm(want_pair), norm(want_wall)});
     if (crossed_at < 0 && owner_rank() == 1)

@@ -227,7 +227,7 @@ struct WallContact {
 WallContact only_wall_contact(const Simulation& sim) {
   for (std::size_t s = 0; s < sim.wall_history().size(); ++s) {
     if (sim.wall_history()[s].touching())
-      return {sim.wall_history()[s], sim.wall_sweep()[s]};
+      return {sim.wall_history()[s], sim.wall_sweep(s)};
   }
   throw Error("no wall contact");
 }

@@ -102,7 +102,7 @@ struct Orbit {
   const ContactSweepState& sweep() const {
     static const ContactSweepState none{};
     const auto slot = pair_slot(sim, a, b);
-    return slot ? sim.pair_sweep()[*slot] : none;
+    return slot ? sim.pair_sweep(*slot) : none;
   }
   // Overlap and unit normal (from B to A: A owns the pair, being larger) of the last force
   // evaluation, which happened at the current positions.
@@ -227,7 +227,7 @@ TEST(TangentialHistory, OffCentreCollisionErasesItsHistoryWhenItEnds) {
     if (!slot)
       continue;
     const ContactState& h = sim.pair_history()[*slot];
-    const Vec3 force = sim.pair_sweep()[*slot].contact_force;
+    const Vec3 force = sim.pair_sweep(*slot).contact_force;
     const auto x = sim.particles().position();
     const double overlap =
         r + 0.9 * r - norm(x[sim.particles().index_of(a)] - x[sim.particles().index_of(b)]);

@@ -443,7 +443,7 @@ TEST(Drum, LockedSphereSlipsWhereTheFacetSlopeReachesTheFrictionAngle) {
     const Wall& wall = sim.walls()[w];
     // Slip: the contact force the step applied reaches the Coulomb cap, |f_t| = mu f_n.
     const Vec3 normal = wall.motion.direction_to_world(wall.mesh.normal(facet));
-    const Vec3 force = sim.wall_sweep()[*slot].contact_force;
+    const Vec3 force = sim.wall_sweep(*slot).contact_force;
     const double fn = dot(force, normal);
     const double ft = norm(force - normal * fn);
     if (fn > 0.0 && ft >= 0.999 * mu * fn) {

@@ -80,9 +80,10 @@ void ContactForces::reset_work(std::size_t particle_count) {
     w.formed = w.ruptured = 0;
     w.liquid_dirty = false;
     w.worst.ratio = 0.0;
-    if (w.ghost_force.size() != particle_count) {
-      w.ghost_force.assign(particle_count, Vec3{});
-      w.ghost_torque.assign(particle_count, Vec3{});
+    const std::size_t ghost_size = work_.size() > 1 ? particle_count : 0;
+    if (w.ghost_force.size() != ghost_size) {
+      w.ghost_force.assign(ghost_size, Vec3{});
+      w.ghost_torque.assign(ghost_size, Vec3{});
     }
   }
 }
@@ -268,19 +269,17 @@ void ContactForces::count_contacts(std::size_t particle_count) {
   for (int k = 0; k < nt; ++k) {
     const ThreadWork& w = work_[static_cast<std::size_t>(k)];
     std::fill(counts + w.row_begin, counts + w.row_end, 0u);
-    for (const DissipativePair& p : w.internal) {
+    w.internal.for_each([&](const DissipativePair& p) {
       if (!contact(p))
-        continue;
+        return;
       ++counts[p.i];
       if (!wall(p))
         ++counts[p.j];
-    }
-    for (const DissipativePair& p : w.boundary)
-      counts[p.i] += contact(p) ? 1u : 0u;
+    });
+    w.boundary.for_each([&](const DissipativePair& p) { counts[p.i] += contact(p) ? 1u : 0u; });
   }
   for (const ThreadWork& w : work_) {
-    for (const DissipativePair& p : w.boundary)
-      counts[p.j] += contact(p) ? 1u : 0u;
+    w.boundary.for_each([&](const DissipativePair& p) { counts[p.j] += contact(p) ? 1u : 0u; });
     for (const DissipativePair& p : w.cross) { // with ghosts: a ghost's own count comes from its
       if (!contact(p))                         // owner (DistributedSimulation)
         continue;
@@ -353,11 +352,11 @@ void ContactForces::pair_forces(const Loop& loop, const Model& model, ThreadWork
       if (!touching && h.flags == 0)
         continue;
       if (!touching && h.touching())
-        h.end_contact(loop.pair_history.sweep(s));
+        h.end_contact(loop.pair_history.sweep_to_write(s));
       const bool wet_pair = wet_i && wet[j] != 0;
       if (!touching && !(wet_pair && h.bridged())) {
         if (h.separating())
-          push_separating(loop, work, i, j, d, touch, h, loop.pair_history.sweep(s));
+          push_separating(loop, work, i, j, d, touch, h, loop.pair_history.sweep_to_write(s));
         continue;
       }
       if (pair_interaction(loop, model, work, sink, {i, s, d, dist2, touching, wet_pair, counted}))
@@ -376,7 +375,6 @@ bool ContactForces::pair_interaction(const Loop& loop, const Model& model, Threa
   const std::uint64_t counted = slot.counted;
   const auto r = loop.r;
   ContactState& h = loop.pair_history.state(slot.s);
-  ContactSweepState& sweep = loop.pair_history.sweep(slot.s);
   const double dist = std::sqrt(slot.dist2);
   PairGeometry g;
   g.normal = dist > 0.0 ? slot.d / dist : Vec3{0.0, 0.0, 1.0};
@@ -402,6 +400,7 @@ bool ContactForces::pair_interaction(const Loop& loop, const Model& model, Threa
   p.capillary_normal = capillary_force;
   if (!touching) {        // bridge beyond contact: capillary and lubrication only
     if (h.separating()) { // the bridge's own decay takes over from the exact contact
+      ContactSweepState& sweep = loop.pair_history.sweep_to_write(slot.s);
       h.flags &= static_cast<std::uint8_t>(~ContactState::offset_valid);
       sweep.drift_offset = 0.0;
       h.drop_tangential_offset(sweep);
@@ -423,6 +422,8 @@ bool ContactForces::pair_interaction(const Loop& loop, const Model& model, Threa
   const Vec3 ci = g.normal * (-g.branch_i);
   const Vec3 cj = g.normal * g.branch_j;
   g.contact_velocity = loop.v[i] + cross(loop.w[i], ci) - loop.v[j] - cross(loop.w[j], cj);
+  // A slot takes its sweep record when it first touches (docs/ARCHITECTURE.md).
+  ContactSweepState& sweep = loop.pair_history.sweep_to_write(slot.s);
   const auto forces = model.touch(g, h, sweep, capillary_force, loop.spring_dt, loop.scheme, p);
   sink.force[i] += g.normal * forces.normal;
   sink.add(j, g.normal * -forces.normal);
@@ -463,7 +464,7 @@ void ContactForces::push_separating_wall(const Loop& loop, ThreadWork& work, std
   p.branch_i = sp.distance;
   p.wall_velocity = wall.motion.velocity_at(loop.x[i] - p.normal * sp.distance);
   p.history = &loop.wall_history.state(slot);
-  p.sweep = &loop.wall_history.sweep(slot);
+  p.sweep = &loop.wall_history.sweep_to_write(slot);
   p.separating = true;
   push_dissipative(work, p);
 }
@@ -491,7 +492,7 @@ void ContactForces::wall_no_contact(const Loop& loop, ThreadWork& work, std::siz
                                     std::uint32_t s) {
   ContactState& h = loop.wall_history.state(s);
   if (h.touching())
-    h.end_contact(loop.wall_history.sweep(s));
+    h.end_contact(loop.wall_history.sweep_to_write(s));
   if (h.separating())
     push_separating_wall(loop, work, i, s);
 }
@@ -596,7 +597,7 @@ void ContactForces::wall_contact(const Loop& loop, const Model& model, ThreadWor
     p.wall_angular_velocity = wall.motion.axis_direction() * wall.motion.omega();
   ContactState& h = loop.wall_history.state(s);
   const auto forces =
-      model.touch(g, h, loop.wall_history.sweep(s), 0.0, loop.spring_dt, loop.scheme, p);
+      model.touch(g, h, loop.wall_history.sweep_to_write(s), 0.0, loop.spring_dt, loop.scheme, p);
   loop.f[i] += g.normal * forces.normal;
   if (loop.scheme == DissipationScheme::Explicit) {
     loop.f[i] += forces.tangential;

@@ -4,6 +4,7 @@
 
 #include "granudrum/contact/contact_model.hpp"
 #include "granudrum/core/timer.hpp"
+#include "granudrum/integrate/dissipative_pair_list.hpp"
 #include "granudrum/integrate/dissipative_step.hpp"
 #include "granudrum/liquid/liquid_bridges.hpp"
 #include "granudrum/particles/particle_store.hpp"
@@ -90,13 +91,13 @@ private:
   struct ThreadWork {
     std::size_t row_begin = 0, row_end = 0;
     /// Pair forces on particles outside this thread's rows (zero outside [ghost_lo, ghost_hi];
-    /// the owning thread adds and clears them after the pair loop).
+    /// the owning thread adds and clears them after the pair loop). Empty on one thread, whose
+    /// rows are every particle.
     std::vector<Vec3> ghost_force, ghost_torque;
     std::size_t ghost_lo = 0, ghost_hi = 0; ///< touched entries of the ghost buffers, [lo, hi)
-    std::vector<DissipativePair>
-        internal; ///< pairs whose particles are all in this range (or a wall)
-    std::vector<DissipativePair> boundary; ///< pairs reaching into another thread's range
-    std::vector<DissipativePair> cross;    ///< with ghosts: pairs of an owned particle and a ghost
+    DissipativePairList internal;       ///< pairs whose particles are all in this range (or a wall)
+    DissipativePairList boundary;       ///< pairs reaching into another thread's range
+    std::vector<DissipativePair> cross; ///< with ghosts: pairs of an owned particle and a ghost
     std::size_t contacts = 0, wall_contacts = 0;
     std::uint64_t formed = 0, ruptured = 0;
     WorstOverlap worst;

@@ -109,10 +109,14 @@ public:
   /// The history of each neighbour slot: what the force loop reads (pair_history) and the rest
   /// (pair_sweep: the exact step's offsets, the rolling torque, the recorded contact force).
   std::span<const ContactState> pair_history() const { return lists_.pair_history().states(); }
-  std::span<const ContactSweepState> pair_sweep() const { return lists_.pair_history().sweeps(); }
+  const ContactSweepState& pair_sweep(std::size_t slot) const {
+    return lists_.pair_history().sweep(slot);
+  }
   std::span<const WallSlot> wall_slots() const { return lists_.wall_slots(); }
   std::span<const ContactState> wall_history() const { return lists_.wall_history().states(); }
-  std::span<const ContactSweepState> wall_sweep() const { return lists_.wall_history().sweeps(); }
+  const ContactSweepState& wall_sweep(std::size_t slot) const {
+    return lists_.wall_history().sweep(slot);
+  }
   std::span<const std::uint32_t> wall_offsets() const { return lists_.wall_offsets(); }
   const ContactLists& contact_lists() const { return lists_; }
   const PhaseTimers& timers() const { return timers_; }
