@@ -56,11 +56,13 @@ public:
     chunk[k % chunk_records] = ContactSweepState{};
     return k;
   }
+  // Relaxed: a record's chunk was made visible to this thread when it took the record
+  // (chunk_for), or at the barrier that ended the loop that took it; a chunk never moves.
   ContactSweepState& at(std::uint32_t k) {
-    return chunks_[k / chunk_records].load(std::memory_order_acquire)[k % chunk_records];
+    return chunks_[k / chunk_records].load(std::memory_order_relaxed)[k % chunk_records];
   }
   const ContactSweepState& at(std::uint32_t k) const {
-    return chunks_[k / chunk_records].load(std::memory_order_acquire)[k % chunk_records];
+    return chunks_[k / chunk_records].load(std::memory_order_relaxed)[k % chunk_records];
   }
   /// Records taken since the last reset.
   std::size_t size() const { return next_.load(std::memory_order_relaxed); }
