@@ -24,15 +24,24 @@ if [[ ! -f $build/compile_commands.json ]]; then
     "-DCMAKE_EXPORT_COMPILE_COMMANDS=ON" >&2
   exit 2
 fi
-mapfile -t files < <(find src apps -type f -name '*.cpp' | sort)
+# The sources of src/ and apps/ that this build compiles: a build without a layer (the sanitizer
+# build has no MPI) has no compile commands for it, so clang-tidy could not parse its files.
+root=$(pwd)
+mapfile -t files < <(sed -n 's/^ *"file": *"\(.*\)",\{0,1\}$/\1/p' "$build/compile_commands.json" |
+  sed "s|^$root/||" | grep -E '^(src|apps)/.*\.cpp$' | sort -u)
 if ((${#files[@]} == 0)); then
-  echo "check-function-size: no C++ sources found under src apps" >&2
+  echo "check-function-size: $build/compile_commands.json names no C++ source under src apps" >&2
   exit 2
+fi
+# Say what the build leaves out, so that a partial check is not mistaken for the whole.
+skipped=$(comm -23 <(find src apps -type f -name '*.cpp' | sort) <(printf '%s\n' "${files[@]}"))
+if [[ -n $skipped ]]; then
+  echo "check-function-size: not in this build, not checked: $(wc -l <<< "$skipped") file(s)" \
+    "($(tr '\n' ' ' <<< "$skipped" | cut -c1-200))"
 fi
 
 # Headers count too (functions defined in a class), each reported once however often included.
 config="{CheckOptions: [{key: readability-function-size.LineThreshold, value: $threshold}]}"
-root=$(pwd)
 raw=$(printf '%s\n' "${files[@]}" |
   xargs -P "$jobs" -n 1 clang-tidy -p "$build" --quiet --checks='-*,readability-function-size' \
     --config="$config" --header-filter="^$root/(src|apps)/" 2> /dev/null || true)
