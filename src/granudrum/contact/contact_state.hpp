@@ -1,6 +1,7 @@
 // The history of one pair (particle-particle or particle-facet), in two parts: what the force
 // loop reads of every neighbour slot (ContactState) and what only a contact's sweep needs
-// (ContactSweepState). contact/contact_table.hpp stores them in two arrays aligned with the slots.
+// (ContactSweepState). contact/contact_table.hpp keeps the first for every slot, the second only
+// for a slot that touched.
 #pragma once
 
 #include "granudrum/core/vec3.hpp"

@@ -103,8 +103,8 @@ private:
 
 /// Slot s holds state(s) and sweep(s). The states are one array, which the force loop walks (about
 /// 3 slots per particle, most of them not touching); a slot's sweep record exists only once the
-/// slot has touched (or was given a non-zero record), about one slot in twenty: a slot without one
-/// reads as a zero record (docs/ARCHITECTURE.md, "Contact history").
+/// slot has touched (or was given a non-zero record): 0.1-0.2 per particle in a flowing drum, under
+/// 2 in a dense resting bed. A slot without one reads as a zero record (docs/ARCHITECTURE.md).
 class ContactTable {
 public:
   /// n empty slots.
@@ -119,8 +119,7 @@ public:
   const ContactState& state(std::size_t s) const { return states_[s]; }
   /// Slot s's sweep record, a zero one where the slot has none.
   const ContactSweepState& sweep(std::size_t s) const {
-    static constexpr ContactSweepState none{};
-    return records_[s] != 0 ? pool_.at(records_[s] - 1) : none;
+    return records_[s] != 0 ? pool_.at(records_[s] - 1) : no_record;
   }
   /// Slot s's sweep record to write, taken from the pool where the slot has none. Threads may call
   /// it at once for different slots.
@@ -159,9 +158,10 @@ public:
 private:
   // Byte for byte, so that a -0.0 is kept and a checkpoint round-trips exactly.
   static bool is_zero(const ContactSweepState& sweep) {
-    static constexpr ContactSweepState none{};
-    return std::memcmp(&sweep, &none, sizeof(ContactSweepState)) == 0;
+    return std::memcmp(&sweep, &no_record, sizeof(ContactSweepState)) == 0;
   }
+  /// What a slot without a record reads.
+  static constexpr ContactSweepState no_record{};
 
   std::vector<ContactState> states_;
   /// 1 + the pool index of each slot's sweep record, 0 for none.
