@@ -17,6 +17,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <csignal>
@@ -261,6 +262,42 @@ TEST(Threads, TheSameRunWritesTheSameCheckpointBytes) {
   const std::string a = state_after(400);
   EXPECT_GT(a.size(), 1000u);
   EXPECT_TRUE(a == state_after(400)) << "two identical runs saved different bytes";
+}
+
+TEST(Restart, ContactFlagsWithUnknownBitsAreRefused) {
+  // A contact's flags say what its record holds; a bit this version does not know would be
+  // read as some other state of the contact, so a saved state that has one is refused (as the
+  // MPI and portable unpacking do).
+  const Config config = quick_wet();
+  const Bed& bed = shared_bed();
+  Simulation sim(bed.particles, simulation_parameters(config, bed.particles));
+  add_bed_drum(sim, bed);
+  sim.run(400);
+  const auto history = sim.pair_history();
+  const auto touching = std::find_if(history.begin(), history.end(),
+                                     [](const ContactState& h) { return h.touching(); });
+  ASSERT_NE(touching, history.end()) << "the settled bed has no contact";
+  BinaryWriter out;
+  save_simulation_state(out, sim);
+  std::string bytes = out.take();
+  // The slot's record as saved: its bytes are unique (a spring of 24 random-looking bytes).
+  const std::string record(reinterpret_cast<const char*>(&*touching), sizeof(ContactState));
+  const std::size_t at = bytes.find(record);
+  ASSERT_NE(at, std::string::npos);
+  const auto load = [&](const std::string& state) {
+    Simulation loaded(bed.particles, simulation_parameters(config, bed.particles));
+    add_bed_drum(loaded, bed);
+    BinaryReader in(state, "state");
+    load_simulation_state(in, loaded);
+  };
+  EXPECT_NO_THROW(load(bytes));
+  bytes[at] = static_cast<char>(bytes[at] | 0x80);
+  try {
+    load(bytes);
+    ADD_FAILURE() << "accepted contact flags with an unknown bit";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown bits"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Diagnostics, RunawayOverlapStopsWithADiagnostic) {

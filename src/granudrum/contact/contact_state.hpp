@@ -66,6 +66,9 @@ struct ContactState {
   static constexpr std::uint8_t clamped = 16;
   /// tangential_offset holds the exact tangential motion's offset (the last step was exact).
   static constexpr std::uint8_t tangential_offset_valid = 32;
+  /// Every bit above: a stored or received record with another bit set is not one of ours.
+  static constexpr std::uint8_t known_flags =
+      in_contact | has_bridge | swept | offset_valid | clamped | tangential_offset_valid;
 
   bool touching() const { return (flags & in_contact) != 0; }
   bool bridged() const { return (flags & has_bridge) != 0; }

@@ -35,6 +35,11 @@ ContactTable get_contact_table(BinaryReader& in) {
   for (std::size_t s = 0; s < table.size(); ++s) {
     const auto state = in.get<ContactState>(); // in this order (arguments have none)
     const auto sweep = in.get<ContactSweepState>();
+    // A flag this version does not know would be read as some other state of the contact.
+    if ((state.flags & ~ContactState::known_flags) != 0) {
+      in.fail(
+          fmt::format("contact history slot {} has flags {:#x} with unknown bits", s, state.flags));
+    }
     table.set(s, state, sweep);
   }
   return table;

@@ -9,9 +9,6 @@ namespace granudrum {
 
 namespace {
 constexpr std::uint32_t pack_magic = 0x4b504447; // "GDPK" in little-endian byte order
-constexpr std::uint8_t known_contact_flags =
-    ContactState::in_contact | ContactState::has_bridge | ContactState::swept |
-    ContactState::offset_valid | ContactState::clamped | ContactState::tangential_offset_valid;
 } // namespace
 
 void put_pack_header(BinaryWriter& out, PackKind kind) {
@@ -109,7 +106,7 @@ void unpack_contact_state(BinaryReader& in, ContactState& s, ContactSweepState& 
   e.tangential_offset = in.get<Vec3>();
   e.tangential_slip = in.get<Vec3>();
   s.flags = in.get<std::uint8_t>();
-  if ((s.flags & ~known_contact_flags) != 0) {
+  if ((s.flags & ~ContactState::known_flags) != 0) {
     in.fail(fmt::format("contact history flags {:#x} hold unknown bits", s.flags));
   }
 }
