@@ -337,10 +337,13 @@ TEST_F(DistributedRun, CheckpointsContinueOnAnotherNumberOfRanks) {
       EXPECT_EQ(order.position_m, 0.0);
       // Measured over six states of this run: 1.25 to 1.45 times the reordered difference (1.24
       // with the exact normal pair step, whose isolated pairs do not depend on the order). With
-      // the exact tangential step, 3.6 at this state (the largest differences at the granule by
-      // the cut, as before); why it grew is not understood yet (issue #15's note), so the bound
-      // is 4: a lost spring, bridge or facet contact would still exceed it by far.
-      EXPECT_LE(by_ranks.velocity_rms_m_s, 4.0 * order.velocity_rms_m_s + 1e-12)
+      // the exact tangential step, 2.5 at this state (5.6e-5 against 2.3e-5 m/s; the largest
+      // differences at the granule by the cut). With the network's normal decay in two halves
+      // swept in opposite orders, 4.4 (1.18e-4 against 2.7e-5 m/s): on ranks the owned-ghost
+      // pairs take both halves back to back, in the middle of the sweep, where one process
+      // takes them among the rest. The bound is 6: a lost bridge alone (about 4 cm/s on two of
+      // the 600 particles, 2.3e-3 m/s rms) would exceed it 14 times.
+      EXPECT_LE(by_ranks.velocity_rms_m_s, 6.0 * order.velocity_rms_m_s + 1e-12)
           << "one process reordered: " << order.velocity_rms_m_s << " m/s";
     }
   }

@@ -91,9 +91,9 @@ Stack reference(double dt, double g, int steps, double wall_start, double pair_s
 
 TEST(NetworkCreep, StackPressedToRestConvergesToTheOverDampedODE) {
   // Over 40 steps of the study's 1e-7 s (4 us, eight of the pair's gamma_n / k_n), to rest. A pair
-  // in a network keeps the splitting, whose relaxation there converges at first order in dt
-  // (docs/models.md): the test measures how far it is from the ODE at each step, and checks
-  // statics, boundedness and convergence.
+  // in a network keeps the splitting, with its normal decay in two halves swept in opposite
+  // orders (docs/models.md): the test measures how far it is from the ODE at each step, and
+  // checks statics, the absence of overshoot and second-order convergence.
   const double g = 2e5; // m g = 3.7e-7 N: a compression of 7e-4 of the radius per sphere's weight
   const double m = sphere_mass(r10, rho), k = ContactLaw{}.normal.k_n;
   const double pair_static = m * g / k, wall_static = 2.0 * m * g / k;
@@ -122,16 +122,20 @@ TEST(NetworkCreep, StackPressedToRestConvergesToTheOverDampedODE) {
     // Statics exact: both contacts end at rest at m g / k_n and 2 m g / k_n.
     EXPECT_NEAR(sim.pair_overlap[n] / pair_static, 1.0, 0.02) << "dt " << dt;
     EXPECT_NEAR(sim.wall_overlap[n] / wall_static, 1.0, 0.02) << "dt " << dt;
-    // The over-damped ODE never overshoots; the splitting does (by 57 % at 1e-7 s: the pair the
-    // sweep takes first loses the relative velocity that the pair after it gives back), but
-    // boundedly.
-    EXPECT_LT(largest_pair / pair_static, 2.0) << "dt " << dt;
+    // The over-damped ODE never overshoots. One sweep in one order did, by 57 % at 1e-7 s: the
+    // pair it took first lost the relative velocity that the pair after it gave back.
+    EXPECT_LT(largest_pair / pair_static, 1.2) << "dt " << dt;
+    if (dt == 1e-7) { // measured 0.34 (one sweep in one order: 0.88)
+      EXPECT_LT(worst_pair / pair_static, 0.45);
+    }
   }
-  // Convergence: the error falls at every smaller step (at first order: 0.30 of the static
-  // overlap at 2.5e-8 s, 0.11 at 1e-8 s, 0.053 at 5e-9 s; docs/models.md), below 0.1 at 5e-9 s.
+  // Convergence at second order: from 2.5e-8 to 1e-8 s the error falls by more than 4 (2.5^2 =
+  // 6.25; measured 5.6, where one sweep in one order gave 2.7, first order), and it falls at
+  // every smaller step.
   for (std::size_t i = 1; i < pair_errors.size(); ++i)
     EXPECT_LT(pair_errors[i], pair_errors[i - 1]) << "step " << i;
-  EXPECT_LT(pair_errors.back(), 0.1);
+  EXPECT_GT(pair_errors[3] / pair_errors[4], 4.0);
+  EXPECT_LT(pair_errors.back(), 0.01);
 }
 
 } // namespace

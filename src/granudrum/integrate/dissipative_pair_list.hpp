@@ -56,12 +56,26 @@ private:
   std::size_t size_ = 0;
 };
 
-/// The sweep and the explicit dashpots over a chunked list: chunk after chunk, in order.
+/// The two passes of the sweep over a chunked list: the reverse half from the last pair to the
+/// first, the forward pass in order; apply_dissipation is both, as over one span. A sweep over
+/// several lists runs the reverse halves of the lists last to first, then the forward passes
+/// first to last, so that the whole stays one symmetric composition (docs/models.md).
+inline void apply_reverse_half_decay(const DissipativePairList& pairs,
+                                     const DissipativeState& state, double dt) {
+  for (std::size_t k = pairs.chunk_count(); k-- > 0;)
+    apply_reverse_half_decay(pairs.chunk(k), state, dt);
+}
+inline void apply_forward_sweep(const DissipativePairList& pairs, const DissipativeState& state,
+                                double dt) {
+  pairs.for_each_chunk(
+      [&](std::span<const DissipativePair> c) { apply_forward_sweep(c, state, dt); });
+}
 inline void apply_dissipation(const DissipativePairList& pairs, const DissipativeState& state,
                               double dt) {
-  pairs.for_each_chunk(
-      [&](std::span<const DissipativePair> c) { apply_dissipation(c, state, dt); });
+  apply_reverse_half_decay(pairs, state, dt);
+  apply_forward_sweep(pairs, state, dt);
 }
+/// The explicit dashpots over a chunked list, chunk after chunk.
 inline void add_explicit_damping(const DissipativePairList& pairs, std::span<const Vec3> velocity,
                                  std::span<const Vec3> angular_velocity, std::span<Vec3> force,
                                  std::span<Vec3> torque) {

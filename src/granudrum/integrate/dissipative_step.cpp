@@ -66,41 +66,60 @@ void bridge_decay(const DissipativePair& p, const DissipativeState& s, const Pai
     s.velocity[p.j] -= n * (impulse * s.inv_mass[p.j]);
 }
 
-// The normal part of a touching pair that shares a body with other contacts: the splitting of
-// velocity-Verlet and the exact decay of the dashpot (docs/models.md). Returns the contact's
+// The normal decay over a part `h` of the step (dt/2 or dt) of a touching pair that shares a
+// body with other contacts: the splitting of velocity-Verlet and the exact decay of the dashpot,
+// u -> u e^{-gamma h / m_eff} (docs/models.md). Returns the contact dashpot's impulse on i along
+// n (N s), clamped so that over h the contact never pulls; `clamped` says whether it acted.
+double coupled_normal_part(const DissipativePair& p, const DissipativeState& s,
+                           const PairKinematics& k, double inv_m, double h, bool& clamped) {
+  clamped = false;
+  const double gamma_normal = p.gamma_n + p.gamma_lub;
+  if (!(gamma_normal > 0.0))
+    return 0.0;
+  const bool wall = p.j == DissipativePair::wall_partner;
+  const Vec3& n = p.normal;
+  const double u = dot(k.vel_rel, n);        // separation rate
+  const double z = gamma_normal * h * inv_m; // gamma h / m_eff
+  // Impulse m_eff (u' - u), u' = u e^-z, written without the cancellation of u' - u.
+  const double total = u * std::expm1(-z) / inv_m;
+  // The contact force (spring + dashpot) never pulls the pair together (docs/study.md §2).
+  const double dashpot = total * (p.gamma_n / gamma_normal);
+  clamped = dashpot < -p.elastic_normal * h;
+  const double contact_impulse = clamped ? -p.elastic_normal * h : dashpot;
+  const double applied = contact_impulse + total * (p.gamma_lub / gamma_normal);
+  s.velocity[p.i] += n * (applied * s.inv_mass[p.i]);
+  if (!wall)
+    s.velocity[p.j] -= n * (applied * s.inv_mass[p.j]);
+  return contact_impulse;
+}
+
+// Whether a network pair's normal decay is split into two halves, the first swept in reverse
+// order (apply_reverse_half_decay). Not with rolling resistance: a squeezed cluster with rolling
+// springs on its wall contacts then keeps an undamped mode at rest (docs/models.md).
+bool splits_normal_decay(const DissipativePair& p) {
+  return !(p.k_r > 0.0);
+}
+
+// The normal part of a touching pair in a contact network: the whole decay, or its second half
+// after the first, which the reverse sweep left in p.first_half_impulse. Returns the contact's
 // normal impulse over the step (N s).
 double coupled_normal(const DissipativePair& p, const DissipativeState& s, const PairKinematics& k,
                       double inv_m, double dt) {
-  const bool wall = p.j == DissipativePair::wall_partner;
-  const Vec3& n = p.normal;
   ContactState& h = *p.history;
-  ContactSweepState& e = *p.sweep;
-  double contact_impulse = 0.0; // on i along n (N s); contact dashpot part only
-  const double gamma_normal = p.gamma_n + p.gamma_lub;
   bool clamped = false;
-  if (gamma_normal > 0.0) {
-    const double u = dot(k.vel_rel, n);         // separation rate
-    const double z = gamma_normal * dt * inv_m; // gamma dt / m_eff
-    // Impulse m_eff (u' - u), u' = u e^-z, written without the cancellation of u' - u.
-    const double total = u * std::expm1(-z) / inv_m;
-    // The contact force (spring + dashpot) never pulls the pair together (docs/study.md §2).
-    const double dashpot = total * (p.gamma_n / gamma_normal);
-    clamped = dashpot < -p.elastic_normal * dt;
-    contact_impulse = clamped ? -p.elastic_normal * dt : dashpot;
-    const double applied = contact_impulse + total * (p.gamma_lub / gamma_normal);
-    s.velocity[p.i] += n * (applied * s.inv_mass[p.i]);
-    if (!wall)
-      s.velocity[p.j] -= n * (applied * s.inv_mass[p.j]);
-  }
+  const bool split = splits_normal_decay(p);
+  const double contact_impulse =
+      (split ? p.first_half_impulse : 0.0) +
+      coupled_normal_part(p, s, k, inv_m, split ? 0.5 * dt : dt, clamped);
   // Integrated, not exactly: should it become an isolated pair, the exact step continues from
   // its positions (no offset kept).
   std::uint8_t flags = h.flags | ContactState::swept;
   flags &= static_cast<std::uint8_t>(~(ContactState::offset_valid | ContactState::clamped |
                                        ContactState::tangential_offset_valid));
-  if (clamped)
+  if (clamped) // the step ended clamped
     flags |= ContactState::clamped;
   h.flags = flags;
-  e.drift_offset = 0.0;
+  p.sweep->drift_offset = 0.0;
   return p.elastic_normal * dt + contact_impulse;
 }
 
@@ -380,23 +399,50 @@ void exact_pair(const DissipativePair& p, const DissipativeState& s, const PairK
   e.contact_force = n * (normal_impulse / dt) + t.step.impulse / dt;
 }
 
+// A pair whose bodies touch nothing else (a binary collision, a particle on a wall) follows the
+// exact pair step; a pair in a contact network keeps the splitting (docs/models.md).
+bool is_isolated(const DissipativePair& p, const DissipativeState& s) {
+  const bool wall = p.j == DissipativePair::wall_partner;
+  return p.k_n > 0.0 && s.contact_count[p.i] == 1 && (wall || s.contact_count[p.j] == 1);
+}
+
+// Whether the sweep gives the pair the splitting's normal decay in two halves (coupled_normal).
+bool takes_reverse_half(const DissipativePair& p, const DissipativeState& s) {
+  return p.history != nullptr && !p.separating && !is_isolated(p, s) && splits_normal_decay(p);
+}
+
+double inverse_reduced_mass(const DissipativePair& p, const DissipativeState& s) {
+  const bool wall = p.j == DissipativePair::wall_partner;
+  return s.inv_mass[p.i] + (wall ? 0.0 : s.inv_mass[p.j]);
+}
+
 } // namespace
 
-void apply_dissipation(std::span<const DissipativePair> pairs, const DissipativeState& s,
-                       double dt) {
+void apply_reverse_half_decay(std::span<const DissipativePair> pairs, const DissipativeState& s,
+                              double dt) {
+  for (auto it = pairs.rbegin(); it != pairs.rend(); ++it) {
+    const DissipativePair& p = *it;
+    p.first_half_impulse = 0.0;
+    if (!takes_reverse_half(p, s))
+      continue;
+    bool clamped = false;
+    p.first_half_impulse =
+        coupled_normal_part(p, s, kinematics(p, s), inverse_reduced_mass(p, s), 0.5 * dt, clamped);
+  }
+}
+
+void apply_forward_sweep(std::span<const DissipativePair> pairs, const DissipativeState& s,
+                         double dt) {
   for (const DissipativePair& p : pairs) {
     const bool wall = p.j == DissipativePair::wall_partner;
-    const double inv_m = s.inv_mass[p.i] + (wall ? 0.0 : s.inv_mass[p.j]);
+    const double inv_m = inverse_reduced_mass(p, s);
     const PairKinematics k = kinematics(p, s);
     const Vec3& n = p.normal;
     if (p.history == nullptr) { // a bridge beyond contact: lubrication and its own pull
       bridge_decay(p, s, k, inv_m, dt);
       continue;
     }
-    // A pair whose bodies touch nothing else (a binary collision, a particle on a wall) follows
-    // the exact pair step; a pair in a contact network keeps the splitting (docs/models.md).
-    const bool isolated =
-        p.k_n > 0.0 && s.contact_count[p.i] == 1 && (wall || s.contact_count[p.j] == 1);
+    const bool isolated = is_isolated(p, s);
     if (p.separating) {
       exact_normal(p, s, k, inv_m, dt);
       give_tangential_exit(p, s, inv_m);
@@ -449,6 +495,12 @@ void apply_dissipation(std::span<const DissipativePair> pairs, const Dissipative
       apply_rolling(p, s, dt, normal_total);
     p.sweep->contact_force = n * (contact_impulse / dt) + impulse / dt;
   }
+}
+
+void apply_dissipation(std::span<const DissipativePair> pairs, const DissipativeState& s,
+                       double dt) {
+  apply_reverse_half_decay(pairs, s, dt);
+  apply_forward_sweep(pairs, s, dt);
 }
 
 void apply_rolling(const DissipativePair& p, const DissipativeState& s, double dt,

@@ -55,6 +55,9 @@ struct DissipativePair {
   double k_r = 0.0;
   double rolling_arm = 0.0;
   Vec3 wall_angular_velocity{};
+  /// The contact dashpot's normal impulse (N s) of the sweep's first half, which runs over the
+  /// pairs in reverse order; the second half adds it (apply_dissipation). Scratch of the sweep.
+  mutable double first_half_impulse = 0.0;
 };
 
 /// The velocity arrays the sweep updates, and what it reads of the loads.
@@ -80,16 +83,26 @@ inline double dissipative_psi(double z) {
   return -em1 / z - 1.0 - 0.5 * em1;
 }
 
-/// Applies the dissipative impulses of all pairs, in order, to the velocities (implicit scheme).
+/// Applies the dissipative impulses of all pairs to the velocities (implicit scheme).
 /// Normal: the pair's relative velocity u (between the half-kicks) decays as u e^-z,
-/// z = gamma dt / m_eff; a bridge beyond contact adds its own capillary pull a = f_c / m_eff as
-/// a dt psi(z), so that its lubricated approach is exact. Tangential: backward Euler on the
-/// spring and dashpot, J = -dt [k_t (delta + dt w') + gamma_t w'], capped by Coulomb (the spring
-/// rescaled on sliding). Every update is a pairwise contraction of the velocities between the
-/// half-kicks, which keeps the sweep stable however many contacts a particle has. Rolling
-/// resistance, where a pair has it, follows its tangential part (apply_rolling).
+/// z = gamma dt / m_eff; a pair in a contact network without rolling resistance does so in two
+/// halves, e^-z/2 with the pairs in reverse order and then e^-z/2 in order (a symmetric
+/// composition, second order in dt where one pass in one order is first order: docs/models.md); a
+/// bridge beyond contact adds its own capillary pull a = f_c / m_eff as a dt psi(z), so that its
+/// lubricated approach is exact. Tangential: backward Euler on the spring and dashpot, J = -dt [k_t
+/// (delta + dt w') + gamma_t w'], capped by Coulomb (the spring rescaled on sliding). Every update
+/// is a pairwise contraction of the velocities between the half-kicks, which keeps the sweep stable
+/// however many contacts a particle has. Rolling resistance, where a pair has it, follows its
+/// tangential part (apply_rolling).
 void apply_dissipation(std::span<const DissipativePair> pairs, const DissipativeState& state,
                        double dt);
+/// The two passes of apply_dissipation, for a list held in parts: the first half of the
+/// network's normal decay over `pairs` in reverse order (call it for the parts last to first),
+/// then everything else in order (first to last).
+void apply_reverse_half_decay(std::span<const DissipativePair> pairs, const DissipativeState& state,
+                              double dt);
+void apply_forward_sweep(std::span<const DissipativePair> pairs, const DissipativeState& state,
+                         double dt);
 
 /// The rolling part of one touching pair (p.k_r > 0, p.history set), after its tangential part:
 /// backward Euler on the rolling spring and the relative spin of the two bodies,

@@ -294,33 +294,61 @@ void ContactForces::kick_and_dissipate(ParticleStore& particles, double half_dt,
   const DissipativeState state = dissipative_state(particles);
   const int nt = static_cast<int>(work_.size());
   const HalfKick kick_one(particles);
-  // Each thread kicks its own rows and sweeps the pairs inside them (disjoint particles, or a
-  // wall), with no barrier between; then the pairs that straddle two ranges are swept in thread
-  // order: a Gauss-Seidel sweep in a fixed order, the same for a given thread count.
-#pragma omp parallel for num_threads(nt) schedule(static, 1)
-  for (int k = 0; k < nt; ++k) {
-    const ThreadWork& work = work_[static_cast<std::size_t>(k)];
-    for (std::size_t i = work.row_begin; i < work.row_end; ++i)
-      kick_one(i, half_dt);
-    apply_dissipation(work.internal, state, dt);
-  }
+  // The forward order of the sweep is every thread's internal pairs (disjoint particles, or a
+  // wall: the threads' parts commute), then the pairs that straddle two ranges in thread order;
+  // its reverse half runs that order backwards first (docs/models.md, "networks"). A Gauss-Seidel
+  // sweep in a fixed order, the same for a given thread count.
+  bool straddling = false;
   for (const ThreadWork& work : work_)
-    apply_dissipation(work.boundary, state, dt);
+    straddling = straddling || !work.boundary.empty();
+#pragma omp parallel num_threads(nt)
+  {
+#pragma omp for schedule(static, 1)
+    for (int k = 0; k < nt; ++k) {
+      const ThreadWork& work = work_[static_cast<std::size_t>(k)];
+      for (std::size_t i = work.row_begin; i < work.row_end; ++i)
+        kick_one(i, half_dt);
+      if (!straddling) // no pair reaches outside the rows: the thread goes on without a barrier
+        apply_dissipation(work.internal, state, dt);
+    }
+    if (straddling) {
+#pragma omp single
+      for (std::size_t k = work_.size(); k-- > 0;)
+        apply_reverse_half_decay(work_[k].boundary, state, dt);
+#pragma omp for schedule(static, 1)
+      for (int k = 0; k < nt; ++k)
+        apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, dt);
+#pragma omp single
+      for (const ThreadWork& work : work_)
+        apply_forward_sweep(work.boundary, state, dt);
+    }
+  }
+}
+
+void ContactForces::dissipate_reverse_owned(ParticleStore& particles, double dt) {
+  const DissipativeState state = dissipative_state(particles);
+  for (std::size_t k = work_.size(); k-- > 0;)
+    apply_reverse_half_decay(work_[k].boundary, state, dt);
+  const int nt = static_cast<int>(work_.size());
+#pragma omp parallel for num_threads(nt) schedule(static, 1)
+  for (int k = 0; k < nt; ++k)
+    apply_reverse_half_decay(work_[static_cast<std::size_t>(k)].internal, state, dt);
 }
 
 void ContactForces::dissipate(ParticleStore& particles, double dt) {
   const DissipativeState state = dissipative_state(particles);
   // Owned-ghost pairs first, in the order of their ids: both ranks of such a pair sweep the same
-  // pairs in the same order from the same velocities, so each applies the same impulses (and
-  // writes the same history) as the other; then the pairs of owned particles, as in kick_and_
-  // dissipate. The whole is one Gauss-Seidel sweep of all pairs in one order (docs/mpi.md).
+  // pairs in the same order from the same velocities (the ghosts' after their owners' reverse
+  // half, dissipate_reverse_owned), so each applies the same impulses (and writes the same
+  // history) as the other; then the pairs of owned particles, as in kick_and_dissipate. The whole
+  // is one symmetric Gauss-Seidel sweep of all pairs in one order (docs/mpi.md).
   apply_dissipation(cross_pairs_, state, dt);
   const int nt = static_cast<int>(work_.size());
 #pragma omp parallel for num_threads(nt) schedule(static, 1)
   for (int k = 0; k < nt; ++k)
-    apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, dt);
+    apply_forward_sweep(work_[static_cast<std::size_t>(k)].internal, state, dt);
   for (const ThreadWork& work : work_)
-    apply_dissipation(work.boundary, state, dt);
+    apply_forward_sweep(work.boundary, state, dt);
 }
 
 template <class Model>

@@ -66,7 +66,10 @@ public:
 
   /// The second half-kick of the owned particles and the dissipative sweep (one process).
   void kick_and_dissipate(ParticleStore& particles, double half_dt, double dt);
-  /// The sweep with ghosts: the owned-ghost pairs first in id order, then the owned pairs.
+  /// The sweep with ghosts, in two calls with the ghosts' velocities refreshed between: the
+  /// reverse half of the owned pairs, then the owned-ghost pairs (both passes, in id order) and
+  /// the forward pass of the owned pairs.
+  void dissipate_reverse_owned(ParticleStore& particles, double dt);
   void dissipate(ParticleStore& particles, double dt);
 
   /// Of the last evaluation: contacts counted on this rank (owner owned), bridges formed and

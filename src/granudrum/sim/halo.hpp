@@ -45,14 +45,17 @@ public:
   /// Between the second half-kick and the sweep, only where exchanges(): the ghosts' velocities
   /// and their contact counts, which the sweep of an owned-ghost pair needs.
   virtual void after_second_kick(Simulation& sim) = 0;
+  /// Between the reverse half of the owned pairs' sweep and the rest, only where exchanges():
+  /// the ghosts' velocities after their owners' reverse half, which the owned-ghost pairs need.
+  virtual void between_sweep_halves(Simulation& sim) = 0;
   /// Last: the state checks (ranks: agreed over all of them) and the liquid redistribution where
   /// it is not done in the force evaluation.
   virtual void end_step(Simulation& sim) = 0;
 
   // ---- queries ---------------------------------------------------------------------------------
-  /// Whether there are other processes. Then the second half-kick and the sweep are two passes
-  /// with after_second_kick between (one pass on one process), and the liquid is redistributed
-  /// by end_step, together, rather than inside the force evaluation.
+  /// Whether there are other processes. Then the second half-kick and the sweep are three passes
+  /// with after_second_kick and between_sweep_halves between (one pass on one process), and the
+  /// liquid is redistributed by end_step, together, rather than inside the force evaluation.
   virtual bool exchanges() const = 0;
   /// Particles [0, owned) of the simulation's `particle_count` are owned here, the rest ghosts.
   virtual std::size_t owned_count(std::size_t particle_count) const = 0;
@@ -68,6 +71,7 @@ public:
   void prepared(Simulation& /*sim*/) override {}
   bool after_drift(Simulation& /*sim*/, bool rebuild_here) override { return rebuild_here; }
   void after_second_kick(Simulation& /*sim*/) override {}
+  void between_sweep_halves(Simulation& /*sim*/) override {}
   void end_step(Simulation& sim) override;
   bool exchanges() const override { return false; }
   std::size_t owned_count(std::size_t particle_count) const override { return particle_count; }

@@ -183,6 +183,11 @@ void Simulation::second_kick_and_sweep() {
     kick(0.5 * dt);
   }
   halo_->after_second_kick(*this);
+  {
+    auto scope = timers_.scope(Phase::Dissipative);
+    forces_.dissipate_reverse_owned(particles_, dt);
+  }
+  halo_->between_sweep_halves(*this);
   auto scope = timers_.scope(Phase::Dissipative);
   forces_.dissipate(particles_, dt);
 }

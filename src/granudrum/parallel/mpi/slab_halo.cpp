@@ -242,6 +242,13 @@ void SlabHalo::after_second_kick(Simulation& sim) {
   sim.set_ghost_contact_counts(values_);
 }
 
+void SlabHalo::between_sweep_halves(Simulation& sim) {
+  CommTimer timer(stats_.comm_seconds);
+  // The owned-ghost pairs' two passes need the ghosts' velocities after their owners' reverse
+  // half over the owned pairs (ContactForces::dissipate_reverse_owned).
+  with_domain(sim, [&] { exchange_.update_ghost_velocities(domain_); });
+}
+
 void SlabHalo::end_step(Simulation& sim) {
   std::exception_ptr failure;
   try {

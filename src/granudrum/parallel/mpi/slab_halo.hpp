@@ -71,6 +71,7 @@ public:
   void prepared(Simulation& sim) override { end_step(sim); }
   bool after_drift(Simulation& sim, bool rebuild_here) override;
   void after_second_kick(Simulation& sim) override;
+  void between_sweep_halves(Simulation& sim) override;
   void end_step(Simulation& sim) override;
   bool exchanges() const override { return true; }
   std::size_t owned_count(std::size_t /*particle_count*/) const override { return owned_; }
