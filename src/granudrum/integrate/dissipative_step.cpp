@@ -66,22 +66,27 @@ void bridge_decay(const DissipativePair& p, const DissipativeState& s, const Pai
     s.velocity[p.j] -= n * (impulse * s.inv_mass[p.j]);
 }
 
+// e^{-z} - 1 of a touching pair's normal decay over a part `h` of the step (dt/2 or dt),
+// z = (gamma_n + gamma_lub) h / m_eff: the same for both halves of a split decay.
+double normal_decay_m1(const DissipativePair& p, double inv_m, double h) {
+  return std::expm1(-(p.gamma_n + p.gamma_lub) * h * inv_m);
+}
+
 // The normal decay over a part `h` of the step (dt/2 or dt) of a touching pair that shares a
-// body with other contacts: the splitting of velocity-Verlet and the exact decay of the dashpot,
-// u -> u e^{-gamma h / m_eff} (docs/models.md). Returns the contact dashpot's impulse on i along
-// n (N s), clamped so that over h the contact never pulls; `clamped` says whether it acted.
-double coupled_normal_part(const DissipativePair& p, const DissipativeState& s,
-                           const PairKinematics& k, double inv_m, double h, bool& clamped) {
+// body with other contacts, from its separation rate `u` (between the half-kicks): the splitting
+// of velocity-Verlet and the exact decay of the dashpot, u -> u e^{-z} (`decay_m1` = e^{-z} - 1,
+// normal_decay_m1; docs/models.md). Returns the contact dashpot's impulse on i along n (N s),
+// clamped so that over h the contact never pulls; `clamped` says whether it acted.
+double coupled_normal_part(const DissipativePair& p, const DissipativeState& s, double u,
+                           double inv_m, double decay_m1, double h, bool& clamped) {
   clamped = false;
   const double gamma_normal = p.gamma_n + p.gamma_lub;
   if (!(gamma_normal > 0.0))
     return 0.0;
   const bool wall = p.j == DissipativePair::wall_partner;
   const Vec3& n = p.normal;
-  const double u = dot(k.vel_rel, n);        // separation rate
-  const double z = gamma_normal * h * inv_m; // gamma h / m_eff
   // Impulse m_eff (u' - u), u' = u e^-z, written without the cancellation of u' - u.
-  const double total = u * std::expm1(-z) / inv_m;
+  const double total = u * decay_m1 / inv_m;
   // The contact force (spring + dashpot) never pulls the pair together (docs/study.md §2).
   const double dashpot = total * (p.gamma_n / gamma_normal);
   clamped = dashpot < -p.elastic_normal * h;
@@ -101,16 +106,18 @@ bool splits_normal_decay(const DissipativePair& p) {
 }
 
 // The normal part of a touching pair in a contact network: the whole decay, or its second half
-// after the first, which the reverse sweep left in p.first_half_impulse. Returns the contact's
-// normal impulse over the step (N s).
+// after the first, which the reverse sweep left in p.first_half_impulse (with its factor in
+// p.half_decay_m1). Returns the contact's normal impulse over the step (N s).
 double coupled_normal(const DissipativePair& p, const DissipativeState& s, const PairKinematics& k,
                       double inv_m, double dt) {
   ContactState& h = *p.history;
   bool clamped = false;
   const bool split = splits_normal_decay(p);
+  const double u = dot(k.vel_rel, p.normal); // separation rate
   const double contact_impulse =
-      (split ? p.first_half_impulse : 0.0) +
-      coupled_normal_part(p, s, k, inv_m, split ? 0.5 * dt : dt, clamped);
+      split ? p.first_half_impulse +
+                  coupled_normal_part(p, s, u, inv_m, p.half_decay_m1, 0.5 * dt, clamped)
+            : coupled_normal_part(p, s, u, inv_m, normal_decay_m1(p, inv_m, dt), dt, clamped);
   // Integrated, not exactly: should it become an isolated pair, the exact step continues from
   // its positions (no offset kept).
   std::uint8_t flags = h.flags | ContactState::swept;
@@ -422,12 +429,15 @@ void apply_reverse_half_decay(std::span<const DissipativePair> pairs, const Diss
                               double dt) {
   for (auto it = pairs.rbegin(); it != pairs.rend(); ++it) {
     const DissipativePair& p = *it;
-    p.first_half_impulse = 0.0;
+    // The forward pass reads the scratch of exactly these pairs (coupled_normal with the split).
     if (!takes_reverse_half(p, s))
       continue;
+    const bool wall = p.j == DissipativePair::wall_partner;
+    const double inv_m = inverse_reduced_mass(p, s);
+    const double u = dot(s.velocity[p.i] - (wall ? p.wall_velocity : s.velocity[p.j]), p.normal);
+    p.half_decay_m1 = normal_decay_m1(p, inv_m, 0.5 * dt);
     bool clamped = false;
-    p.first_half_impulse =
-        coupled_normal_part(p, s, kinematics(p, s), inverse_reduced_mass(p, s), 0.5 * dt, clamped);
+    p.first_half_impulse = coupled_normal_part(p, s, u, inv_m, p.half_decay_m1, 0.5 * dt, clamped);
   }
 }
 

@@ -58,6 +58,9 @@ struct DissipativePair {
   /// The contact dashpot's normal impulse (N s) of the sweep's first half, which runs over the
   /// pairs in reverse order; the second half adds it (apply_dissipation). Scratch of the sweep.
   mutable double first_half_impulse = 0.0;
+  /// e^{-z/2} - 1 of that split decay, z = (gamma_n + gamma_lub) dt / m_eff: the forward pass
+  /// reuses the first half's factor. Scratch of the sweep.
+  mutable double half_decay_m1 = 0.0;
 };
 
 /// The velocity arrays the sweep updates, and what it reads of the loads.
