@@ -2,6 +2,7 @@
 #include "command_line.hpp"
 
 #include "granudrum/core/error.hpp"
+#include "granudrum/core/source_id.hpp"
 #include "granudrum/sweep/sweep_spec.hpp"
 
 #include <algorithm>
@@ -12,7 +13,8 @@
 namespace granudrum {
 
 CommandLine::CommandLine() {
-  app.set_version_flag("--version", "granudrum " GRANUDRUM_VERSION);
+  app.set_version_flag("--version",
+                       std::string("granudrum " GRANUDRUM_VERSION " (commit ") + source_id() + ")");
   app.require_subcommand(1);
   // Options of the program (-q) are taken after the command too: granudrum run ... -q.
   app.fallthrough();

@@ -8,6 +8,7 @@
 #include "granudrum/analysis/bed_measures.hpp"
 #include "granudrum/core/constants.hpp"
 #include "granudrum/core/error.hpp"
+#include "granudrum/core/source_id.hpp"
 #include "granudrum/io/bed_file.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/io/csv_writer.hpp"
@@ -333,6 +334,15 @@ TEST_F(QuickDrum, RunDrumWritesEveryOutput) {
     EXPECT_TRUE(summary.contains(key)) << key;
   }
   EXPECT_EQ(summary["version"].get<std::string>(), GRANUDRUM_VERSION);
+  // The commit of the build: a git hash (at least 12 hex digits, maybe "-dirty") or "unknown".
+  const std::string commit = summary.value("commit", std::string());
+  EXPECT_EQ(commit, source_id());
+  const std::string hash =
+      commit.ends_with("-dirty") ? commit.substr(0, commit.size() - 6) : commit;
+  EXPECT_TRUE(
+      commit == "unknown" ||
+      (hash.size() >= 12 && hash.find_first_not_of("0123456789abcdef") == std::string::npos))
+      << commit;
   EXPECT_EQ(summary["steps"].get<std::uint64_t>(), total_steps);
   EXPECT_EQ(summary["config"]["particles"]["count"].get<std::size_t>(), 300u);
   EXPECT_EQ(summary["config"]["run"]["rotations"].get<double>(), 0.3);
@@ -505,6 +515,8 @@ TEST_F(QuickDrumProgram, Version) {
   ASSERT_TRUE(fs::exists(program)) << program;
   EXPECT_EQ(run("--version"), 0) << err();
   EXPECT_NE(out().find(std::string("granudrum ") + GRANUDRUM_VERSION), std::string::npos) << out();
+  // The test is built with the program, from the same tree: the same commit.
+  EXPECT_NE(out().find(std::string("(commit ") + source_id() + ")"), std::string::npos) << out();
 }
 
 TEST_F(QuickDrumProgram, Help) {

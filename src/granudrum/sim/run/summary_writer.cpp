@@ -1,6 +1,7 @@
 // SummaryWriter: summary.json, written at each end of a run segment (completed, stopped, failed).
 #include "granudrum/sim/run/summary_writer.hpp"
 
+#include "granudrum/core/source_id.hpp"
 #include "granudrum/io/json_file.hpp"
 #include "granudrum/sim/drum_engine.hpp"
 
@@ -31,6 +32,7 @@ SummaryWriter::SummaryWriter(std::filesystem::path outdir, const Config& config,
 nlohmann::json SummaryWriter::run_part(const DrumEngine& engine) const {
   nlohmann::json summary;
   summary["version"] = GRANUDRUM_VERSION;
+  summary["commit"] = source_id();
   summary["config"] = to_json(config_);
   summary["seed"] = config_.run.seed;
   summary["bed"] = {{"fill_level", bed_.fill_level},
