@@ -20,9 +20,10 @@ namespace granudrum {
 /// Every call but the accessors and add_wall is collective: every rank calls it, in the same
 /// order. The step is the one-process step (docs/models.md) with ghosts, LAMMPS-style "newton
 /// off" (docs/mpi.md): a pair of an owned particle and a ghost is computed on both ranks, each
-/// keeping the force on its own particle; the dissipative sweep handles such pairs first, in id
-/// order, identically on both ranks, so that their history (tangential spring, bridge) stays
-/// the same bits on both and the whole is one Gauss-Seidel sweep of all pairs in another order
+/// keeping the force on its own particle; the dissipative sweep handles such pairs in the middle
+/// of its symmetric order (last of the reverse half, first of the forward pass), in id order,
+/// identically on both ranks, so that their history (tangential spring, bridge) stays the same
+/// bits on both and the whole is one symmetric Gauss-Seidel sweep of all pairs in another order
 /// than one process's. A failure on one rank becomes an error on every rank. The step is
 /// Simulation::step itself: its SlabHalo does the messages at the step's exchange points.
 class DistributedSimulation {
