@@ -1,9 +1,9 @@
 # Run at build time (cmake -P): writes OUT, a C++ source defining granudrum::source_id(), the
-# commit the program is built from (git describe --always --dirty), or "unknown" outside a git
-# work tree. The file is replaced only when the text changes, so that an unchanged commit
-# rebuilds nothing.
+# commit the program is built from (git describe --always --dirty with every tag excluded, so
+# always the commit's hash, which the tests check), or "unknown" outside a git work tree. The
+# file is replaced only when the text changes, so that an unchanged commit rebuilds nothing.
 execute_process(
-  COMMAND git -C "${SRC}" describe --always --dirty --abbrev=12 --match=NeVeRmAtCh
+  COMMAND git -C "${SRC}" describe --always --dirty --abbrev=12 --exclude=*
   OUTPUT_VARIABLE id
   RESULT_VARIABLE rc
   OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
