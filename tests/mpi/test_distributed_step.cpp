@@ -1,5 +1,6 @@
 // The distributed step on two ranks against one-process Simulations on every rank: first forces,
 // the quick drum dry and wet, history across the cut, momentum and energy in free flight.
+#include "granudrum/core/error.hpp"
 #include "granudrum/io/config.hpp"
 #include "granudrum/liquid/wetting.hpp"
 #include "granudrum/parallel/mpi/distributed_simulation.hpp"
@@ -518,6 +519,20 @@ TEST_F(DistributedStep, MomentumFollowsGravityExactlyAndEnergyIsKeptInFreeFlight
   EXPECT_LE(worst_energy, 1.5 * worst_energy_ref + 1e-9 * e0);
   RecordProperty("energy_drift_J", fmt::format("{:.3g}", worst_energy));
   RecordProperty("energy_drift_one_rank_J", fmt::format("{:.3g}", worst_energy_ref));
+}
+
+// The ranks have no substeps of the sweep yet: a run that asks for them is refused with the key
+// and what to do, not run without them.
+TEST_F(DistributedStep, SubstepsOfTheSweepAreRefusedOnRanks) {
+  Scene s = cloud_scene();
+  s.params.sweep_substeps = 3;
+  try {
+    DistributedSimulation d = distributed(s);
+    FAIL() << "a distributed run with run.sweep_substeps = 3 was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("run.sweep_substeps = 3"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("one process"), std::string::npos) << e.what();
+  }
 }
 
 } // namespace

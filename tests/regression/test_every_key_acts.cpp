@@ -318,6 +318,7 @@ TEST_F(EveryKey, ChangingAnyDocumentedKeyChangesTheRun) {
       {"run.seed", {"2"}},
       {"run.threads", {"2"}},
       {"run.skin_fraction", {"0.3"}},
+      {"run.sweep_substeps", {"3"}},
       {"output.vtk", {"false"}},
       {"output.vtk_format", {"ascii"}},
       // output.picture and run.checkpoint_every_rotations: their own tests below.

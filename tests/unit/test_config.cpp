@@ -112,6 +112,7 @@ TEST(Config, DefaultsAreTheStudyTable) {
   EXPECT_EQ(c.run.seed, 1u);
   EXPECT_EQ(c.run.threads, 0);
   EXPECT_EQ(c.run.skin_fraction, 0.1);
+  EXPECT_EQ(c.run.sweep_substeps, 1);
 
   EXPECT_TRUE(c.output.vtk);
   EXPECT_EQ(c.output.vtk_format, VtkFormat::binary);
@@ -290,6 +291,8 @@ TEST(ConfigErrors, OutOfRange) {
                {"granulation.n_wet = 50", "granulation.n_granule = 100"});
   expect_error("[particles]\ncount = 200\n", {"granulation.n_wet = 300", "particles.count = 200"});
   expect_error("[liquid]\nasperity_m = 1e-3\n", {"liquid.asperity_m", "particles.d_min_m"});
+  expect_error("[run]\nsweep_substeps = 2\n", {"run.sweep_substeps = 2", "odd"});
+  expect_error("[run]\nsweep_substeps = 0\n", {"run.sweep_substeps = 0", "[1,"});
   // Dry-only runs may have fewer particles than n_wet.
   EXPECT_NO_THROW(parse("[particles]\ncount = 200\n[granulation]\nenabled = false\n"));
 }

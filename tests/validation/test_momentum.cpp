@@ -46,6 +46,8 @@ struct Cluster {
   double r_min, r_max, speed, dt;
   DissipationScheme scheme;
   double k_n, k_t, gamma_n, gamma_t, mu;
+  int sweep_substeps = 1;
+  int threads = 1;
 };
 
 // 150 spheres placed at random without overlap in a ball (solid fraction 0.3), sent toward
@@ -110,6 +112,8 @@ void expect_conserved(const Cluster& c, std::uint64_t steps) {
   sp.particle.tangential.mu = c.mu;
   sp.skin = 0.2 * c.r_min;
   sp.scheme = c.scheme;
+  sp.sweep_substeps = c.sweep_substeps;
+  sp.threads = c.threads;
   Simulation sim(make_cluster(c, 2024), sp);
   const Vec3 origin{0.0, 0.0, 0.0}; // the centre of the cluster
   const Momenta m0 = momenta(sim.particles(), origin);
@@ -151,6 +155,14 @@ TEST(Momentum, StudyLawOverDampedExactStepConservesBoth) {
   // smallest pairs (docs/study.md §4), where only the exact dissipative step is stable.
   expect_conserved(
       {5e-6, 25e-6, 0.2, 1e-7, DissipationScheme::Implicit, 100.0, 80.0, 5e-5, 5e-5, 0.5}, 20000);
+}
+
+TEST(Momentum, StudyLawWithSubstepsOfTheSweepOnTwoThreadsConservesBoth) {
+  // The same with the sweep in 3 substeps (run.sweep_substeps) and the pairs split between two
+  // threads: the extra kicks and decays are pairwise and opposite too.
+  expect_conserved(
+      {5e-6, 25e-6, 0.2, 1e-7, DissipationScheme::Implicit, 100.0, 80.0, 5e-5, 5e-5, 0.5, 3, 2},
+      20000);
 }
 
 TEST(Momentum, ResolvedLawExplicitDashpotConservesBoth) {

@@ -28,9 +28,11 @@ struct Stack {
 };
 
 // The stack's overlaps at the end of each step of the simulation.
-Stack simulate(double dt, double g, int steps, double wall_start, double pair_start) {
+Stack simulate(double dt, double g, int steps, double wall_start, double pair_start,
+               int substeps = 1) {
   SimulationParameters sp; // the study's contact law: k_n = 100, gamma_n = 5e-5, mu = 0.5
   sp.dt = dt;
+  sp.sweep_substeps = substeps;
   sp.gravity = {0.0, -g, 0.0};
   sp.skin = 0.2 * r10;
   ParticleStore p;
@@ -136,6 +138,53 @@ TEST(NetworkCreep, StackPressedToRestConvergesToTheOverDampedODE) {
     EXPECT_LT(pair_errors[i], pair_errors[i - 1]) << "step " << i;
   EXPECT_GT(pair_errors[3] / pair_errors[4], 4.0);
   EXPECT_LT(pair_errors.back(), 0.01);
+}
+
+// The same stack with the sweep's window cut into substeps (run.sweep_substeps) with the forces
+// frozen: the creep error of the kick-damp-kick window (the half-kick after the decay moves a
+// saturated pair by a dt^2/2 per step instead of the over-damped a dt^2/z) falls with the count,
+// to what the frozen forces leave (docs/models.md, "networks").
+TEST(NetworkCreep, SubstepsOfTheSweepConvergeTheStackAtTheStudysStep) {
+  const double g = 2e5;
+  const double m = sphere_mass(r10, rho), k = ContactLaw{}.normal.k_n;
+  const double pair_static = m * g / k, wall_static = 2.0 * m * g / k;
+  const auto worst_error = [&](double dt, int substeps, double& largest) {
+    const int n = static_cast<int>(std::lround(40 * 1e-7 / dt));
+    const double wall_start = 0.1 * wall_static, pair_start = 0.1 * pair_static;
+    const Stack sim = simulate(dt, g, n, wall_start, pair_start, substeps);
+    double min_force = 0.0;
+    const Stack ref = reference(dt, g, n, wall_start, pair_start, min_force);
+    double worst = 0.0;
+    largest = 0.0;
+    for (int i = 0; i <= n; ++i) {
+      worst = std::max(worst, std::abs(sim.pair_overlap[i] - ref.pair_overlap[i]));
+      largest = std::max(largest, sim.pair_overlap[i]);
+    }
+    // Statics exact with substeps too.
+    EXPECT_NEAR(sim.pair_overlap[n] / pair_static, 1.0, 0.02) << substeps << " substeps";
+    EXPECT_NEAR(sim.wall_overlap[n] / wall_static, 1.0, 0.02) << substeps << " substeps";
+    return worst / pair_static;
+  };
+  std::vector<double> errors;
+  for (int substeps : {1, 3, 5}) {
+    for (double dt : {1.5e-7, 1e-7}) {
+      double largest = 0.0;
+      const double e = worst_error(dt, substeps, largest);
+      RecordProperty(fmt::format("worst_pair_error_of_static_dt_{:g}_substeps_{}", dt, substeps),
+                     fmt::format("{:.3g}", e));
+      RecordProperty(
+          fmt::format("largest_pair_overlap_of_static_dt_{:g}_substeps_{}", dt, substeps),
+          fmt::format("{:.3g}", largest / pair_static));
+      EXPECT_LT(largest / pair_static, 1.2) << dt << " s, " << substeps << " substeps";
+      if (dt == 1e-7)
+        errors.push_back(e);
+    }
+  }
+  // At the study's step: 0.34 without substeps (the test above); measured 0.091 with 3 and 0.055
+  // with 5 substeps, where the frozen forces' own error (0.054 with 8) is reached.
+  EXPECT_LT(errors[1], 0.5 * errors[0]);
+  EXPECT_LT(errors[1], 0.15);
+  EXPECT_LT(errors[2], errors[1]);
 }
 
 } // namespace

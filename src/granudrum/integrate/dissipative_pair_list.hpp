@@ -57,23 +57,30 @@ private:
 };
 
 /// The two passes of the sweep over a chunked list: the reverse half from the last pair to the
-/// first, the forward pass in order; apply_dissipation is both, as over one span. A sweep over
+/// first (over h = dt / substeps), the forward pass in order (the whole
+/// sweep in the middle substep, the normal decay of the network in the others); apply_dissipation
+/// is both, as over one span. A sweep over
 /// several lists runs the reverse halves of the lists last to first, then the forward passes
 /// first to last, so that the whole stays one symmetric composition (docs/models.md).
 inline void apply_reverse_half_decay(const DissipativePairList& pairs,
-                                     const DissipativeState& state, double dt) {
+                                     const DissipativeState& state, double dt,
+                                     SweepSubstep substep = {}) {
   for (std::size_t k = pairs.chunk_count(); k-- > 0;)
-    apply_reverse_half_decay(pairs.chunk(k), state, dt);
+    apply_reverse_half_decay(pairs.chunk(k), state, dt, substep);
 }
 inline void apply_forward_sweep(const DissipativePairList& pairs, const DissipativeState& state,
-                                double dt) {
-  pairs.for_each_chunk(
-      [&](std::span<const DissipativePair> c) { apply_forward_sweep(c, state, dt); });
+                                double dt, SweepSubstep substep = {}) {
+  pairs.for_each_chunk([&](std::span<const DissipativePair> c) {
+    if (substep.middle())
+      apply_forward_sweep(c, state, dt, substep);
+    else
+      apply_forward_normal(c, state, dt, substep);
+  });
 }
 inline void apply_dissipation(const DissipativePairList& pairs, const DissipativeState& state,
-                              double dt) {
-  apply_reverse_half_decay(pairs, state, dt);
-  apply_forward_sweep(pairs, state, dt);
+                              double dt, SweepSubstep substep = {}) {
+  apply_reverse_half_decay(pairs, state, dt, substep);
+  apply_forward_sweep(pairs, state, dt, substep);
 }
 /// The explicit dashpots over a chunked list, chunk after chunk.
 inline void add_explicit_damping(const DissipativePairList& pairs, std::span<const Vec3> velocity,

@@ -105,29 +105,51 @@ bool splits_normal_decay(const DissipativePair& p) {
   return !(p.k_r > 0.0);
 }
 
-// The normal part of a touching pair in a contact network: the whole decay, or its second half
-// after the first, which the reverse sweep left in p.first_half_impulse (with its factor in
-// p.half_decay_m1). Returns the contact's normal impulse over the step (N s).
-double coupled_normal(const DissipativePair& p, const DissipativeState& s, const PairKinematics& k,
-                      double inv_m, double dt) {
-  ContactState& h = *p.history;
+// The normal impulses (N s) of a network contact over the step: what the Coulomb cap sees, and
+// what the contact force records.
+struct NetworkNormal {
+  double cap = 0.0;
+  double recorded = 0.0;
+};
+
+// The normal decay of a touching pair in a contact network over one substep of h (dt without
+// substeps): the whole decay, or its second half after the first, which the reverse sweep left
+// in p.first_half_impulse (with its factor in p.half_decay_m1). Returns the contact dashpot's
+// impulse over h (N s).
+double coupled_normal_decay(const DissipativePair& p, const DissipativeState& s, double u,
+                            double inv_m, double h) {
+  ContactState& hist = *p.history;
   bool clamped = false;
-  const bool split = splits_normal_decay(p);
-  const double u = dot(k.vel_rel, p.normal); // separation rate
   const double contact_impulse =
-      split ? p.first_half_impulse +
-                  coupled_normal_part(p, s, u, inv_m, p.half_decay_m1, 0.5 * dt, clamped)
-            : coupled_normal_part(p, s, u, inv_m, normal_decay_m1(p, inv_m, dt), dt, clamped);
+      splits_normal_decay(p)
+          ? p.first_half_impulse +
+                coupled_normal_part(p, s, u, inv_m, p.half_decay_m1, 0.5 * h, clamped)
+          : coupled_normal_part(p, s, u, inv_m, normal_decay_m1(p, inv_m, h), h, clamped);
   // Integrated, not exactly: should it become an isolated pair, the exact step continues from
   // its positions (no offset kept).
-  std::uint8_t flags = h.flags | ContactState::swept;
+  std::uint8_t flags = hist.flags | ContactState::swept;
   flags &= static_cast<std::uint8_t>(~(ContactState::offset_valid | ContactState::clamped |
                                        ContactState::tangential_offset_valid));
-  if (clamped) // the step ended clamped
+  if (clamped) // the step (its last substep) ended clamped
     flags |= ContactState::clamped;
-  h.flags = flags;
+  hist.flags = flags;
   p.sweep->drift_offset = 0.0;
-  return p.elastic_normal * dt + contact_impulse;
+  return contact_impulse;
+}
+
+// The normal part of a network contact in the middle (or only) pass of the step: its decay over
+// h, and the step's normal impulse. With substeps the cap takes the middle substep's dashpot
+// impulse for every substep (the midpoint rule: the later ones are not known yet) and the record
+// those so far (the later ones add theirs, apply_forward_normal).
+NetworkNormal coupled_normal(const DissipativePair& p, const DissipativeState& s,
+                             const PairKinematics& k, double inv_m, double dt, SweepSubstep sub) {
+  const double u = dot(k.vel_rel, p.normal); // separation rate
+  const double contact_impulse = coupled_normal_decay(p, s, u, inv_m, sub.length(dt));
+  const double elastic = p.elastic_normal * dt;
+  if (sub.count == 1)
+    return {elastic + contact_impulse, elastic + contact_impulse};
+  p.substep_impulse += contact_impulse;
+  return {elastic + sub.count * contact_impulse, elastic + p.substep_impulse};
 }
 
 // The tangential part of an isolated contact for the exact pair step: its flow, the velocity the
@@ -426,7 +448,8 @@ double inverse_reduced_mass(const DissipativePair& p, const DissipativeState& s)
 } // namespace
 
 void apply_reverse_half_decay(std::span<const DissipativePair> pairs, const DissipativeState& s,
-                              double dt) {
+                              double dt, SweepSubstep sub) {
+  const double h = sub.length(dt);
   for (auto it = pairs.rbegin(); it != pairs.rend(); ++it) {
     const DissipativePair& p = *it;
     // The forward pass reads the scratch of exactly these pairs (coupled_normal with the split).
@@ -435,21 +458,22 @@ void apply_reverse_half_decay(std::span<const DissipativePair> pairs, const Diss
     const bool wall = p.j == DissipativePair::wall_partner;
     const double inv_m = inverse_reduced_mass(p, s);
     const double u = dot(s.velocity[p.i] - (wall ? p.wall_velocity : s.velocity[p.j]), p.normal);
-    p.half_decay_m1 = normal_decay_m1(p, inv_m, 0.5 * dt);
+    if (sub.index == 0) // the same factor in every substep
+      p.half_decay_m1 = normal_decay_m1(p, inv_m, 0.5 * h);
     bool clamped = false;
-    p.first_half_impulse = coupled_normal_part(p, s, u, inv_m, p.half_decay_m1, 0.5 * dt, clamped);
+    p.first_half_impulse = coupled_normal_part(p, s, u, inv_m, p.half_decay_m1, 0.5 * h, clamped);
   }
 }
 
 void apply_forward_sweep(std::span<const DissipativePair> pairs, const DissipativeState& s,
-                         double dt) {
+                         double dt, SweepSubstep sub) {
   for (const DissipativePair& p : pairs) {
     const bool wall = p.j == DissipativePair::wall_partner;
     const double inv_m = inverse_reduced_mass(p, s);
     const PairKinematics k = kinematics(p, s);
     const Vec3& n = p.normal;
     if (p.history == nullptr) { // a bridge beyond contact: lubrication and its own pull
-      bridge_decay(p, s, k, inv_m, dt);
+      bridge_decay(p, s, k, inv_m, sub.length(dt));
       continue;
     }
     const bool isolated = is_isolated(p, s);
@@ -464,8 +488,12 @@ void apply_forward_sweep(std::span<const DissipativePair> pairs, const Dissipati
       exact_pair(p, s, k, inv_m, dt);
       continue;
     }
-    const double contact_impulse =
-        isolated ? exact_normal(p, s, k, inv_m, dt) : coupled_normal(p, s, k, inv_m, dt);
+    NetworkNormal normal;
+    if (isolated) {
+      normal.cap = normal.recorded = exact_normal(p, s, k, inv_m, dt);
+    } else {
+      normal = coupled_normal(p, s, k, inv_m, dt, sub);
+    }
     if ((p.history->flags & ContactState::tangential_offset_valid) != 0) {
       // Leaving the exact step: the slip it found for this step still belongs to the spring.
       p.history->tangential_spring += in_tangent_plane(p.sweep->tangential_slip, n);
@@ -476,7 +504,7 @@ void apply_forward_sweep(std::span<const DissipativePair> pairs, const Dissipati
     // velocities, which do not enter the tangential part, so the kinematics above still hold.
     const bool implicit_spring = p.k_t > 0.0;
     if (!implicit_spring && p.gamma_t <= 0.0) {
-      p.sweep->contact_force = n * (contact_impulse / dt);
+      p.sweep->contact_force = n * (normal.recorded / dt);
       continue;
     }
     const double inv_rot = p.branch_i * p.branch_i * s.inv_inertia[p.i] +
@@ -496,14 +524,38 @@ void apply_forward_sweep(std::span<const DissipativePair> pairs, const Dissipati
       impulse = w * (std::expm1(-z) / inv_mt); // exact decay of the dashpot alone
     }
     // Coulomb on the total tangential impulse (spring + dashpot): |f_t| <= mu f_n.
-    const double normal_total = std::max(0.0, contact_impulse) + p.coulomb_extra * dt;
+    const double normal_total = std::max(0.0, normal.cap) + p.coulomb_extra * dt;
     // Sliding: the spring carries the Coulomb force, f_t = -k_t delta = J / dt.
     if (coulomb_cap(impulse, p.mu * normal_total).sliding && implicit_spring)
       p.history->tangential_spring = impulse * (-1.0 / (p.k_t * dt));
     apply_point_impulse(p, s, impulse);
     if (p.k_r > 0.0) // rolling resistance needs the tangential spring (k_r = k_t R_r^2)
       apply_rolling(p, s, dt, normal_total);
-    p.sweep->contact_force = n * (contact_impulse / dt) + impulse / dt;
+    p.sweep->contact_force = n * (normal.recorded / dt) + impulse / dt;
+  }
+}
+
+void apply_forward_normal(std::span<const DissipativePair> pairs, const DissipativeState& s,
+                          double dt, SweepSubstep sub) {
+  const double h = sub.length(dt);
+  for (const DissipativePair& p : pairs) {
+    const double inv_m = inverse_reduced_mass(p, s);
+    if (p.history == nullptr) { // a bridge beyond contact: lubrication and its own pull
+      bridge_decay(p, s, kinematics(p, s), inv_m, h);
+      continue;
+    }
+    // The exact pair step and the opening contacts take the whole step in the middle substep.
+    if (p.separating || is_isolated(p, s))
+      continue;
+    const bool wall = p.j == DissipativePair::wall_partner;
+    const double u = dot(s.velocity[p.i] - (wall ? p.wall_velocity : s.velocity[p.j]), p.normal);
+    const double contact_impulse = coupled_normal_decay(p, s, u, inv_m, h);
+    if (sub.after_middle())
+      p.sweep->contact_force += p.normal * (contact_impulse / dt);
+    else if (sub.index == 0)
+      p.substep_impulse = contact_impulse;
+    else
+      p.substep_impulse += contact_impulse;
   }
 }
 

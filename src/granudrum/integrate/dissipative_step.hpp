@@ -61,6 +61,22 @@ struct DissipativePair {
   /// e^{-z/2} - 1 of that split decay, z = (gamma_n + gamma_lub) dt / m_eff: the forward pass
   /// reuses the first half's factor. Scratch of the sweep.
   mutable double half_decay_m1 = 0.0;
+  /// With substeps (SweepSubstep): the contact dashpot's normal impulse (N s) of the substeps so
+  /// far, up to the middle one, where it enters the recorded contact force. Scratch of the sweep.
+  mutable double substep_impulse = 0.0;
+};
+
+/// Where a pass of the sweep sits among the substeps of a step (run.sweep_substeps, an odd
+/// count; docs/models.md, "networks"). The step's kick-damp-kick window is cut into `count`
+/// windows of h = dt / count with the forces of the step frozen: the normal decay of the
+/// network's pairs runs in each, everything else (the exact pair step, the tangential and
+/// rolling parts) once, in the middle one, where the bodies have had half the step's kick.
+struct SweepSubstep {
+  int index = 0; ///< 0 .. count - 1
+  int count = 1;
+  bool middle() const { return 2 * index + 1 == count; }
+  bool after_middle() const { return 2 * index + 1 > count; }
+  double length(double dt) const { return count == 1 ? dt : dt / count; }
 };
 
 /// The velocity arrays the sweep updates, and what it reads of the loads.
@@ -102,10 +118,17 @@ void apply_dissipation(std::span<const DissipativePair> pairs, const Dissipative
 /// The two passes of apply_dissipation, for a list held in parts: the first half of the
 /// network's normal decay over `pairs` in reverse order (call it for the parts last to first),
 /// then everything else in order (first to last).
+/// With substeps the first half's decay is over h = dt / substep.count, its factor computed in
+/// the first substep and kept for the others.
 void apply_reverse_half_decay(std::span<const DissipativePair> pairs, const DissipativeState& state,
-                              double dt);
+                              double dt, SweepSubstep substep = {});
 void apply_forward_sweep(std::span<const DissipativePair> pairs, const DissipativeState& state,
-                         double dt);
+                         double dt, SweepSubstep substep = {});
+/// The forward pass of a substep other than the middle one (`substep`): only the normal decay of
+/// the network's pairs and of the bridges beyond contact, over h = dt / substep.count, after
+/// apply_reverse_half_decay over h.
+void apply_forward_normal(std::span<const DissipativePair> pairs, const DissipativeState& state,
+                          double dt, SweepSubstep substep);
 
 /// The rolling part of one touching pair (p.k_r > 0, p.history set), after its tangential part:
 /// backward Euler on the rolling spring and the relative spin of the two bodies,

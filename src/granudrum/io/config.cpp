@@ -690,6 +690,12 @@ void cross_check(const Config& c, Reader& r) {
     other_mode("granulation.min_granule_size", gr.min_granule_size != d.min_granule_size,
                "population", hint);
   }
+  if (c.run.sweep_substeps % 2 == 0) {
+    r.fail("run.sweep_substeps",
+           fmt::format("run.sweep_substeps = {} is out of range: it must be odd (1, 3, 5, ...), "
+                       "since the exact pair step of isolated contacts takes the middle substep",
+                       c.run.sweep_substeps));
+  }
   if (gr.enabled && gr.wet_after_rotations >= c.run.rotations) {
     r.fail("granulation.wet_after_rotations",
            fmt::format("granulation.wet_after_rotations = {} is out of range: it must be below "

@@ -180,6 +180,7 @@ struct RunConfig {
   std::uint64_t seed = 1;                  ///< seed of the wetting draw and other run randomness
   int threads = 0;                         ///< 0: all hardware threads
   double skin_fraction = 0.1;              ///< neighbour-list skin as a fraction of d_min
+  int sweep_substeps = 1; ///< odd: substeps of the sweep's kick-damp-kick window (docs/models.md)
 
   bool operator==(const RunConfig&) const = default;
 };

@@ -345,6 +345,10 @@ inline constexpr auto run_fields = std::tuple{
     integer("threads", &U::threads, 0, 65536, {"worker threads; 0 = all hardware threads"}),
     number("skin_fraction", &U::skin_fraction, positive, "",
            {"neighbour-list skin as a fraction of d_min"}),
+    integer("sweep_substeps", &U::sweep_substeps, 1, 99,
+            {"substeps of the dissipative sweep's kick-damp-kick window with the step's forces "
+             "frozen (odd): the over-damped creep of contact networks converges with them; "
+             "1 = none; docs/models.md, \"networks\""}),
 };
 
 using O = OutputConfig;

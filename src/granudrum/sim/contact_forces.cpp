@@ -290,7 +290,8 @@ void ContactForces::count_contacts(std::size_t particle_count) {
   }
 }
 
-void ContactForces::kick_and_dissipate(ParticleStore& particles, double half_dt, double dt) {
+void ContactForces::kick_and_dissipate(ParticleStore& particles, double half_dt, double dt,
+                                       int substeps) {
   const DissipativeState state = dissipative_state(particles);
   const int nt = static_cast<int>(work_.size());
   const HalfKick kick_one(particles);
@@ -301,26 +302,48 @@ void ContactForces::kick_and_dissipate(ParticleStore& particles, double half_dt,
   bool straddling = false;
   for (const ThreadWork& work : work_)
     straddling = straddling || !work.boundary.empty();
+  const double h = dt / substeps;
+  // With substeps only the bodies in the sweep take the window's kicks in parts: a particle in no
+  // pair takes its half_dt at once, as without substeps.
+  const std::uint32_t* const in_sweep = contact_count_.data();
 #pragma omp parallel num_threads(nt)
-  {
+  for (int q = 0; q < substeps; ++q) {
+    const SweepSubstep sub{q, substeps};
 #pragma omp for schedule(static, 1)
     for (int k = 0; k < nt; ++k) {
       const ThreadWork& work = work_[static_cast<std::size_t>(k)];
-      for (std::size_t i = work.row_begin; i < work.row_end; ++i)
-        kick_one(i, half_dt);
+      for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
+        if (substeps == 1)
+          kick_one(i, half_dt);
+        else if (in_sweep[i] != 0)
+          kick_one(i, q == 0 ? 0.5 * h : h);
+        else if (q == 0)
+          kick_one(i, half_dt);
+      }
       if (!straddling) // no pair reaches outside the rows: the thread goes on without a barrier
-        apply_dissipation(work.internal, state, dt);
+        apply_dissipation(work.internal, state, dt, sub);
     }
     if (straddling) {
 #pragma omp single
       for (std::size_t k = work_.size(); k-- > 0;)
-        apply_reverse_half_decay(work_[k].boundary, state, dt);
+        apply_reverse_half_decay(work_[k].boundary, state, dt, sub);
 #pragma omp for schedule(static, 1)
       for (int k = 0; k < nt; ++k)
-        apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, dt);
+        apply_dissipation(work_[static_cast<std::size_t>(k)].internal, state, dt, sub);
 #pragma omp single
       for (const ThreadWork& work : work_)
-        apply_forward_sweep(work.boundary, state, dt);
+        apply_forward_sweep(work.boundary, state, dt, sub);
+    }
+  }
+  if (substeps > 1) {
+    // The window's last kick of h/2 is the next step's first half-kick, less what this takes back.
+#pragma omp parallel for num_threads(nt) schedule(static, 1)
+    for (int k = 0; k < nt; ++k) {
+      const ThreadWork& work = work_[static_cast<std::size_t>(k)];
+      for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
+        if (in_sweep[i] != 0)
+          kick_one(i, 0.5 * h - half_dt);
+      }
     }
   }
 }

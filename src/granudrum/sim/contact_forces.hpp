@@ -64,8 +64,12 @@ public:
   /// `redistribute` (the ranks of a distributed run redistribute together, afterwards).
   void compute(const ForceFrame& frame, double spring_dt, LiquidBridges& liquid, bool redistribute);
 
-  /// The second half-kick of the owned particles and the dissipative sweep (one process).
-  void kick_and_dissipate(ParticleStore& particles, double half_dt, double dt);
+  /// The second half-kick of the owned particles and the dissipative sweep (one process). With
+  /// `substeps` > 1 (odd) the kick-damp-kick window is cut into that many windows with the
+  /// forces frozen (SweepSubstep): a kick of h/2, then a substep's sweep and a kick of h each,
+  /// the last kick taken back by half_dt - h/2 so that the next step's first half-kick completes
+  /// the window; the velocities are left as without substeps, after a kick of half_dt in all.
+  void kick_and_dissipate(ParticleStore& particles, double half_dt, double dt, int substeps = 1);
   /// The sweep with ghosts, in two calls with the ghosts' velocities refreshed between: the
   /// reverse half of the owned pairs, then the owned-ghost pairs (both passes, in id order) and
   /// the forward pass of the owned pairs.

@@ -43,6 +43,7 @@ SimulationParameters simulation_parameters(const Config& config, const ParticleS
   p.wall = contact_law(config.contact.wall);
   p.skin = config.run.skin_fraction * config.particles.d_min_m;
   p.threads = config.run.threads;
+  p.sweep_substeps = config.run.sweep_substeps;
   const LiquidConfig& lc = config.liquid;
   p.liquid.enabled = config.granulation.enabled;
   const double theta = lc.contact_angle_rad();

@@ -34,6 +34,10 @@ Simulation::Simulation(ParticleStore particles, SimulationParameters params, boo
   }
   if (!(params_.dt > 0.0))
     throw Error(fmt::format("time step dt = {} s must be positive", params_.dt));
+  if (params_.sweep_substeps < 1 || params_.sweep_substeps % 2 == 0)
+    throw Error(fmt::format("run.sweep_substeps = {} must be an odd count (1, 3, 5, ...): the "
+                            "exact pair step takes the middle substep",
+                            params_.sweep_substeps));
   if (!(params_.skin > 0.0))
     throw Error(fmt::format("neighbour skin = {} m must be positive", params_.skin));
   if (!particles_.empty())
@@ -173,7 +177,8 @@ void Simulation::second_kick_and_sweep() {
   }
   if (!halo_->exchanges()) {
     auto scope = timers_.scope(Phase::Dissipative);
-    forces_.kick_and_dissipate(particles_, 0.5 * dt, dt); // the second half-kick, then the sweep
+    // The second half-kick, then the sweep.
+    forces_.kick_and_dissipate(particles_, 0.5 * dt, dt, params_.sweep_substeps);
     return;
   }
   // With ghosts the sweep of an owned-ghost pair needs the ghost's velocity after its owner's

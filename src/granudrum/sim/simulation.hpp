@@ -36,6 +36,9 @@ struct SimulationParameters {
   ContactLaw wall{};             ///< particle-wall
   double skin = 1e-6;            ///< m, neighbour-list skin
   DissipationScheme scheme = DissipationScheme::Implicit;
+  /// Substeps of the implicit sweep's kick-damp-kick window (odd; 1 = none): the over-damped
+  /// creep of contact networks converges with them (SweepSubstep, docs/models.md).
+  int sweep_substeps = 1;
   LiquidParameters liquid{}; ///< liquid bridges between wet particles (docs/study.md §3)
   /// Re-sort the particle storage spatially every this many neighbour rebuilds (0 = never).
   /// Ids are stable, so only storage indices change (ParticleStore::index_of).

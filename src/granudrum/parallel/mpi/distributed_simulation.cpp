@@ -8,6 +8,8 @@
 #include <limits>
 #include <utility>
 
+#include <fmt/format.h>
+
 namespace granudrum {
 
 namespace {
@@ -15,6 +17,11 @@ namespace {
 void require_implicit(const SimulationParameters& params) {
   if (params.scheme != DissipationScheme::Implicit)
     throw Error("the distributed step needs the implicit dissipative scheme");
+  if (params.sweep_substeps != 1)
+    throw Error(fmt::format("run.sweep_substeps = {}: a run on several MPI ranks has no substeps "
+                            "of the sweep yet; set run.sweep_substeps = 1, or run it on one "
+                            "process",
+                            params.sweep_substeps));
 }
 
 /// The saved decomposition, when it was made for this many ranks (else balanced afresh).
