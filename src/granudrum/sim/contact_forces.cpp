@@ -312,13 +312,16 @@ void ContactForces::kick_and_dissipate(ParticleStore& particles, double half_dt,
 #pragma omp for schedule(static, 1)
     for (int k = 0; k < nt; ++k) {
       const ThreadWork& work = work_[static_cast<std::size_t>(k)];
-      for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
-        if (substeps == 1)
+      if (substeps == 1) {
+        for (std::size_t i = work.row_begin; i < work.row_end; ++i)
           kick_one(i, half_dt);
-        else if (in_sweep[i] != 0)
-          kick_one(i, q == 0 ? 0.5 * h : h);
-        else if (q == 0)
-          kick_one(i, half_dt);
+      } else {
+        for (std::size_t i = work.row_begin; i < work.row_end; ++i) {
+          if (in_sweep[i] != 0)
+            kick_one(i, q == 0 ? 0.5 * h : h);
+          else if (q == 0)
+            kick_one(i, half_dt);
+        }
       }
       if (!straddling) // no pair reaches outside the rows: the thread goes on without a barrier
         apply_dissipation(work.internal, state, dt, sub);
