@@ -3,6 +3,7 @@
 // pressed by a strong body force from a tenth of their static overlaps to rest. The linear
 // spring-dashpot ODE of the stack (docs/study.md §2) is integrated by RK4 at 1e-11 s as the
 // reference.
+#include "granudrum/core/error.hpp"
 #include "granudrum/sim/simulation.hpp"
 #include "support/dem_scenes.hpp"
 
@@ -12,6 +13,7 @@
 
 #include <array>
 #include <cmath>
+#include <string>
 #include <vector>
 
 namespace granudrum {
@@ -185,6 +187,26 @@ TEST(NetworkCreep, SubstepsOfTheSweepConvergeTheStackAtTheStudysStep) {
   EXPECT_LT(errors[1], 0.5 * errors[0]);
   EXPECT_LT(errors[1], 0.15);
   EXPECT_LT(errors[2], errors[1]);
+}
+
+// A count the step cannot honour is refused, not run as another one.
+TEST(NetworkCreep, SubstepsNeedAnOddCountAndTheImplicitSweep) {
+  const auto refused = [](int substeps, DissipationScheme scheme, const std::string& words) {
+    SimulationParameters sp;
+    sp.sweep_substeps = substeps;
+    sp.scheme = scheme;
+    ParticleStore p;
+    p.add({0.0, r10, 0.0}, r10, rho);
+    try {
+      Simulation sim(std::move(p), sp);
+      ADD_FAILURE() << substeps << " substeps were accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  };
+  refused(2, DissipationScheme::Implicit, "run.sweep_substeps = 2 must be an odd count");
+  refused(0, DissipationScheme::Implicit, "run.sweep_substeps = 0 must be an odd count");
+  refused(3, DissipationScheme::Explicit, "needs the implicit dissipative sweep");
 }
 
 } // namespace

@@ -38,6 +38,10 @@ Simulation::Simulation(ParticleStore particles, SimulationParameters params, boo
     throw Error(fmt::format("run.sweep_substeps = {} must be an odd count (1, 3, 5, ...): the "
                             "exact pair step takes the middle substep",
                             params_.sweep_substeps));
+  if (params_.sweep_substeps != 1 && params_.scheme != DissipationScheme::Implicit)
+    throw Error(fmt::format("run.sweep_substeps = {} needs the implicit dissipative sweep; the "
+                            "explicit dashpots have no sweep to cut into substeps",
+                            params_.sweep_substeps));
   if (!(params_.skin > 0.0))
     throw Error(fmt::format("neighbour skin = {} m must be positive", params_.skin));
   if (!particles_.empty())
