@@ -37,6 +37,13 @@ PairKinematics kinematics(const DissipativePair& p, const DissipativeState& s) {
   return k;
 }
 
+// The centres' separation rate u = (v_i - v_j) . n (a wall's velocity at the contact for j): the
+// normal part of kinematics().vel_rel, for the passes that need nothing else.
+double separation_rate(const DissipativePair& p, const DissipativeState& s) {
+  const bool wall = p.j == DissipativePair::wall_partner;
+  return dot(s.velocity[p.i] - (wall ? p.wall_velocity : s.velocity[p.j]), p.normal);
+}
+
 // Applies the impulse J (on i, opposite on j) at the contact point.
 void apply_point_impulse(const DissipativePair& p, const DissipativeState& s, const Vec3& impulse) {
   const Vec3 ci = p.normal * (-p.branch_i);
@@ -52,12 +59,12 @@ void apply_point_impulse(const DissipativePair& p, const DissipativeState& s, co
 // A bridge beyond contact (no contact force): lubrication decays the relative normal velocity
 // exactly, and the bridge's own capillary pull drives the lubricated approach, also exactly
 // (it has no static equilibrium; docs/models.md).
-void bridge_decay(const DissipativePair& p, const DissipativeState& s, const PairKinematics& k,
-                  double inv_m, double dt) {
+// `u` is the separation rate.
+void bridge_decay(const DissipativePair& p, const DissipativeState& s, double u, double inv_m,
+                  double dt) {
   if (!(p.gamma_lub > 0.0))
     return;
   const Vec3& n = p.normal;
-  const double u = dot(k.vel_rel, n);        // separation rate
   const double z = p.gamma_lub * dt * inv_m; // gamma dt / m_eff
   // Impulse m_eff (u' - u), u' = u e^-z, written without the cancellation of u' - u.
   const double impulse = u * std::expm1(-z) / inv_m + p.capillary_normal * dt * dissipative_psi(z);
@@ -455,9 +462,8 @@ void apply_reverse_half_decay(std::span<const DissipativePair> pairs, const Diss
     // The forward pass reads the scratch of exactly these pairs (coupled_normal with the split).
     if (!takes_reverse_half(p, s))
       continue;
-    const bool wall = p.j == DissipativePair::wall_partner;
     const double inv_m = inverse_reduced_mass(p, s);
-    const double u = dot(s.velocity[p.i] - (wall ? p.wall_velocity : s.velocity[p.j]), p.normal);
+    const double u = separation_rate(p, s);
     if (sub.index == 0) // the same factor in every substep
       p.half_decay_m1 = normal_decay_m1(p, inv_m, 0.5 * h);
     bool clamped = false;
@@ -473,7 +479,7 @@ void apply_forward_sweep(std::span<const DissipativePair> pairs, const Dissipati
     const PairKinematics k = kinematics(p, s);
     const Vec3& n = p.normal;
     if (p.history == nullptr) { // a bridge beyond contact: lubrication and its own pull
-      bridge_decay(p, s, k, inv_m, sub.length(dt));
+      bridge_decay(p, s, dot(k.vel_rel, n), inv_m, sub.length(dt));
       continue;
     }
     const bool isolated = is_isolated(p, s);
@@ -541,15 +547,13 @@ void apply_forward_normal(std::span<const DissipativePair> pairs, const Dissipat
   for (const DissipativePair& p : pairs) {
     const double inv_m = inverse_reduced_mass(p, s);
     if (p.history == nullptr) { // a bridge beyond contact: lubrication and its own pull
-      bridge_decay(p, s, kinematics(p, s), inv_m, h);
+      bridge_decay(p, s, separation_rate(p, s), inv_m, h);
       continue;
     }
     // The exact pair step and the opening contacts take the whole step in the middle substep.
     if (p.separating || is_isolated(p, s))
       continue;
-    const bool wall = p.j == DissipativePair::wall_partner;
-    const double u = dot(s.velocity[p.i] - (wall ? p.wall_velocity : s.velocity[p.j]), p.normal);
-    const double contact_impulse = coupled_normal_decay(p, s, u, inv_m, h);
+    const double contact_impulse = coupled_normal_decay(p, s, separation_rate(p, s), inv_m, h);
     if (sub.after_middle())
       p.sweep->contact_force += p.normal * (contact_impulse / dt);
     else if (sub.index == 0)

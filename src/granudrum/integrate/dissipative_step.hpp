@@ -76,7 +76,7 @@ struct SweepSubstep {
   int count = 1;
   bool middle() const { return 2 * index + 1 == count; }
   bool after_middle() const { return 2 * index + 1 > count; }
-  double length(double dt) const { return count == 1 ? dt : dt / count; }
+  double length(double dt) const { return dt / count; } // dt / 1 is dt exactly
 };
 
 /// The velocity arrays the sweep updates, and what it reads of the loads.

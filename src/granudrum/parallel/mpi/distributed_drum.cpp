@@ -79,12 +79,7 @@ DistributedDrumEngine::DistributedDrumEngine(MpiRunComm& processes, MPI_Comm com
     throw Error("a run on several MPI ranks needs the implicit dissipative scheme "
                 "(run.scheme = \"implicit\"), or run it on one process");
   }
-  if (params_.sweep_substeps != 1) {
-    throw Error(fmt::format("run.sweep_substeps = {}: a run on several MPI ranks has no "
-                            "substeps of the sweep yet; set run.sweep_substeps = 1, or run it "
-                            "on one process",
-                            params_.sweep_substeps));
-  }
+  require_no_sweep_substeps(params_); // before the bed is cut, not at the first step
 }
 
 void DistributedDrumEngine::modify_particles(const std::function<void(ParticleStore&)>& change) {

@@ -12,16 +12,20 @@
 
 namespace granudrum {
 
-namespace {
-
-void require_implicit(const SimulationParameters& params) {
-  if (params.scheme != DissipationScheme::Implicit)
-    throw Error("the distributed step needs the implicit dissipative scheme");
+void require_no_sweep_substeps(const SimulationParameters& params) {
   if (params.sweep_substeps != 1)
     throw Error(fmt::format("run.sweep_substeps = {}: a run on several MPI ranks has no substeps "
                             "of the sweep yet; set run.sweep_substeps = 1, or run it on one "
                             "process",
                             params.sweep_substeps));
+}
+
+namespace {
+
+void require_implicit(const SimulationParameters& params) {
+  if (params.scheme != DissipationScheme::Implicit)
+    throw Error("the distributed step needs the implicit dissipative scheme");
+  require_no_sweep_substeps(params);
 }
 
 /// The saved decomposition, when it was made for this many ranks (else balanced afresh).

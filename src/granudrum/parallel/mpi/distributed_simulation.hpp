@@ -17,6 +17,10 @@
 
 namespace granudrum {
 
+/// Refuses what the distributed step cannot run yet: substeps of the sweep (docs/mpi.md), with
+/// the key and the way out. DistributedSimulation and DistributedDrumEngine both check it.
+void require_no_sweep_substeps(const SimulationParameters& params);
+
 /// Every call but the accessors and add_wall is collective: every rank calls it, in the same
 /// order. The step is the one-process step (docs/models.md) with ghosts, LAMMPS-style "newton
 /// off" (docs/mpi.md): a pair of an owned particle and a ghost is computed on both ranks, each
